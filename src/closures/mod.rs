@@ -1,0 +1,3 @@
+//! Pure correlations: functions of a small `Copy` input, no particles, no grids.
+
+pub mod contact;

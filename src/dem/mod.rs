@@ -1,0 +1,345 @@
+//! The discrete element method: soft-sphere particles, their contacts with
+//! each other and with walls, and their integration in time.
+//!
+//! One DEM step ([`Dem::step`]) runs these stages, each with a timer:
+//! 1. `integration`: half kick and drift ([`integrate::kick_drift`]);
+//! 2. `neighbour`: re-sort and rebuild the Verlet list when needed ([`neighbor`]);
+//! 3. `contacts`: body forces, pair forces, gather, wall forces ([`contacts`]);
+//! 4. `integration`: second half kick;
+//! 5. guards: non-finite state and runaway overlap stop the run with an error.
+
+pub mod contacts;
+pub mod init;
+pub mod integrate;
+pub mod neighbor;
+pub mod particles;
+pub mod walls;
+
+use crate::case::{CaseError, ContactSpec, ParticlesSection};
+use crate::closures::contact::{ContactLaw, HertzMindlin, LinearSpringDashpot, Vec3};
+use crate::timers::StageTimers;
+use contacts::ContactStats;
+use neighbor::{CellGrid, PairList};
+use particles::Particles;
+use walls::Wall;
+
+/// A contact law chosen by the case.
+#[derive(Debug, Clone, Copy)]
+pub enum Law {
+    Linear(LinearSpringDashpot),
+    Hertz(HertzMindlin),
+}
+
+impl Law {
+    pub fn from_spec(s: &ContactSpec) -> Law {
+        match *s {
+            ContactSpec::LinearSpringDashpot { k_n, e_n, e_t, mu } => Law::Linear(LinearSpringDashpot::new(k_n, e_n, e_t, mu)),
+            ContactSpec::HertzMindlin { youngs_modulus, poisson_ratio, e_n, mu, .. } => {
+                Law::Hertz(HertzMindlin::new(youngs_modulus, poisson_ratio, e_n, mu))
+            }
+        }
+    }
+
+    /// Contact duration, s (see [`ContactLaw::contact_time`]).
+    pub fn contact_time(&self, m_eff: f64, r_eff: f64, v: f64) -> f64 {
+        match self {
+            Law::Linear(l) => l.contact_time(m_eff, r_eff, v),
+            Law::Hertz(l) => l.contact_time(m_eff, r_eff, v),
+        }
+    }
+}
+
+/// Why a DEM step failed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DemError {
+    /// Two bodies overlap by more than the allowed fraction of a radius.
+    RunawayOverlap { time: f64, id_a: u64, id_b: Option<u64>, ratio: f64, limit: f64 },
+    /// A particle's position or velocity is not finite.
+    NonFinite { time: f64, id: u64, what: &'static str },
+}
+
+impl std::fmt::Display for DemError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DemError::RunawayOverlap { time, id_a, id_b, ratio, limit } => {
+                let other = match id_b {
+                    Some(b) => format!("particle {b}"),
+                    None => "a wall".into(),
+                };
+                write!(f, "DEM contacts, t = {time:.6e} s: particle {id_a} overlaps {other} by {ratio:.3} radii (limit {limit}); the time step is too large or the stiffness too low for the impact speeds")
+            }
+            DemError::NonFinite { time, id, what } => {
+                write!(f, "DEM integration, t = {time:.6e} s: particle {id} has a non-finite {what}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for DemError {}
+
+/// What a step reports.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DemStepInfo {
+    pub pair: ContactStats,
+    pub wall: ContactStats,
+    pub rebuilt: bool,
+}
+
+/// The DEM part of a simulation.
+#[derive(Debug, Clone)]
+pub struct Dem {
+    pub particles: Particles,
+    pub walls: Vec<Wall>,
+    /// Tangential springs of particle–wall contacts, `i * walls.len() + w`.
+    pub wall_hist: Vec<Vec3>,
+    pub list: PairList,
+    pub pair_law: Law,
+    pub wall_law: Law,
+    /// Time step, s.
+    pub dt: f64,
+    /// Gravity, m/s^2.
+    pub gravity: Vec3,
+    /// Simulated time, s.
+    pub time: f64,
+    pub steps: u64,
+    pub sort_interval: u64,
+    /// Runaway-overlap limit, radii.
+    pub max_overlap: f64,
+    /// Extra per-particle force (fluid forces), N; empty when none.
+    pub external_force: Vec<Vec3>,
+    pub timers: StageTimers,
+    /// Statistics of the last step.
+    pub last: DemStepInfo,
+    /// Smallest skin length the list was built with, m.
+    skin_fraction: f64,
+}
+
+/// Derived quantities a user wants to see before a run.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct DemDerived {
+    pub particles: usize,
+    /// Particle–particle contact time of the smallest particle pair, s.
+    pub contact_time_pp: f64,
+    /// Particle–wall contact time of the smallest particle, s.
+    pub contact_time_pw: f64,
+    /// DEM step over the shorter contact time.
+    pub dt_over_tc: f64,
+}
+
+/// The largest `dt / t_c` accepted. Velocity Verlet on one undamped linear
+/// contact is stable up to `dt = 2/omega = (2/pi) t_c`; dense packings
+/// (several contacts per particle) and damping lower that limit, and accuracy
+/// is lost well before it, so cfddem refuses steps above `t_c / 5`.
+pub const MAX_DT_OVER_TC: f64 = 0.2;
+
+impl Dem {
+    /// Build the DEM part from its case section.
+    pub fn from_case(s: &ParticlesSection, base: &std::path::Path, seed: u64) -> Result<Dem, CaseError> {
+        let particles = init::build_particles(s, base, seed)?;
+        let walls = walls::build_walls(&s.walls);
+        let pair_law = Law::from_spec(&s.contact);
+        let wall_law = Law::from_spec(s.wall_contact.as_ref().unwrap_or(&s.contact));
+        let mut dem = Dem {
+            wall_hist: vec![Vec3::zeros(); particles.len() * walls.len()],
+            particles,
+            walls,
+            list: PairList::new(0.0),
+            pair_law,
+            wall_law,
+            dt: s.dt,
+            gravity: Vec3::from(s.gravity),
+            time: 0.0,
+            steps: 0,
+            sort_interval: s.sort_interval,
+            max_overlap: s.max_overlap,
+            external_force: Vec::new(),
+            timers: StageTimers::default(),
+            last: DemStepInfo::default(),
+            skin_fraction: s.skin,
+        };
+        dem.list.skin = s.skin * 2.0 * dem.particles.max_radius();
+        init::check_initial_overlaps(&dem.particles, &dem.walls)?;
+        let derived = dem.derived(s);
+        if derived.dt_over_tc > MAX_DT_OVER_TC {
+            return Err(CaseError::new(
+                "particles.dt",
+                format!(
+                    "DEM dt = {:e} s is {:.0} % of the contact time t_c = {:e} s; the stable limit cfddem accepts is t_c/5 = {:e} s",
+                    s.dt,
+                    100.0 * derived.dt_over_tc,
+                    derived.contact_time_pp.min(derived.contact_time_pw),
+                    MAX_DT_OVER_TC * derived.contact_time_pp.min(derived.contact_time_pw)
+                ),
+            ));
+        }
+        dem.prime();
+        Ok(dem)
+    }
+
+    /// Contact times and the step's fraction of them, for the lightest mobile particle.
+    pub fn derived(&self, s: &ParticlesSection) -> DemDerived {
+        let p = &self.particles;
+        let mut best: Option<usize> = None;
+        for i in 0..p.len() {
+            if p.inv_mass[i] > 0.0 && best.is_none_or(|b| p.mass[i] < p.mass[b]) {
+                best = Some(i);
+            }
+        }
+        let (m, r) = match best {
+            Some(i) => (p.mass[i], p.radius[i]),
+            None => (f64::INFINITY, 1.0),
+        };
+        let v = match s.contact {
+            ContactSpec::HertzMindlin { characteristic_velocity, .. } => characteristic_velocity,
+            _ => 1.0,
+        };
+        let tpp = self.pair_law.contact_time(0.5 * m, 0.5 * r, v);
+        let tpw = self.wall_law.contact_time(m, r, v);
+        DemDerived { particles: p.len(), contact_time_pp: tpp, contact_time_pw: tpw, dt_over_tc: s.dt / tpp.min(tpw) }
+    }
+
+    /// Compute the forces of the initial state (the first half kick needs them).
+    pub fn prime(&mut self) {
+        self.list.build(&self.particles);
+        self.forces();
+    }
+
+    /// Add a particle after construction (insertion); returns its index.
+    pub fn add_particle(&mut self, np: particles::NewParticle) -> usize {
+        let i = self.particles.push(np);
+        self.wall_hist.extend(std::iter::repeat_n(Vec3::zeros(), self.walls.len()));
+        if self.skin_fraction > 0.0 {
+            self.list.skin = self.list.skin.max(self.skin_fraction * 2.0 * np.radius);
+        }
+        self.list.stale = true;
+        i
+    }
+
+    /// Remove particle `i` (swap-remove).
+    pub fn remove_particle(&mut self, i: usize) {
+        let nw = self.walls.len();
+        let last = self.particles.len() - 1;
+        for w in 0..nw {
+            self.wall_hist[i * nw + w] = self.wall_hist[last * nw + w];
+        }
+        self.wall_hist.truncate(last * nw);
+        self.particles.swap_remove(i);
+        if !self.external_force.is_empty() {
+            self.external_force.swap_remove(i);
+        }
+        self.list.stale = true;
+    }
+
+    /// Re-sort the particle arrays by linked cell, for memory locality.
+    pub fn sort_particles(&mut self) {
+        let p = &self.particles;
+        if p.is_empty() {
+            return;
+        }
+        let grid = CellGrid::covering(&p.x, 2.0 * p.max_radius() + self.list.skin);
+        let mut keys: Vec<(usize, u64, usize)> = (0..p.len()).map(|i| (grid.index(grid.coords(&p.x[i])), p.id[i], i)).collect();
+        keys.sort_unstable();
+        let order: Vec<usize> = keys.iter().map(|k| k.2).collect();
+        self.particles.permute(&order);
+        let nw = self.walls.len();
+        if nw > 0 {
+            let old = std::mem::take(&mut self.wall_hist);
+            self.wall_hist.reserve(old.len());
+            for &i in &order {
+                self.wall_hist.extend_from_slice(&old[i * nw..(i + 1) * nw]);
+            }
+        }
+        if !self.external_force.is_empty() {
+            let old = std::mem::take(&mut self.external_force);
+            self.external_force.extend(order.iter().map(|&i| old[i]));
+        }
+        self.list.stale = true;
+    }
+
+    /// All forces and torques of the current state.
+    fn forces(&mut self) -> (ContactStats, ContactStats) {
+        let p = &mut self.particles;
+        let g = self.gravity;
+        {
+            use rayon::prelude::*;
+            let (mass, im) = (&p.mass, &p.inv_mass);
+            let ext = &self.external_force;
+            p.f.par_iter_mut().zip(p.t.par_iter_mut()).enumerate().for_each(|(i, (f, t))| {
+                *f = if im[i] == 0.0 { Vec3::zeros() } else { mass[i] * g };
+                if !ext.is_empty() {
+                    *f += ext[i];
+                }
+                *t = Vec3::zeros();
+            });
+        }
+        let dt = self.dt;
+        let pair = match &self.pair_law {
+            Law::Linear(l) => contacts::pair_forces(l, p, &mut self.list, dt),
+            Law::Hertz(l) => contacts::pair_forces(l, p, &mut self.list, dt),
+        };
+        contacts::gather(p, &self.list);
+        let wall = match &self.wall_law {
+            Law::Linear(l) => contacts::wall_forces(l, p, &self.walls, &mut self.wall_hist, dt),
+            Law::Hertz(l) => contacts::wall_forces(l, p, &self.walls, &mut self.wall_hist, dt),
+        };
+        (pair, wall)
+    }
+
+    /// Advance one DEM step.
+    pub fn step(&mut self) -> Result<DemStepInfo, DemError> {
+        let dt = self.dt;
+        let mut timers = std::mem::take(&mut self.timers);
+        timers.time("integration", || integrate::kick_drift(&mut self.particles, dt));
+        let rebuilt = timers.time("neighbour", || {
+            if self.sort_interval > 0 && self.steps > 0 && self.steps % self.sort_interval == 0 {
+                self.sort_particles();
+            }
+            if self.list.needs_rebuild(&self.particles) {
+                self.list.build(&self.particles);
+                true
+            } else {
+                false
+            }
+        });
+        let (pair, wall) = timers.time("contacts", || self.forces());
+        timers.time("integration", || integrate::kick(&mut self.particles, dt));
+        self.timers = timers;
+        self.time += dt;
+        self.steps += 1;
+        self.last = DemStepInfo { pair, wall, rebuilt };
+        for st in [&pair, &wall] {
+            if st.max_overlap_ratio > self.max_overlap {
+                let (a, b) = st.worst.unwrap_or((0, 0));
+                return Err(DemError::RunawayOverlap {
+                    time: self.time,
+                    id_a: a,
+                    id_b: if b == u64::MAX { None } else { Some(b) },
+                    ratio: st.max_overlap_ratio,
+                    limit: self.max_overlap,
+                });
+            }
+        }
+        if self.steps % 64 == 0 {
+            self.check_finite()?;
+        }
+        Ok(self.last)
+    }
+
+    /// Error on the first particle with a non-finite position or velocity.
+    pub fn check_finite(&self) -> Result<(), DemError> {
+        let p = &self.particles;
+        for i in 0..p.len() {
+            let what = if !p.x[i].iter().all(|c| c.is_finite()) {
+                "position"
+            } else if !p.v[i].iter().all(|c| c.is_finite()) {
+                "velocity"
+            } else if !p.w[i].iter().all(|c| c.is_finite()) {
+                "angular velocity"
+            } else {
+                continue;
+            };
+            return Err(DemError::NonFinite { time: self.time, id: p.id[i], what });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,153 @@
+//! Particles as a struct of arrays.
+//!
+//! One `Vec` per property, all of the same length; a stable `id` keys contact
+//! history and output, so the arrays can be re-sorted and particles removed
+//! (swap-remove) without losing track of anyone. Frozen (immobile) particles
+//! carry `inv_mass = inv_inertia = 0`: they take part in contacts as bodies of
+//! infinite mass, and the integrator leaves them where they are.
+
+use crate::closures::contact::Vec3;
+
+/// The particle store.
+#[derive(Debug, Clone, Default)]
+pub struct Particles {
+    /// Stable identifier, unique over the run.
+    pub id: Vec<u64>,
+    /// Centre position, m.
+    pub x: Vec<Vec3>,
+    /// Velocity, m/s.
+    pub v: Vec<Vec3>,
+    /// Angular velocity, rad/s.
+    pub w: Vec<Vec3>,
+    /// Force of the current step, N.
+    pub f: Vec<Vec3>,
+    /// Torque of the current step, N m.
+    pub t: Vec<Vec3>,
+    /// Radius, m.
+    pub radius: Vec<f64>,
+    /// Mass, kg (also for frozen particles).
+    pub mass: Vec<f64>,
+    /// 1 / mass, 1/kg (0 for frozen particles).
+    pub inv_mass: Vec<f64>,
+    /// 1 / moment of inertia `(2/5) m R^2`, 1/(kg m^2) (0 for frozen particles).
+    pub inv_inertia: Vec<f64>,
+    /// Material index.
+    pub material: Vec<u16>,
+    /// Reactive (true) or inert (false), drawn at insertion.
+    pub active: Vec<bool>,
+    /// The next id to hand out.
+    pub next_id: u64,
+}
+
+/// A new particle's properties.
+#[derive(Debug, Clone, Copy)]
+pub struct NewParticle {
+    pub x: Vec3,
+    pub v: Vec3,
+    pub w: Vec3,
+    /// Radius, m.
+    pub radius: f64,
+    /// Density, kg/m^3.
+    pub density: f64,
+    pub material: u16,
+    pub frozen: bool,
+    pub active: bool,
+    /// A given id (from a file); `None` takes the next free one.
+    pub id: Option<u64>,
+}
+
+impl Particles {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+
+    /// Add a particle; returns its index.
+    pub fn push(&mut self, p: NewParticle) -> usize {
+        let id = p.id.unwrap_or(self.next_id);
+        self.next_id = self.next_id.max(id + 1);
+        let mass = p.density * 4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3);
+        let inertia = 0.4 * mass * p.radius * p.radius;
+        self.id.push(id);
+        self.x.push(p.x);
+        self.v.push(if p.frozen { Vec3::zeros() } else { p.v });
+        self.w.push(if p.frozen { Vec3::zeros() } else { p.w });
+        self.f.push(Vec3::zeros());
+        self.t.push(Vec3::zeros());
+        self.radius.push(p.radius);
+        self.mass.push(mass);
+        self.inv_mass.push(if p.frozen { 0.0 } else { 1.0 / mass });
+        self.inv_inertia.push(if p.frozen { 0.0 } else { 1.0 / inertia });
+        self.material.push(p.material);
+        self.active.push(p.active);
+        self.len() - 1
+    }
+
+    /// Remove particle `i` by swapping the last one into its place.
+    pub fn swap_remove(&mut self, i: usize) {
+        self.id.swap_remove(i);
+        self.x.swap_remove(i);
+        self.v.swap_remove(i);
+        self.w.swap_remove(i);
+        self.f.swap_remove(i);
+        self.t.swap_remove(i);
+        self.radius.swap_remove(i);
+        self.mass.swap_remove(i);
+        self.inv_mass.swap_remove(i);
+        self.inv_inertia.swap_remove(i);
+        self.material.swap_remove(i);
+        self.active.swap_remove(i);
+    }
+
+    /// Whether particle `i` is frozen.
+    pub fn is_frozen(&self, i: usize) -> bool {
+        self.inv_mass[i] == 0.0
+    }
+
+    /// Reorder all arrays by `order` (new index k holds old particle `order[k]`).
+    pub fn permute(&mut self, order: &[usize]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            let old = std::mem::take(v);
+            v.extend(order.iter().map(|&i| old[i]));
+        }
+        apply(&mut self.id, order);
+        apply(&mut self.x, order);
+        apply(&mut self.v, order);
+        apply(&mut self.w, order);
+        apply(&mut self.f, order);
+        apply(&mut self.t, order);
+        apply(&mut self.radius, order);
+        apply(&mut self.mass, order);
+        apply(&mut self.inv_mass, order);
+        apply(&mut self.inv_inertia, order);
+        apply(&mut self.material, order);
+        apply(&mut self.active, order);
+    }
+
+    /// Total kinetic energy, translational plus rotational, J. Summed in
+    /// particle-id order, so it does not depend on the storage order.
+    pub fn kinetic_energy(&self) -> f64 {
+        let mut order: Vec<usize> = (0..self.len()).collect();
+        order.sort_unstable_by_key(|&i| self.id[i]);
+        order
+            .iter()
+            .map(|&i| {
+                let m = self.mass[i];
+                if self.inv_mass[i] == 0.0 {
+                    return 0.0;
+                }
+                let inertia = 0.4 * m * self.radius[i] * self.radius[i];
+                0.5 * m * self.v[i].norm_squared() + 0.5 * inertia * self.w[i].norm_squared()
+            })
+            .sum()
+    }
+
+    /// Largest radius, m (0 if empty).
+    pub fn max_radius(&self) -> f64 {
+        self.radius.iter().cloned().fold(0.0, f64::max)
+    }
+}

@@ -1,0 +1,40 @@
+//! # cfddem: CFD-DEM for dense gas–particle flows
+//!
+//! Soft-sphere DEM particles, two-way coupled to a volume-averaged gas solver on
+//! a staggered Cartesian grid, with species transport and a first-order surface
+//! reaction. The model is written out in `shared/spec/MODEL.md`; each equation
+//! lives in exactly one place of this crate:
+//!
+//! | equation | where |
+//! |---|---|
+//! | particle motion (P1, P2), integration | [`dem::integrate`] |
+//! | soft-sphere contact laws | [`closures::contact`] |
+//! | neighbour search and contact history | [`dem::neighbor`] |
+//! | walls | [`dem::walls`] |
+//!
+//! ## Units
+//! SI throughout: metres, kilograms, seconds, newtons, pascals. A quantity's
+//! unit is named in its doc comment or its name.
+//!
+//! ## Module map
+//! - [`case`]: case files (TOML) -> validated, typed parameters. The only module
+//!   that knows key names and strings.
+//! - [`closures`]: pure correlations (contact laws, later drag and mass transfer).
+//! - [`dem`]: particles (struct of arrays), neighbour search, contacts, walls,
+//!   integration, insertion.
+//! - [`simulation`]: a simulation composed of optional parts, its ordered step
+//!   stages with timers.
+//! - [`output`]: summaries, CSV and JSON.
+//! - [`verify`]: the runner of the verification tree in `verification/`.
+//!
+//! Dependency direction: `closures` <- `dem` <- `simulation`; `case` is read by
+//! `simulation` and the binary only.
+
+pub mod case;
+pub mod closures;
+pub mod dem;
+pub mod output;
+pub mod rng;
+pub mod simulation;
+pub mod timers;
+pub mod verify;

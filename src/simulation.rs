@@ -1,0 +1,171 @@
+//! A simulation: optional parts composed by the case, an ordered step, a run
+//! loop with time series, stage timers and a summary.
+//!
+//! Only the parts a case names are built: a collision test has no grid, a
+//! diffusion test no particles, and neither pays for the other.
+
+use crate::case::{Case, CaseError};
+use crate::dem::{Dem, DemDerived, DemError};
+use crate::timers::StageTimers;
+use serde::Serialize;
+
+/// A simulation composed of optional parts.
+pub struct Simulation {
+    pub case: Case,
+    /// The particles, if the case has any.
+    pub dem: Option<Dem>,
+    /// Simulated time, s.
+    pub time: f64,
+    pub timers: StageTimers,
+    /// Time series sampled during the run.
+    pub series: Vec<SeriesRow>,
+}
+
+/// One sample of the run's time series.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct SeriesRow {
+    /// s
+    pub time: f64,
+    /// Kinetic energy of the particles, J.
+    pub kinetic_energy: f64,
+    pub particles: usize,
+    pub contacts: usize,
+    /// Largest overlap, in radii.
+    pub max_overlap: f64,
+}
+
+/// Why a run stopped early.
+#[derive(Debug)]
+pub enum RunError {
+    Dem(DemError),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::Dem(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+/// What a finished run reports (written as `summary.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub case: String,
+    pub cfddem_version: &'static str,
+    /// Simulated time, s.
+    pub simulated_time: f64,
+    pub dem_steps: u64,
+    pub particles: usize,
+    pub threads: usize,
+    /// Wall time of the run loop, s.
+    pub wall_seconds: f64,
+    /// Particle steps per second of wall time.
+    pub particle_steps_per_second: f64,
+    pub neighbour_list_builds: u64,
+    pub final_kinetic_energy: f64,
+    /// Seconds per stage.
+    pub stages: Vec<(String, f64)>,
+    pub dem: Option<DemDerived>,
+    /// The error that stopped the run, if any.
+    pub error: Option<String>,
+}
+
+impl Simulation {
+    /// Build the parts the case names.
+    pub fn new(case: Case) -> Result<Simulation, CaseError> {
+        let dem = match &case.particles {
+            Some(p) => Some(Dem::from_case(p, &case.base_dir, case.simulation.seed)?),
+            None => None,
+        };
+        Ok(Simulation { case, dem, time: 0.0, timers: StageTimers::default(), series: Vec::new() })
+    }
+
+    /// Derived quantities of the DEM part.
+    pub fn dem_derived(&self) -> Option<DemDerived> {
+        match (&self.dem, &self.case.particles) {
+            (Some(d), Some(s)) => Some(d.derived(s)),
+            _ => None,
+        }
+    }
+
+    /// The time step of the outer loop, s.
+    pub fn dt(&self) -> f64 {
+        self.dem.as_ref().map(|d| d.dt).unwrap_or(1.0)
+    }
+
+    /// One step of every part.
+    pub fn step(&mut self) -> Result<(), RunError> {
+        if let Some(dem) = &mut self.dem {
+            dem.step().map_err(RunError::Dem)?;
+            self.time = dem.time;
+        }
+        Ok(())
+    }
+
+    fn sample(&mut self) {
+        if let Some(dem) = &self.dem {
+            self.series.push(SeriesRow {
+                time: self.time,
+                kinetic_energy: dem.particles.kinetic_energy(),
+                particles: dem.particles.len(),
+                contacts: dem.last.pair.contacts + dem.last.wall.contacts,
+                max_overlap: dem.last.pair.max_overlap_ratio.max(dem.last.wall.max_overlap_ratio),
+            });
+        }
+    }
+
+    /// Run to the case's duration, sampling the time series; `progress` is
+    /// called after every sample with the fraction done.
+    pub fn run(&mut self, mut progress: impl FnMut(&Simulation, f64)) -> (Summary, Result<(), RunError>) {
+        let duration = self.case.simulation.duration;
+        let dt = self.dt();
+        let n_steps = (duration / dt - 1e-9).ceil().max(0.0) as u64;
+        let interval = if self.case.output.series_interval > 0.0 { self.case.output.series_interval } else { duration / 100.0 };
+        let every = ((interval / dt).round() as u64).max(1);
+        let t0 = std::time::Instant::now();
+        self.sample();
+        let mut result = Ok(());
+        for s in 1..=n_steps {
+            if let Err(e) = self.step() {
+                result = Err(e);
+                break;
+            }
+            if s % every == 0 || s == n_steps {
+                self.sample();
+                progress(self, s as f64 / n_steps as f64);
+            }
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        (self.summary(wall), result)
+    }
+
+    /// The summary of the run so far.
+    pub fn summary(&self, wall_seconds: f64) -> Summary {
+        let mut timers = self.timers.clone();
+        let (steps, n, builds, ke) = match &self.dem {
+            Some(d) => {
+                timers.merge(&d.timers);
+                (d.steps, d.particles.len(), d.list.builds, d.particles.kinetic_energy())
+            }
+            None => (0, 0, 0, 0.0),
+        };
+        Summary {
+            case: self.case.simulation.name.clone(),
+            cfddem_version: env!("CARGO_PKG_VERSION"),
+            simulated_time: self.time,
+            dem_steps: steps,
+            particles: n,
+            threads: rayon::current_num_threads(),
+            wall_seconds,
+            particle_steps_per_second: if wall_seconds > 0.0 { steps as f64 * n as f64 / wall_seconds } else { 0.0 },
+            neighbour_list_builds: builds,
+            final_kinetic_energy: ke,
+            stages: timers.seconds().into_iter().map(|(a, b)| (a.to_string(), b)).collect(),
+            dem: self.dem_derived(),
+            error: None,
+        }
+    }
+}

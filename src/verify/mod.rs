@@ -1,0 +1,261 @@
+//! The runner of the verification tree.
+//!
+//! Every case is a folder `verification/<area>/<case>/` holding
+//! - `case.toml`: the scene (an ordinary cfddem case file, when the check runs one),
+//! - `expected.toml`: which check computes the quantities, the tier (`fast` or
+//!   `full`), and for each quantity its tolerance, kind, source and the reason
+//!   for the tolerance; an `expected` value where it is a fixed number (a
+//!   published or reference value), otherwise the check computes it
+//!   (an analytic solution of the model),
+//! - `README.md`: what the case shows.
+//!
+//! A check is a Rust function registered by name in [`registry`]. It returns
+//! [`Measured`] records; the runner joins them with `expected.toml` into
+//! [`Record`]s. A quantity listed in `expected.toml` that the check did not
+//! measure is a failure, and so is a measured quantity that is not listed.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+pub mod dem;
+pub mod registry;
+
+/// The kind of a tolerance; kinds are never mixed in one quantity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Kind {
+    /// The same code path: exact or about 1e-12.
+    Regression,
+    /// Observed order of accuracy against an exact solution.
+    Discretisation,
+    /// Model against a reference program, correlation or published number.
+    Reference,
+}
+
+/// How a tolerance is applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Compare {
+    /// `|value - expected| <= tolerance * |expected|`.
+    #[default]
+    Relative,
+    /// `|value - expected| <= tolerance`.
+    Absolute,
+    /// `value <= expected` (tolerance unused, must be 0): an upper bound.
+    Below,
+    /// `value >= expected` (tolerance unused, must be 0): a lower bound.
+    Above,
+}
+
+/// One quantity as a check measured it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Measured {
+    pub quantity: String,
+    pub value: f64,
+    /// The expected value when the check computes it (an analytic solution).
+    pub expected: Option<f64>,
+    /// Where a computed expected value comes from.
+    pub source: Option<String>,
+}
+
+impl Measured {
+    /// A measurement with an expected value computed by the check.
+    pub fn against(quantity: impl Into<String>, value: f64, expected: f64, source: impl Into<String>) -> Self {
+        Self { quantity: quantity.into(), value, expected: Some(expected), source: Some(source.into()) }
+    }
+    /// A measurement whose expected value is fixed in `expected.toml`.
+    pub fn value(quantity: impl Into<String>, value: f64) -> Self {
+        Self { quantity: quantity.into(), value, expected: None, source: None }
+    }
+}
+
+/// What a check returns: the measured quantities and optional plots/data files
+/// (paths under the output folder) for the report.
+#[derive(Debug, Default)]
+pub struct CheckOutput {
+    pub measured: Vec<Measured>,
+    pub artifacts: Vec<PathBuf>,
+}
+
+/// The context a check runs in.
+pub struct CheckContext<'a> {
+    /// The case folder.
+    pub dir: &'a Path,
+    /// Where the check may write plots and data.
+    pub out: &'a Path,
+    /// Run the full tier (longer, finer).
+    pub full: bool,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExpectedQuantity {
+    pub tolerance: f64,
+    pub kind: Kind,
+    #[serde(default)]
+    pub compare: Compare,
+    /// A fixed expected value; when absent the check computes it.
+    pub expected: Option<f64>,
+    /// Where the expected value comes from.
+    pub source: Option<String>,
+    /// Why the tolerance is what it is.
+    pub reason: String,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExpectedFile {
+    /// Name of the registered check function.
+    pub check: String,
+    /// `fast` (runs by default) or `full` (only with `--full`).
+    #[serde(default = "default_tier")]
+    pub tier: String,
+    /// What physics the case checks, one sentence.
+    pub physics: String,
+    pub quantities: BTreeMap<String, ExpectedQuantity>,
+}
+
+fn default_tier() -> String {
+    "fast".into()
+}
+
+/// One checked quantity, as printed and written to JSON.
+#[derive(Debug, Clone, Serialize)]
+pub struct Record {
+    pub case: String,
+    pub quantity: String,
+    pub value: f64,
+    pub expected: f64,
+    pub tolerance: f64,
+    pub compare: Compare,
+    pub kind: Kind,
+    pub source: String,
+    pub reason: String,
+    pub pass: bool,
+    /// Wall time of the whole case, s.
+    pub case_seconds: f64,
+}
+
+/// Apply a tolerance.
+pub fn passes(value: f64, expected: f64, tolerance: f64, compare: Compare) -> bool {
+    if !value.is_finite() || !expected.is_finite() {
+        return false;
+    }
+    match compare {
+        Compare::Relative => (value - expected).abs() <= tolerance * expected.abs(),
+        Compare::Absolute => (value - expected).abs() <= tolerance,
+        Compare::Below => value <= expected,
+        Compare::Above => value >= expected,
+    }
+}
+
+/// A case of the tree.
+#[derive(Debug, Clone)]
+pub struct CaseEntry {
+    /// `<area>/<case>`.
+    pub name: String,
+    pub dir: PathBuf,
+    pub expected: ExpectedFile,
+}
+
+/// The areas of the tree, in run order.
+pub const AREAS: [&str; 5] = ["dem", "gas", "coupling", "riser", "stability"];
+
+/// Find the cases under `root` (the `verification/` folder) that match
+/// `filter` (an area name, or a substring of `<area>/<case>`), for the tier.
+pub fn discover(root: &Path, filter: Option<&str>, full: bool) -> Result<Vec<CaseEntry>, String> {
+    let mut cases = Vec::new();
+    for area in AREAS {
+        let adir = root.join(area);
+        let Ok(rd) = std::fs::read_dir(&adir) else { continue };
+        let mut dirs: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.join("expected.toml").is_file()).collect();
+        dirs.sort();
+        for dir in dirs {
+            let cname = dir.file_name().unwrap().to_string_lossy().to_string();
+            let name = format!("{area}/{cname}");
+            if let Some(f) = filter {
+                if f != area && !name.contains(f) {
+                    continue;
+                }
+            }
+            let path = dir.join("expected.toml");
+            let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let expected: ExpectedFile = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+            if expected.tier != "fast" && expected.tier != "full" {
+                return Err(format!("{}: tier must be \"fast\" or \"full\", not {:?}", path.display(), expected.tier));
+            }
+            if expected.tier == "full" && !full {
+                continue;
+            }
+            cases.push(CaseEntry { name, dir, expected });
+        }
+    }
+    Ok(cases)
+}
+
+/// Run one case and join its measurements with the expectations.
+pub fn run_case(case: &CaseEntry, out: &Path, full: bool) -> Vec<Record> {
+    let t0 = std::time::Instant::now();
+    let case_out = out.join(case.name.replace('/', "__"));
+    let _ = std::fs::create_dir_all(&case_out);
+    let ctx = CheckContext { dir: &case.dir, out: &case_out, full };
+    let result = registry::run(&case.expected.check, &ctx);
+    let secs = t0.elapsed().as_secs_f64();
+    let mut records = Vec::new();
+    let fail = |quantity: &str, reason: String| Record {
+        case: case.name.clone(),
+        quantity: quantity.to_string(),
+        value: f64::NAN,
+        expected: f64::NAN,
+        tolerance: 0.0,
+        compare: Compare::Relative,
+        kind: Kind::Regression,
+        source: String::new(),
+        reason,
+        pass: false,
+        case_seconds: secs,
+    };
+    let output = match result {
+        Ok(o) => o,
+        Err(e) => {
+            records.push(fail("(case)", format!("check failed to run: {e}")));
+            return records;
+        }
+    };
+    let mut seen = std::collections::BTreeSet::new();
+    for m in &output.measured {
+        seen.insert(m.quantity.clone());
+        let Some(q) = case.expected.quantities.get(&m.quantity) else {
+            records.push(fail(&m.quantity, "measured but not listed in expected.toml".into()));
+            continue;
+        };
+        let (expected, source) = match (q.expected, m.expected) {
+            (Some(e), _) => (e, q.source.clone().unwrap_or_default()),
+            (None, Some(e)) => (e, q.source.clone().or(m.source.clone()).unwrap_or_default()),
+            (None, None) => {
+                records.push(fail(&m.quantity, "no expected value in expected.toml nor from the check".into()));
+                continue;
+            }
+        };
+        records.push(Record {
+            case: case.name.clone(),
+            quantity: m.quantity.clone(),
+            value: m.value,
+            expected,
+            tolerance: q.tolerance,
+            compare: q.compare,
+            kind: q.kind,
+            source,
+            reason: q.reason.clone(),
+            pass: passes(m.value, expected, q.tolerance, q.compare),
+            case_seconds: secs,
+        });
+    }
+    for name in case.expected.quantities.keys() {
+        if !seen.contains(name) {
+            records.push(fail(name, "listed in expected.toml but not measured".into()));
+        }
+    }
+    records
+}
