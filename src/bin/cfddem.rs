@@ -1,1 +1,264 @@
-fn main() {}
+//! The `cfddem` command line.
+
+use cfddem::case::Case;
+use cfddem::simulation::Simulation;
+use cfddem::verify;
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "cfddem", version, about = "CFD-DEM solver for dense gas-particle flows")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a case (without one: the built-in default case).
+    Run {
+        /// The case file (TOML), or the name of a built-in case.
+        case: Option<String>,
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Validate a case and print its derived quantities; exit 2 if invalid.
+    Check {
+        /// The case file (TOML), or the name of a built-in case.
+        case: String,
+    },
+    /// Run the verification tree and print a table.
+    Verify {
+        /// An area (dem, gas, coupling, riser, stability) or a substring of `<area>/<case>`.
+        filter: Option<String>,
+        /// Include the long cases.
+        #[arg(long)]
+        full: bool,
+        /// Write one JSON record per checked quantity.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Where checks write their plots and data.
+        #[arg(long, default_value = "out/verify")]
+        out: PathBuf,
+        /// The verification folder.
+        #[arg(long, default_value = "verification")]
+        root: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// List the built-in cases.
+    Cases,
+}
+
+/// Built-in cases: (name, one line, file text).
+const BUILTIN: &[(&str, &str, &str)] = &[(
+    "pour",
+    "default: 2,000 glass beads poured into the riser cross-section and settled (DEM only)",
+    include_str!("../../cases/pour.toml"),
+)];
+
+fn load_case(arg: &str) -> Result<Case, cfddem::case::CaseError> {
+    if let Some((_, _, text)) = BUILTIN.iter().find(|(n, _, _)| *n == arg) {
+        return Case::from_toml(text, Path::new("."));
+    }
+    Case::from_file(Path::new(arg))
+}
+
+fn set_threads(n: Option<usize>) {
+    if let Some(n) = n {
+        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build_global() {
+            eprintln!("warning: could not set {n} threads: {e}");
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run { case, out, threads, quiet } => {
+            set_threads(threads);
+            run(case.as_deref().unwrap_or("pour"), &out, quiet)
+        }
+        Command::Check { case } => match load_case(&case) {
+            Err(e) => {
+                eprintln!("invalid case {case}: {e}");
+                ExitCode::from(2)
+            }
+            Ok(c) => match Simulation::new(c) {
+                Err(e) => {
+                    eprintln!("invalid case {case}: {e}");
+                    ExitCode::from(2)
+                }
+                Ok(sim) => {
+                    println!("case {case} is valid");
+                    if let Some(d) = sim.dem_derived() {
+                        println!("particles:                     {}", d.particles);
+                        println!("contact time particle-particle: {:.4e} s", d.contact_time_pp);
+                        println!("contact time particle-wall:     {:.4e} s", d.contact_time_pw);
+                        println!("DEM dt / shortest contact time: {:.4} (DEM dt is {:.1} % of t_c)", d.dt_over_tc, 100.0 * d.dt_over_tc);
+                    }
+                    ExitCode::SUCCESS
+                }
+            },
+        },
+        Command::Verify { filter, full, json, out, root, threads } => {
+            set_threads(threads);
+            verify_cmd(&root, filter.as_deref(), full, json.as_deref(), &out)
+        }
+        Command::Cases => {
+            for (n, d, _) in BUILTIN {
+                println!("{n:<12} {d}");
+            }
+            ExitCode::SUCCESS
+        }
+    }
+}
+
+fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
+    let case = match load_case(case_arg) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("invalid case {case_arg}: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let final_particles = case.output.final_particles;
+    let mut sim = match Simulation::new(case) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("invalid case {case_arg}: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Err(e) = std::fs::create_dir_all(out) {
+        eprintln!("cannot create output folder {}: {e}", out.display());
+        return ExitCode::from(1);
+    }
+    if let Some(d) = sim.dem_derived() {
+        eprintln!(
+            "{} particles; DEM dt is {:.1} % of the contact time (t_c = {:.3e} s particle-particle, {:.3e} s particle-wall)",
+            d.particles,
+            100.0 * d.dt_over_tc,
+            d.contact_time_pp,
+            d.contact_time_pw
+        );
+    }
+    let t0 = std::time::Instant::now();
+    let mut last_print = 0.0;
+    let (mut summary, result) = sim.run(|s, frac| {
+        if quiet {
+            return;
+        }
+        let el = t0.elapsed().as_secs_f64();
+        if el - last_print >= 1.0 || frac >= 1.0 {
+            last_print = el;
+            let eta = if frac > 0.0 { el * (1.0 - frac) / frac } else { 0.0 };
+            let n = s.dem.as_ref().map(|d| d.particles.len()).unwrap_or(0);
+            eprintln!("t = {:.4e} s  {:5.1} %  {n} particles  elapsed {el:.1} s  ETA {eta:.1} s", s.time, 100.0 * frac);
+        }
+    });
+    if let Err(e) = &result {
+        summary.error = Some(e.to_string());
+    }
+    let mut ok = true;
+    let mut write = |name: &str, r: std::io::Result<()>| {
+        if let Err(e) = r {
+            eprintln!("cannot write {}: {e}", out.join(name).display());
+            ok = false;
+        }
+    };
+    write("summary.json", cfddem::output::write_json(&out.join("summary.json"), &summary));
+    write("series.csv", cfddem::output::write_csv(&out.join("series.csv"), &sim.series));
+    if final_particles {
+        if let Some(d) = &sim.dem {
+            let text = cfddem::dem::init::write_csv(&d.particles);
+            write("particles_final.csv", cfddem::output::write_atomic(&out.join("particles_final.csv"), text.as_bytes()));
+        }
+    }
+    let mut timers = sim.timers.clone();
+    if let Some(d) = &sim.dem {
+        timers.merge(&d.timers);
+    }
+    eprint!("{}", timers.table());
+    eprintln!(
+        "{} DEM steps, {:.3e} particle-steps/s, wall {:.2} s; outputs in {}",
+        summary.dem_steps,
+        summary.particle_steps_per_second,
+        summary.wall_seconds,
+        out.display()
+    );
+    match result {
+        Err(e) => {
+            eprintln!("run stopped: {e}");
+            ExitCode::from(1)
+        }
+        Ok(()) if ok => ExitCode::SUCCESS,
+        Ok(()) => ExitCode::from(1),
+    }
+}
+
+fn verify_cmd(root: &Path, filter: Option<&str>, full: bool, json: Option<&Path>, out: &Path) -> ExitCode {
+    let cases = match verify::discover(root, filter, full) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::from(2);
+        }
+    };
+    if cases.is_empty() {
+        eprintln!("no verification case matches {filter:?} under {}", root.display());
+        return ExitCode::from(2);
+    }
+    let mut all = Vec::new();
+    println!("{:<34} {:<28} {:>13} {:>13} {:>9} {:<14} result", "case", "quantity", "value", "expected", "tol", "kind");
+    for c in &cases {
+        let recs = verify::run_case(c, out, full);
+        for r in &recs {
+            println!(
+                "{:<34} {:<28} {:>13.6e} {:>13.6e} {:>9.2e} {:<14} {}",
+                r.case,
+                r.quantity,
+                r.value,
+                r.expected,
+                r.tolerance,
+                format!("{:?}", r.kind).to_lowercase(),
+                match (r.pass, &r.open) {
+                    (true, _) => "pass",
+                    (false, None) => "FAIL",
+                    (false, Some(_)) => "FAIL (open)",
+                }
+            );
+            if let (false, Some(why)) = (r.pass, &r.open) {
+                println!("    open: {why}");
+            }
+            if !r.pass && r.reason.starts_with("check failed") {
+                println!("    {}", r.reason);
+            }
+        }
+        all.extend(recs);
+    }
+    let failed = all.iter().filter(|r| r.fails_run()).count();
+    let open = all.iter().filter(|r| !r.pass && r.open.is_some()).count();
+    let passed = all.iter().filter(|r| r.pass).count();
+    println!("verify: {passed} passed, {failed} failed, {open} open");
+    if let Some(j) = json {
+        if let Err(e) = cfddem::output::write_json(j, &all) {
+            eprintln!("cannot write {}: {e}", j.display());
+            return ExitCode::from(1);
+        }
+    }
+    if failed > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    }
+}

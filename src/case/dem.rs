@@ -28,6 +28,10 @@ pub struct ParticlesSection {
     /// radius; beyond it the run stops with an error (runaway overlap).
     #[serde(default = "default_max_overlap")]
     pub max_overlap: f64,
+    /// How contacts are integrated in time: `windowed` (default) or
+    /// `classic` (LIGGGHTS's scheme); see `dem::integrate`.
+    #[serde(default)]
+    pub contact_integration: ContactIntegration,
     /// Particle–particle contact law.
     pub contact: ContactSpec,
     /// Particle–wall contact law (defaults to the particle–particle one).
@@ -54,6 +58,18 @@ fn default_max_overlap() -> f64 {
 }
 fn default_materials() -> Vec<MaterialSpec> {
     vec![MaterialSpec { name: "glass".into(), density: 2500.0 }]
+}
+
+/// The time integration of contacts.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactIntegration {
+    /// Predicted full-step velocity in the damping, impulse-window weighting
+    /// of contacts that start or end inside a step.
+    #[default]
+    Windowed,
+    /// Half-step velocity in the damping, no window (as LIGGGHTS 3.8).
+    Classic,
 }
 
 /// A particle material.

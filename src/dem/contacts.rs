@@ -3,6 +3,22 @@
 //!
 //! Dispatch on the contact law happens once per stage (`match` in
 //! [`super::Dem`]); the kernels here are generic over [`ContactLaw`].
+//!
+//! ## The impulse window (`windowed` contact integration)
+//! The force evaluated at step time `t_k` acts over the window
+//! `[t_k - dt/2, t_k + dt/2]`. Near the start or end of a contact the overlap
+//! changes sign inside that window. With the signed overlap `psi` at `t_k` and
+//! the normal approach rate `u`, the overlap over the window ranges over
+//! `[psi - |u| dt/2, psi + |u| dt/2] = [lo, hi]`. If `lo >= 0` the whole window
+//! is in contact and the law is evaluated at `psi`. If `hi <= 0` there is no
+//! contact. Otherwise the contact lasts the fraction `f = hi / (|u| dt)` of
+//! the window with mean overlap `hi / 2`: the law is evaluated there and its
+//! force scaled by `f` (the tangential spring grows by `v_t f dt`). For the
+//! linear law this is the exact window average of a linearly varying
+//! overlap, so the restitution loses its O(dt) dependence on where the
+//! contact starts relative to the step grid. Pairs that are a little apart
+//! at `t_k` (`psi < 0 < hi`) already feel the part of the contact that falls
+//! in their window.
 
 use super::neighbor::{PairList, B_SIDE};
 use super::particles::Particles;
@@ -23,8 +39,30 @@ pub struct ContactStats {
 
 const PAIR_CHUNK: usize = 2048;
 
+/// Fraction of the impulse window in contact and the overlap to evaluate the
+/// law at, for signed overlap `psi` (m) and approach rate `u` (m/s); `None`
+/// when out of contact. Without the window: in contact iff `psi > 0`.
+#[inline(always)]
+pub fn window(psi: f64, u: f64, dt: f64, windowed: bool) -> Option<(f64, f64)> {
+    if !windowed {
+        return if psi > 0.0 { Some((1.0, psi)) } else { None };
+    }
+    let half = 0.5 * u.abs() * dt;
+    let hi = psi + half;
+    if hi <= 0.0 {
+        None
+    } else if psi - half >= 0.0 {
+        Some((1.0, psi))
+    } else {
+        Some((hi / (2.0 * half), 0.5 * hi))
+    }
+}
+
 /// Compute every pair's force into the list (and update its spring).
-pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, dt: f64) -> ContactStats {
+///
+/// `reach` (m) bounds how far apart two particles may be and still touch
+/// inside the impulse window: twice the largest speed times `dt/2`.
+pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, dt: f64, windowed: bool, reach: f64) -> ContactStats {
     let (a, b) = (&list.a, &list.b);
     let stats: Vec<ContactStats> = list
         .force
@@ -43,17 +81,24 @@ pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, d
                 let rb = p.radius[ib];
                 let sum = ra + rb;
                 let dist2 = d.norm_squared();
-                if dist2 >= sum * sum {
+                let touch = sum + reach;
+                let contact = if dist2 >= touch * touch {
+                    None
+                } else {
+                    let dist = dist2.sqrt();
+                    let n = d / dist;
+                    let psi = sum - dist;
+                    let v_ab = p.vp[ia] - p.vp[ib] + (ra * p.wp[ia] + rb * p.wp[ib]).cross(&n);
+                    let u = v_ab.dot(&n);
+                    window(psi, u, dt, windowed).map(|(frac, delta)| (frac, delta, n, v_ab, u))
+                };
+                let Some((frac, delta, n, v_ab, u)) = contact else {
                     force[k] = Vec3::zeros();
                     arm[k] = Vec3::zeros();
                     hist[k] = Vec3::zeros();
                     continue;
-                }
-                let dist = dist2.sqrt();
-                let n = d / dist;
-                let delta = sum - dist;
-                let v_ab = p.v[ia] - p.v[ib] + (ra * p.w[ia] + rb * p.w[ib]).cross(&n);
-                let v_n = n * v_ab.dot(&n);
+                };
+                let v_n = n * u;
                 let input = ContactInput {
                     delta,
                     n,
@@ -61,11 +106,11 @@ pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, d
                     v_t: v_ab - v_n,
                     m_eff: 1.0 / (p.inv_mass[ia] + p.inv_mass[ib]),
                     r_eff: ra * rb / sum,
-                    dt,
+                    dt: dt * frac,
                 };
                 let out = law.force(&input, &mut hist[k]);
-                force[k] = out.force;
-                arm[k] = n.cross(&out.f_t);
+                force[k] = frac * out.force;
+                arm[k] = frac * n.cross(&out.f_t);
                 st.contacts += 1;
                 let ratio = delta / ra.min(rb);
                 if ratio > st.max_overlap_ratio {
@@ -114,12 +159,12 @@ pub fn gather(p: &mut Particles, list: &PairList) {
 
 /// Particle–wall forces, added to `f`, `t`. `hist` holds one spring per
 /// particle and wall (`i * walls.len() + w`).
-pub fn wall_forces<L: ContactLaw>(law: &L, p: &mut Particles, walls: &[Wall], hist: &mut [Vec3], dt: f64) -> ContactStats {
+pub fn wall_forces<L: ContactLaw>(law: &L, p: &mut Particles, walls: &[Wall], hist: &mut [Vec3], dt: f64, windowed: bool) -> ContactStats {
     let nw = walls.len();
     if nw == 0 {
         return ContactStats::default();
     }
-    let (x, v, w, radius, inv_mass, id) = (&p.x, &p.v, &p.w, &p.radius, &p.inv_mass, &p.id);
+    let (x, v, w, radius, inv_mass, id) = (&p.x, &p.vp, &p.wp, &p.radius, &p.inv_mass, &p.id);
     let stats: Vec<ContactStats> = p
         .f
         .par_chunks_mut(PAIR_CHUNK)
@@ -137,19 +182,20 @@ pub fn wall_forces<L: ContactLaw>(law: &L, p: &mut Particles, walls: &[Wall], hi
                 for (iw, wall) in walls.iter().enumerate() {
                     let h = &mut hc[k * nw + iw];
                     let r = radius[i];
-                    let dist = wall.distance(&x[i]);
-                    if dist >= r || !wall.covers(&x[i]) {
+                    let psi = r - wall.distance(&x[i]);
+                    let n = -wall.normal;
+                    let v_ab = v[i] + (r * w[i]).cross(&n);
+                    let u = v_ab.dot(&n);
+                    let contact = if wall.covers(&x[i]) { window(psi, u, dt, windowed) } else { None };
+                    let Some((frac, delta)) = contact else {
                         *h = Vec3::zeros();
                         continue;
-                    }
-                    let n = -wall.normal;
-                    let delta = r - dist;
-                    let v_ab = v[i] + (r * w[i]).cross(&n);
-                    let v_n = n * v_ab.dot(&n);
-                    let input = ContactInput { delta, n, v_n, v_t: v_ab - v_n, m_eff: 1.0 / inv_mass[i], r_eff: r, dt };
+                    };
+                    let v_n = n * u;
+                    let input = ContactInput { delta, n, v_n, v_t: v_ab - v_n, m_eff: 1.0 / inv_mass[i], r_eff: r, dt: dt * frac };
                     let out = law.force(&input, h);
-                    fc[k] += out.force;
-                    tc[k] += r * n.cross(&out.f_t);
+                    fc[k] += frac * out.force;
+                    tc[k] += frac * r * n.cross(&out.f_t);
                     st.contacts += 1;
                     let ratio = delta / r;
                     if ratio > st.max_overlap_ratio {

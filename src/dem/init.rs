@@ -81,7 +81,8 @@ pub fn build_particles(s: &ParticlesSection, base: &Path, seed: u64) -> Result<P
                 let (m, rho) = mat(material);
                 let r = 0.5 * diameter;
                 let room = 0.5 * (spacing - diameter) * jitter;
-                let n = [0, 1, 2].map(|d| (((max[d] - min[d] - diameter) / spacing).floor().max(-1.0) + 1.0) as usize);
+                // Sites keep `room` clear of the box faces, so jittered particles stay inside.
+                let n = [0, 1, 2].map(|d| (((max[d] - min[d] - diameter - 2.0 * room) / spacing).floor().max(-1.0) + 1.0) as usize);
                 let mut placed = 0usize;
                 'fill: for kz in 0..n[2] {
                     for ky in 0..n[1] {
@@ -90,9 +91,9 @@ pub fn build_particles(s: &ParticlesSection, base: &Path, seed: u64) -> Result<P
                                 break 'fill;
                             }
                             let mut x = Vec3::new(
-                                min[0] + r + kx as f64 * spacing,
-                                min[1] + r + ky as f64 * spacing,
-                                min[2] + r + kz as f64 * spacing,
+                                min[0] + r + room + kx as f64 * spacing,
+                                min[1] + r + room + ky as f64 * spacing,
+                                min[2] + r + room + kz as f64 * spacing,
                             );
                             for d in 0..3 {
                                 x[d] += rng.range(-room, room);

@@ -110,8 +110,10 @@ pub struct Dem {
     pub timers: StageTimers,
     /// Statistics of the last step.
     pub last: DemStepInfo,
-    /// Smallest skin length the list was built with, m.
+    /// Skin as a fraction of the largest diameter.
     skin_fraction: f64,
+    /// Impulse-window contact integration (see [`integrate`]).
+    pub windowed: bool,
 }
 
 /// Derived quantities a user wants to see before a run.
@@ -156,6 +158,7 @@ impl Dem {
             timers: StageTimers::default(),
             last: DemStepInfo::default(),
             skin_fraction: s.skin,
+            windowed: s.contact_integration == crate::case::ContactIntegration::Windowed,
         };
         dem.list.skin = s.skin * 2.0 * dem.particles.max_radius();
         init::check_initial_overlaps(&dem.particles, &dem.walls)?;
@@ -256,10 +259,23 @@ impl Dem {
         self.list.stale = true;
     }
 
+    /// Largest particle speed, m/s.
+    fn max_speed(&self) -> f64 {
+        use rayon::prelude::*;
+        self.particles.vp.par_iter().map(|v| v.norm()).reduce(|| 0.0, f64::max)
+    }
+
     /// All forces and torques of the current state.
     fn forces(&mut self) -> (ContactStats, ContactStats) {
+        let reach = if self.windowed { self.max_speed() * self.dt } else { 0.0 };
+        let windowed = self.windowed;
         let p = &mut self.particles;
         let g = self.gravity;
+        let dt = self.dt;
+        let pair = match &self.pair_law {
+            Law::Linear(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, reach),
+            Law::Hertz(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, reach),
+        };
         {
             use rayon::prelude::*;
             let (mass, im) = (&p.mass, &p.inv_mass);
@@ -272,15 +288,10 @@ impl Dem {
                 *t = Vec3::zeros();
             });
         }
-        let dt = self.dt;
-        let pair = match &self.pair_law {
-            Law::Linear(l) => contacts::pair_forces(l, p, &mut self.list, dt),
-            Law::Hertz(l) => contacts::pair_forces(l, p, &mut self.list, dt),
-        };
         contacts::gather(p, &self.list);
         let wall = match &self.wall_law {
-            Law::Linear(l) => contacts::wall_forces(l, p, &self.walls, &mut self.wall_hist, dt),
-            Law::Hertz(l) => contacts::wall_forces(l, p, &self.walls, &mut self.wall_hist, dt),
+            Law::Linear(l) => contacts::wall_forces(l, p, &self.walls, &mut self.wall_hist, dt, windowed),
+            Law::Hertz(l) => contacts::wall_forces(l, p, &self.walls, &mut self.wall_hist, dt, windowed),
         };
         (pair, wall)
     }
@@ -289,12 +300,15 @@ impl Dem {
     pub fn step(&mut self) -> Result<DemStepInfo, DemError> {
         let dt = self.dt;
         let mut timers = std::mem::take(&mut self.timers);
-        timers.time("integration", || integrate::kick_drift(&mut self.particles, dt));
+        let windowed = self.windowed;
+        timers.time("integration", || integrate::kick_drift(&mut self.particles, dt, windowed));
         let rebuilt = timers.time("neighbour", || {
             if self.sort_interval > 0 && self.steps > 0 && self.steps % self.sort_interval == 0 {
                 self.sort_particles();
             }
-            if self.list.needs_rebuild(&self.particles) {
+            // Keep a margin for contacts that start inside the impulse window.
+            let margin = if self.windowed { self.max_speed() * dt } else { 0.0 };
+            if self.list.needs_rebuild(&self.particles, margin) {
                 self.list.build(&self.particles);
                 true
             } else {

@@ -145,12 +145,14 @@ impl PairList {
         self.a.is_empty()
     }
 
-    /// Whether a particle has moved more than half the skin since the last build.
-    pub fn needs_rebuild(&self, p: &Particles) -> bool {
+    /// Whether a particle has moved more than half the skin, less `margin`
+    /// (m), since the last build.
+    pub fn needs_rebuild(&self, p: &Particles, margin: f64) -> bool {
         if self.stale || self.x_ref.len() != p.len() {
             return true;
         }
-        let half2 = 0.25 * self.skin * self.skin;
+        let half = (0.5 * self.skin - margin).max(0.0);
+        let half2 = half * half;
         p.x.par_iter().zip(self.x_ref.par_iter()).any(|(x, r)| (x - r).norm_squared() > half2)
     }
 

@@ -1,8 +1,528 @@
-//! DEM verification checks.
+//! DEM verification checks: binary collisions against the analytic solution
+//! of the linear law, oblique impacts against the model's own converged
+//! solution and the closed-form gross-sliding result, a bouncing ball, a
+//! settled packing, and thread/re-sort invariance.
 
 use super::registry::CheckFn;
+use super::{CheckContext, CheckOutput, Measured};
+use crate::case::{Case, ContactIntegration, ContactSpec, InitSpec, ParticleSpec};
+use crate::closures::contact::{LinearSpringDashpot, Vec3};
+use crate::dem::Dem;
+use std::f64::consts::PI;
+use std::fmt::Write as _;
 
 /// The DEM checks, by name.
 pub fn checks() -> Vec<(&'static str, CheckFn)> {
-    Vec::new()
+    vec![
+        ("dem_head_on", head_on),
+        ("dem_wall_normal", wall_normal),
+        ("dem_oblique", oblique),
+        ("dem_bounce", bounce),
+        ("dem_packing", packing),
+        ("dem_invariance", invariance),
+    ]
+}
+
+fn load(ctx: &CheckContext) -> Result<Case, String> {
+    Case::from_file(&ctx.dir.join("case.toml")).map_err(|e| e.to_string())
+}
+
+fn linear_params(s: &ContactSpec) -> Result<(f64, f64, f64, f64), String> {
+    match *s {
+        ContactSpec::LinearSpringDashpot { k_n, e_n, e_t, mu } => Ok((k_n, e_n, e_t, mu)),
+        _ => Err("this check needs the linear spring-dashpot law".into()),
+    }
+}
+
+/// Start phases per setting: the contact starts at these fractions of a step.
+const PHASES: usize = 8;
+
+/// Result of one two-body collision.
+#[derive(Debug, Clone, Copy)]
+pub struct Collision {
+    /// Normal restitution measured from the velocities before and after.
+    pub e: f64,
+    /// Contact duration from the interpolated gap crossings, s.
+    pub duration: f64,
+    /// Velocity and spin after the contact, body 0.
+    pub v_after: Vec3,
+    pub w_after: Vec3,
+}
+
+/// Run a prepared two-body (or body-wall) scene until the contact is over.
+/// `gap` returns the surface gap (m) and `vn` the approach speed along the normal.
+fn run_collision(dem: &mut Dem, gap: impl Fn(&Dem) -> f64, vn: impl Fn(&Dem) -> f64, t_c: f64) -> Result<Collision, String> {
+    let v0 = vn(dem);
+    let mut g_prev = gap(dem);
+    let mut t_prev = dem.time;
+    let (mut t_start, mut t_end) = (None, None);
+    let max_steps = ((20.0 * t_c + g_prev / v0.abs().max(1e-9)) / dem.dt) as u64 + 100;
+    for _ in 0..max_steps {
+        dem.step().map_err(|e| e.to_string())?;
+        let g = gap(dem);
+        if t_start.is_none() && g_prev > 0.0 && g <= 0.0 {
+            t_start = Some(t_prev + dem.dt * g_prev / (g_prev - g));
+        }
+        if t_start.is_some() && g_prev <= 0.0 && g > 0.0 {
+            t_end = Some(t_prev + dem.dt * (-g_prev) / (g - g_prev));
+        }
+        g_prev = g;
+        t_prev = dem.time;
+        // Two more steps after separation: the window may still act.
+        if t_end.is_some() && g > 0.0 && dem.time > t_end.unwrap() + 2.0 * dem.dt {
+            break;
+        }
+    }
+    let (Some(a), Some(b)) = (t_start, t_end) else {
+        return Err("the contact did not start and end within the run".into());
+    };
+    let p = &dem.particles;
+    Ok(Collision { e: -vn(dem) / v0, duration: b - a, v_after: p.v[0], w_after: p.w[0] })
+}
+
+fn mass(d: f64, rho: f64) -> f64 {
+    rho * PI * d.powi(3) / 6.0
+}
+
+/// Two equal particles head-on (or one particle against the floor `z = 0`),
+/// restitution `e_n`, step `dt`, starting with surface gap `gap0`.
+pub fn binary_collision(base: &Case, wall: bool, e_n: f64, dt: f64, gap0: f64, speed: f64, integration: ContactIntegration) -> Result<(Collision, f64), String> {
+    let mut case = base.clone();
+    let s = case.particles.as_mut().ok_or("the case has no [particles]")?;
+    let d = match s.init.first() {
+        Some(InitSpec::List { particles, .. }) if !particles.is_empty() => particles[0].d,
+        _ => return Err("the case must list its particle(s) under particles.init".into()),
+    };
+    let rho = s.materials[0].density;
+    let r = 0.5 * d;
+    s.dt = dt;
+    s.contact_integration = integration;
+    let spec = if wall { s.wall_contact.get_or_insert(s.contact) } else { &mut s.contact };
+    let (k_n, _, e_t, mu) = linear_params(spec)?;
+    *spec = ContactSpec::LinearSpringDashpot { k_n, e_n, e_t, mu };
+    let m = mass(d, rho);
+    let law = LinearSpringDashpot::new(k_n, e_n, e_t, mu);
+    use crate::closures::contact::ContactLaw;
+    let t_c = law.contact_time(if wall { m } else { 0.5 * m }, 0.0, 0.0);
+    let list = if wall {
+        vec![ParticleSpec { x: [0.0, 0.0, r + gap0], v: [0.0, 0.0, -speed], w: [0.0; 3], d }]
+    } else {
+        vec![
+            ParticleSpec { x: [-(r + 0.5 * gap0), 0.0, 0.0], v: [0.5 * speed, 0.0, 0.0], w: [0.0; 3], d },
+            ParticleSpec { x: [r + 0.5 * gap0, 0.0, 0.0], v: [-0.5 * speed, 0.0, 0.0], w: [0.0; 3], d },
+        ]
+    };
+    s.init = vec![InitSpec::List { material: s.materials[0].name.clone(), frozen: false, particles: list }];
+    if wall {
+        s.walls = vec![crate::case::WallSpec::Plane { point: [0.0; 3], normal: [0.0, 0.0, 1.0], extent_min: None, extent_max: None }];
+    } else {
+        s.walls.clear();
+    }
+    s.gravity = [0.0; 3];
+    let mut dem = Dem::from_case(s, &case.base_dir, 1).map_err(|e| e.to_string())?;
+    let c = if wall {
+        run_collision(&mut dem, |d| d.particles.x[0].z - d.particles.radius[0], |d| -d.particles.v[0].z, t_c)?
+    } else {
+        run_collision(
+            &mut dem,
+            |d| (d.particles.x[1] - d.particles.x[0]).norm() - d.particles.radius[0] - d.particles.radius[1],
+            |d| d.particles.v[0].x - d.particles.v[1].x,
+            t_c,
+        )?
+    };
+    Ok((c, t_c))
+}
+
+fn tag(e: f64, frac: f64) -> String {
+    format!("e={e},dt=tc/{}", (1.0 / frac).round())
+}
+
+fn collision_check(ctx: &CheckContext, wall: bool) -> Result<CheckOutput, String> {
+    let base = load(ctx)?;
+    let mut out = CheckOutput::default();
+    let mut csv = String::from("e_n,dt_over_tc,phase,e_measured,duration_s,t_c_s\n");
+    for e in [0.5, 0.86, 0.96] {
+        for frac in [0.1, 0.02] {
+            let mut worst_e: f64 = e;
+            let mut worst_t: Option<(f64, f64)> = None;
+            for k in 0..PHASES {
+                // t_c of this setting first, to choose dt.
+                let (_, t_c) = binary_collision(&base, wall, e, 1e-7, 1e-6, 1.0, ContactIntegration::Windowed)?;
+                let dt = frac * t_c;
+                let gap0 = 2e-6 + (k as f64 / PHASES as f64) * 1.0 * dt;
+                let (c, t_c) = binary_collision(&base, wall, e, dt, gap0, 1.0, ContactIntegration::Windowed)?;
+                let _ = writeln!(csv, "{e},{frac},{},{},{},{}", k as f64 / PHASES as f64, c.e, c.duration, t_c);
+                if (c.e - e).abs() > (worst_e - e).abs() {
+                    worst_e = c.e;
+                }
+                if worst_t.is_none_or(|(d, tc)| (c.duration - t_c).abs() / t_c > (d - tc).abs() / tc) {
+                    worst_t = Some((c.duration, t_c));
+                }
+            }
+            out.measured.push(Measured::against(format!("restitution[{}]", tag(e, frac)), worst_e, e, "input e_n (the linear law's exact restitution); worst of 8 start phases"));
+            let (d, tc) = worst_t.unwrap();
+            out.measured.push(Measured::against(
+                format!("contact_time[{}]", tag(e, frac)),
+                d,
+                tc,
+                "analytic t_c = sqrt(m_ab (pi^2 + ln^2 e_n) / k_n); worst of 8 start phases",
+            ));
+        }
+    }
+    let path = ctx.out.join("collisions.csv");
+    crate::output::write_atomic(&path, csv.as_bytes()).map_err(|e| e.to_string())?;
+    out.artifacts.push(path);
+    Ok(out)
+}
+
+fn head_on(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    collision_check(ctx, false)
+}
+
+fn wall_normal(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    collision_check(ctx, true)
+}
+
+/// The model's oblique wall impact integrated independently of the DEM code:
+/// closed-form normal motion is not used; both directions are stepped with a
+/// tiny step (t_c / 20000) by symplectic Euler, which converges to the exact
+/// solution of the model. Returns (v_t, v_n, omega_y) after the contact.
+pub fn oblique_reference(law: &LinearSpringDashpot, m: f64, r: f64, vt0: f64, vn0: f64) -> (f64, f64, f64) {
+    use crate::closures::contact::ContactLaw;
+    let t_c = law.contact_time(m, 0.0, 0.0);
+    let h = t_c / 20000.0;
+    let inertia = 0.4 * m * r * r;
+    let (eta_n, eta_t) = (law.eta_n(m), law.eta_t(m));
+    // delta: overlap, positive into the wall; starts at 0 with rate vn0.
+    let (mut delta, mut ddot) = (0.0f64, vn0);
+    let (mut vx, mut wy, mut st) = (vt0, 0.0f64, 0.0f64);
+    let mut t = 0.0;
+    loop {
+        let f_n = law.k_n * delta + eta_n * ddot; // repulsive magnitude along +z
+        let vc = vx - r * wy; // contact-point slip velocity along x
+        st += vc * h;
+        let trial = -law.k_t * st - eta_t * vc;
+        let limit = law.mu * f_n.abs();
+        let f_t = if trial.abs() > limit {
+            let f = limit * trial.signum();
+            st = -f / law.k_t;
+            f
+        } else {
+            trial
+        };
+        ddot -= f_n / m * h;
+        delta += ddot * h;
+        vx += f_t / m * h;
+        wy += -r * f_t / inertia * h;
+        t += h;
+        if delta <= 0.0 && t > 0.1 * t_c {
+            break;
+        }
+    }
+    (vx, -ddot, wy)
+}
+
+/// Gross sliding throughout (closed form): the friction impulse is
+/// `mu * m * J`, with `J = integral |d^2 delta/dt^2| dt` of the damped
+/// oscillator, `J = vn0 (1 - e) - 2 min(d delta/dt)`. Returns (v_t, omega_y)
+/// and whether gross sliding holds (`v_t0 > 3.5 mu J`).
+pub fn gross_sliding(law: &LinearSpringDashpot, m: f64, r: f64, vt0: f64, vn0: f64, e: f64) -> (f64, f64, bool) {
+    let eta = law.eta_n(m);
+    let a = eta / (2.0 * m);
+    let wd = (law.k_n / m - a * a).sqrt();
+    let rate = |t: f64| vn0 * (-a * t).exp() * ((wd * t).cos() - a / wd * (wd * t).sin());
+    // Minimum of the overlap rate on (0, t_c]: golden-section search.
+    let (mut lo, mut hi) = (0.0, PI / wd);
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    for _ in 0..200 {
+        let c = hi - g * (hi - lo);
+        let d = lo + g * (hi - lo);
+        if rate(c) < rate(d) {
+            hi = d;
+        } else {
+            lo = c;
+        }
+    }
+    let min_rate = rate(0.5 * (lo + hi)).min(-e * vn0);
+    let j = vn0 * (1.0 - e) - 2.0 * min_rate;
+    let dv = law.mu * j;
+    (vt0 - dv, 2.5 * dv / r, vt0 > 3.5 * dv)
+}
+
+fn oblique(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let base = load(ctx)?;
+    let s = base.particles.as_ref().ok_or("no [particles]")?;
+    let (k_n, e, e_t, mu) = linear_params(s.wall_contact.as_ref().unwrap_or(&s.contact))?;
+    let d = match s.init.first() {
+        Some(InitSpec::List { particles, .. }) if !particles.is_empty() => particles[0].d,
+        _ => return Err("the case must list its particle under particles.init".into()),
+    };
+    let r = 0.5 * d;
+    let m = mass(d, s.materials[0].density);
+    let law = LinearSpringDashpot::new(k_n, e, e_t, mu);
+    use crate::closures::contact::ContactLaw;
+    let t_c = law.contact_time(m, 0.0, 0.0);
+    let speed = 1.0;
+    // The stick-slip switch makes the tangential rebound first order in dt:
+    // the comparison runs at t_c/200 and the order is measured from t_c/50,
+    // t_c/100 and t_c/200 at 5 degrees, where sticking and slipping alternate.
+    let steps_per_tc = 200.0;
+    let mut out = CheckOutput::default();
+    let mut csv = String::from("theta_deg,vt_before,vn_before,vt_after,vn_after,omega_after,vt_ref,vn_ref,omega_ref,vt_sliding,omega_sliding,gross_sliding\n");
+    let (mut err_vt, mut err_w, mut err_vn, mut err_slide): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
+    for theta_deg in (5..=85).step_by(5) {
+        let th = (theta_deg as f64).to_radians();
+        let (vt0, vn0) = (speed * th.sin(), speed * th.cos());
+        let mut case = base.clone();
+        let sp = case.particles.as_mut().unwrap();
+        sp.dt = t_c / steps_per_tc;
+        sp.gravity = [0.0; 3];
+        sp.init = vec![InitSpec::List {
+            material: sp.materials[0].name.clone(),
+            frozen: false,
+            particles: vec![ParticleSpec { x: [0.0, 0.0, r + 3e-6], v: [vt0, 0.0, -vn0], w: [0.0; 3], d }],
+        }];
+        sp.walls = vec![crate::case::WallSpec::Plane { point: [0.0; 3], normal: [0.0, 0.0, 1.0], extent_min: None, extent_max: None }];
+        let mut dem = Dem::from_case(sp, &case.base_dir, 1).map_err(|e| e.to_string())?;
+        let c = run_collision(&mut dem, |d| d.particles.x[0].z - d.particles.radius[0], |d| -d.particles.v[0].z, t_c)?;
+        let (vt_ref, vn_ref, w_ref) = oblique_reference(&law, m, r, vt0, vn0);
+        let (vt_sl, w_sl, sliding) = gross_sliding(&law, m, r, vt0, vn0, e);
+        let (vt1, vn1, w1) = (c.v_after.x, c.v_after.z, c.w_after.y);
+        err_vt = err_vt.max((vt1 - vt_ref).abs() / speed);
+        err_vn = err_vn.max((vn1 - vn_ref).abs() / speed);
+        err_w = err_w.max((w1 - w_ref).abs() * r / speed);
+        if sliding {
+            err_slide = err_slide.max((vt1 - vt_sl).abs() / speed).max((w1 - w_sl).abs() * r / speed);
+        }
+        let _ = writeln!(csv, "{theta_deg},{vt0},{},{vt1},{vn1},{w1},{vt_ref},{vn_ref},{w_ref},{vt_sl},{w_sl},{sliding}", -vn0);
+    }
+    let path = ctx.out.join("oblique.csv");
+    crate::output::write_atomic(&path, csv.as_bytes()).map_err(|e| e.to_string())?;
+    out.artifacts.push(path);
+    let src = "converged solution of the same model (symplectic Euler, t_c/20000)";
+    out.measured.push(Measured::against("max_error_vt_over_v0", err_vt, 0.0, src));
+    out.measured.push(Measured::against("max_error_vn_over_v0", err_vn, 0.0, src));
+    out.measured.push(Measured::against("max_error_omegaR_over_v0", err_w, 0.0, src));
+    out.measured.push(Measured::against("max_error_vs_gross_sliding_over_v0", err_slide, 0.0, "closed-form gross-sliding rebound (angles where it holds)"));
+    let th: f64 = 5f64.to_radians();
+    let (vt0, vn0) = (speed * th.sin(), speed * th.cos());
+    let (_, _, w_ref) = oblique_reference(&law, m, r, vt0, vn0);
+    let mut errs = Vec::new();
+    for n in [50.0, 100.0, 200.0] {
+        let mut case = base.clone();
+        let sp = case.particles.as_mut().unwrap();
+        sp.dt = t_c / n;
+        sp.gravity = [0.0; 3];
+        sp.init = vec![InitSpec::List {
+            material: sp.materials[0].name.clone(),
+            frozen: false,
+            particles: vec![ParticleSpec { x: [0.0, 0.0, r + 3e-6], v: [vt0, 0.0, -vn0], w: [0.0; 3], d }],
+        }];
+        sp.walls = vec![crate::case::WallSpec::Plane { point: [0.0; 3], normal: [0.0, 0.0, 1.0], extent_min: None, extent_max: None }];
+        let mut dem = Dem::from_case(sp, &case.base_dir, 1).map_err(|e| e.to_string())?;
+        let c = run_collision(&mut dem, |d| d.particles.x[0].z - d.particles.radius[0], |d| -d.particles.v[0].z, t_c)?;
+        errs.push((c.w_after.y - w_ref).abs());
+    }
+    out.measured.push(Measured::against("spin_error_order_5deg", (errs[0] / errs[2]).log2() / 2.0, 1.0, "first order expected from the stick-slip switch"));
+    Ok(out)
+}
+
+fn bounce(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let base = load(ctx)?;
+    let s = base.particles.as_ref().ok_or("no [particles]")?;
+    let (k_n, e, _, _) = linear_params(s.wall_contact.as_ref().unwrap_or(&s.contact))?;
+    let (h0, d) = match s.init.first() {
+        Some(InitSpec::List { particles, .. }) if !particles.is_empty() => (particles[0].x[2], particles[0].d),
+        _ => return Err("the case must list its particle under particles.init".into()),
+    };
+    let r = 0.5 * d;
+    let g = -s.gravity[2];
+    let m = mass(d, s.materials[0].density);
+    let mut dem = Dem::from_case(s, &base.base_dir, 1).map_err(|e| e.to_string())?;
+    let mut out = CheckOutput::default();
+    let mut peaks = Vec::new();
+    let mut in_flight_energy: Vec<f64> = Vec::new();
+    let energy = |d: &Dem| m * g * d.particles.x[0].z + 0.5 * m * d.particles.v[0].norm_squared();
+    let mut was_contact = false;
+    let mut first_flight = true;
+    let mut recorded = true;
+    let max_steps = (10.0 * (2.0 * h0 / g).sqrt() / dem.dt) as u64;
+    let mut csv = String::from("t,z,vz\n");
+    for step in 0..max_steps {
+        dem.step().map_err(|e| e.to_string())?;
+        let z = dem.particles.x[0].z;
+        let vz = dem.particles.v[0].z;
+        if step % 50 == 0 {
+            let _ = writeln!(csv, "{},{z},{vz}", dem.time);
+        }
+        let contact = dem.last.wall.contacts > 0;
+        if contact {
+            first_flight = false;
+            recorded = false;
+        } else if first_flight {
+            in_flight_energy.push(energy(&dem));
+        } else if !recorded && !was_contact && vz > 0.0 {
+            // Ballistic flight: the apex follows exactly from the current state.
+            peaks.push(z + vz * vz / (2.0 * g));
+            recorded = true;
+            if peaks.len() == 5 {
+                break;
+            }
+        }
+        was_contact = contact;
+    }
+    let path = ctx.out.join("bounce.csv");
+    crate::output::write_atomic(&path, csv.as_bytes()).map_err(|e| e.to_string())?;
+    out.artifacts.push(path);
+    if peaks.len() < 5 {
+        return Err(format!("only {} bounces seen", peaks.len()));
+    }
+    for (k, h) in peaks.iter().enumerate() {
+        let kk = (k + 1) as i32;
+        let expect = (h0 - r) * e.powi(2 * kk) + r;
+        out.measured.push(Measured::against(format!("peak_height_{}", k + 1), *h, expect, "h_k = (h_0 - R) e^(2k) + R"));
+    }
+    let e0 = in_flight_energy[0];
+    let drift = in_flight_energy.iter().map(|x| (x - e0).abs()).fold(0.0, f64::max) / e0;
+    out.measured.push(Measured::against("free_flight_energy_drift", drift, 0.0, "exact conservation in ballistic flight"));
+    // Observed order of the restitution error of a single bounce-free impact.
+    let mut errs = Vec::new();
+    for frac in [0.1, 0.05, 0.025] {
+        let mut worst: f64 = 0.0;
+        for k in 0..PHASES {
+            let (_, t_c) = binary_collision(&base, true, e, 1e-7, 1e-6, 1.0, ContactIntegration::Windowed)?;
+            let dt = frac * t_c;
+            let (c, _) = binary_collision(&base, true, e, dt, 2e-6 + k as f64 / PHASES as f64 * dt, 1.0, ContactIntegration::Windowed)?;
+            worst = worst.max((c.e - e).abs());
+        }
+        errs.push(worst);
+    }
+    let _ = k_n;
+    let order = (errs[0] / errs[2]).log2() / 2.0;
+    out.measured.push(Measured::against("restitution_error_order", order, 2.0, "second-order integration (windowed contacts)"));
+    Ok(out)
+}
+
+/// Bed statistics of a settled packing: (solid fraction in the middle half
+/// of the bed, bed height = 99th percentile of centre heights + R).
+pub fn bed_stats(dem: &Dem, area: f64) -> (f64, f64) {
+    let p = &dem.particles;
+    let mut z: Vec<f64> = p.x.iter().map(|x| x.z).collect();
+    z.sort_by(|a, b| a.total_cmp(b));
+    let r = p.max_radius();
+    let h = z[((0.99 * (z.len() - 1) as f64).round()) as usize] + r;
+    let (lo, hi) = (0.25 * h, 0.75 * h);
+    let vol: f64 = (0..p.len()).filter(|&i| p.x[i].z >= lo && p.x[i].z < hi).map(|i| 4.0 / 3.0 * PI * p.radius[i].powi(3)).sum();
+    (vol / (area * (hi - lo)), h)
+}
+
+fn run_dem(case: &Case) -> Result<Dem, String> {
+    let s = case.particles.as_ref().ok_or("no [particles]")?;
+    let mut dem = Dem::from_case(s, &case.base_dir, case.simulation.seed).map_err(|e| e.to_string())?;
+    let n = (case.simulation.duration / dem.dt).round() as u64;
+    for _ in 0..n {
+        dem.step().map_err(|e| e.to_string())?;
+    }
+    Ok(dem)
+}
+
+fn packing(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let case = load(ctx)?;
+    let dem = run_dem(&case)?;
+    let s = case.particles.as_ref().unwrap();
+    let (lo, hi) = match s.walls.first() {
+        Some(crate::case::WallSpec::Box { min, max }) => (*min, *max),
+        _ => return Err("the packing case needs a box wall first".into()),
+    };
+    let area = (hi[0] - lo[0]) * (hi[1] - lo[1]);
+    let (phi, h) = bed_stats(&dem, area);
+    let ke = dem.particles.kinetic_energy();
+    let mut out = CheckOutput::default();
+    out.measured.push(Measured::value("solid_fraction", phi));
+    out.measured.push(Measured::value("bed_height", h));
+    out.measured.push(Measured::value("kinetic_energy", ke));
+    let path = ctx.out.join("packing_final.csv");
+    crate::output::write_atomic(&path, crate::dem::init::write_csv(&dem.particles).as_bytes()).map_err(|e| e.to_string())?;
+    out.artifacts.push(path);
+    Ok(out)
+}
+
+/// Largest difference of positions and velocities between two runs, by id.
+fn max_state_difference(a: &Dem, b: &Dem) -> f64 {
+    let (pa, pb) = (&a.particles, &b.particles);
+    if pa.len() != pb.len() {
+        return f64::INFINITY;
+    }
+    let mut ia: Vec<usize> = (0..pa.len()).collect();
+    let mut ib = ia.clone();
+    ia.sort_by_key(|&i| pa.id[i]);
+    ib.sort_by_key(|&i| pb.id[i]);
+    let mut m: f64 = 0.0;
+    for (&i, &j) in ia.iter().zip(&ib) {
+        if pa.id[i] != pb.id[j] {
+            return f64::INFINITY;
+        }
+        m = m.max((pa.x[i] - pb.x[j]).amax()).max((pa.v[i] - pb.v[j]).amax()).max((pa.w[i] - pb.w[j]).amax());
+    }
+    m
+}
+
+fn invariance(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let case = load(ctx)?;
+    let in_pool = |threads: usize, case: &Case| -> Result<Dem, String> {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
+        pool.install(|| run_dem(case))
+    };
+    let one = in_pool(1, &case)?;
+    let two = in_pool(2, &case)?;
+    let mut resorted = case.clone();
+    {
+        let s = resorted.particles.as_mut().unwrap();
+        s.sort_interval = 37;
+        s.skin *= 1.7;
+    }
+    let other = in_pool(2, &resorted)?;
+    let mut out = CheckOutput::default();
+    out.measured.push(Measured::against("max_difference_1_vs_2_threads", max_state_difference(&one, &two), 0.0, "bit-identical by construction"));
+    out.measured.push(Measured::against(
+        "max_difference_resort_and_skin",
+        max_state_difference(&two, &other),
+        0.0,
+        "bit-identical by construction (sums in partner-id order)",
+    ));
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The DEM oblique impact converges to the reference as dt shrinks.
+    #[test]
+    fn oblique_converges_to_reference() {
+        let law = LinearSpringDashpot::new(1600.0, 0.86, 0.33, 0.15);
+        let d = 0.85e-3;
+        let m = mass(d, 2500.0);
+        let r = 0.5 * d;
+        use crate::closures::contact::ContactLaw;
+        let t_c = law.contact_time(m, 0.0, 0.0);
+        let th: f64 = 5f64.to_radians();
+        let (vt0, vn0) = (th.sin(), th.cos());
+        let (vt_ref, _, w_ref) = oblique_reference(&law, m, r, vt0, vn0);
+        let text = format!(
+            "[simulation]\nduration = 1e-3\n[particles]\ndt = 1e-6\ncontact = {{ model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.86, e_t = 0.33, mu = 0.15 }}\n[[particles.walls]]\nkind = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n[[particles.init]]\nkind = \"list\"\nparticles = [ {{ x = [0.0, 0.0, {}], v = [{vt0}, 0.0, {}], d = {d} }} ]\n",
+            r + 3e-6,
+            -vn0
+        );
+        let mut errs = Vec::new();
+        for n in [50.0, 200.0, 800.0] {
+            let mut case = Case::from_toml(&text, std::path::Path::new(".")).unwrap();
+            case.particles.as_mut().unwrap().dt = t_c / n;
+            let mut dem = Dem::from_case(case.particles.as_ref().unwrap(), std::path::Path::new("."), 1).unwrap();
+            let c = run_collision(&mut dem, |d| d.particles.x[0].z - d.particles.radius[0], |d| -d.particles.v[0].z, t_c).unwrap();
+            errs.push(((c.v_after.x - vt_ref).abs(), (c.w_after.y - w_ref).abs() * r));
+        }
+        eprintln!("{errs:?}");
+        assert!(errs[2].0 < 0.2 * errs[0].0 && errs[2].1 < 0.2 * errs[0].1, "{errs:?}");
+    }
 }

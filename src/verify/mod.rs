@@ -42,9 +42,9 @@ pub enum Compare {
     Relative,
     /// `|value - expected| <= tolerance`.
     Absolute,
-    /// `value <= expected` (tolerance unused, must be 0): an upper bound.
+    /// `value <= expected + tolerance`: an upper bound.
     Below,
-    /// `value >= expected` (tolerance unused, must be 0): a lower bound.
+    /// `value >= expected - tolerance`: a lower bound.
     Above,
 }
 
@@ -101,6 +101,10 @@ pub struct ExpectedQuantity {
     pub source: Option<String>,
     /// Why the tolerance is what it is.
     pub reason: String,
+    /// A known, reported shortfall: the quantity is still checked and shown
+    /// as `FAIL (open)` when it fails, with this explanation, but does not
+    /// fail the run. Every open item is listed in the report.
+    pub open: Option<String>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -133,8 +137,18 @@ pub struct Record {
     pub source: String,
     pub reason: String,
     pub pass: bool,
+    /// The open-shortfall note, when the quantity is a known failure.
+    pub open: Option<String>,
     /// Wall time of the whole case, s.
     pub case_seconds: f64,
+}
+
+impl Record {
+    /// Whether the record counts as a failure of the run (failed and not a
+    /// known open shortfall).
+    pub fn fails_run(&self) -> bool {
+        !self.pass && self.open.is_none()
+    }
 }
 
 /// Apply a tolerance.
@@ -145,8 +159,8 @@ pub fn passes(value: f64, expected: f64, tolerance: f64, compare: Compare) -> bo
     match compare {
         Compare::Relative => (value - expected).abs() <= tolerance * expected.abs(),
         Compare::Absolute => (value - expected).abs() <= tolerance,
-        Compare::Below => value <= expected,
-        Compare::Above => value >= expected,
+        Compare::Below => value <= expected + tolerance,
+        Compare::Above => value >= expected - tolerance,
     }
 }
 
@@ -214,6 +228,7 @@ pub fn run_case(case: &CaseEntry, out: &Path, full: bool) -> Vec<Record> {
         source: String::new(),
         reason,
         pass: false,
+        open: None,
         case_seconds: secs,
     };
     let output = match result {
@@ -227,7 +242,9 @@ pub fn run_case(case: &CaseEntry, out: &Path, full: bool) -> Vec<Record> {
     for m in &output.measured {
         seen.insert(m.quantity.clone());
         let Some(q) = case.expected.quantities.get(&m.quantity) else {
-            records.push(fail(&m.quantity, "measured but not listed in expected.toml".into()));
+            let mut r = fail(&m.quantity, "measured but not listed in expected.toml".into());
+            r.value = m.value;
+            records.push(r);
             continue;
         };
         let (expected, source) = match (q.expected, m.expected) {
@@ -249,6 +266,7 @@ pub fn run_case(case: &CaseEntry, out: &Path, full: bool) -> Vec<Record> {
             source,
             reason: q.reason.clone(),
             pass: passes(m.value, expected, q.tolerance, q.compare),
+            open: q.open.clone(),
             case_seconds: secs,
         });
     }

@@ -29,8 +29,8 @@ def box_of(datafile):
     return lo_hi
 
 
-def liggghts(datafile, steps, thermo, final, nprocz):
-    b = box_of(datafile)
+def liggghts(datafile, steps, thermo, final, nprocz, boxfile=None):
+    b = box_of(boxfile or datafile)
     walls = ""
     for ax in "xyz":
         lo, hi = b[ax]
@@ -69,8 +69,8 @@ run {steps}
     return s
 
 
-def lammps(datafile, steps, thermo, final, nprocz):
-    b = box_of(datafile)
+def lammps(datafile, steps, thermo, final, nprocz, boxfile=None):
+    b = box_of(boxfile or datafile)
     walls = ""
     for ax in "xyz":
         lo, hi = b[ax]

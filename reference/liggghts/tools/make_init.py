@@ -24,6 +24,7 @@ usage:
   make_init.py lattice --n 20000 --out PREFIX [--seed 12345]
   make_init.py random --n 20000 --phi 0.03 --out PREFIX [--seed 4242] [--vz0 5]
   make_init.py stack --csv bed.csv --copies 4 --out PREFIX
+  make_init.py csv --csv bed.csv --out PREFIX [--zero-velocity]
 writes PREFIX.data and PREFIX.csv and prints the box to stdout (and PREFIX.json).
 """
 import argparse
@@ -123,6 +124,14 @@ def stack(csvfile, copies, gap_d=0.2):
     return pts, vel, (LX, LY, lz), dict(source=os.path.basename(csvfile), copies=copies, shift=shift)
 
 
+def from_csv(csvfile, zero_velocity):
+    rows = read_csv(csvfile)
+    pts = [r[0:3] for r in rows]
+    vel = [([0.0] * 6 if zero_velocity else r[3:9]) for r in rows]
+    lz = max(p[2] for p in pts) + P.R + 2.0 * P.D
+    return pts, vel, (LX, LY, lz), dict(source=os.path.basename(csvfile), zero_velocity=zero_velocity)
+
+
 def read_csv(path):
     out = []
     with open(path) as f:
@@ -162,13 +171,14 @@ def write(prefix, pts, vel, box, info):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("mode", choices=["lattice", "random", "stack"])
+    ap.add_argument("mode", choices=["lattice", "random", "stack", "csv"])
     ap.add_argument("--n", type=int, default=20000)
     ap.add_argument("--phi", type=float, default=0.03)
     ap.add_argument("--vz0", type=float, default=5.0)
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--csv")
     ap.add_argument("--copies", type=int, default=4)
+    ap.add_argument("--zero-velocity", action="store_true")
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
     seed = a.seed
@@ -178,8 +188,10 @@ def main():
     elif a.mode == "random":
         seed = 4242 if seed is None else seed
         res = random_box(a.n, a.phi, seed, a.vz0)
-    else:
+    elif a.mode == "stack":
         res = stack(a.csv, a.copies)
+    else:
+        res = from_csv(a.csv, a.zero_velocity)
     info = dict(res[3], mode=a.mode, seed=seed)
     write(a.out, res[0], res[1], res[2], info)
 

@@ -104,7 +104,8 @@ def run(d, steps, n):
     os.makedirs(d, exist_ok=True)
     subprocess.run([sys.executable, os.path.join(HERE, "make_init.py"), "lattice", "--n", str(n),
                     "--out", os.path.join(d, "init")], check=True, stdout=subprocess.DEVNULL)
-    deck = bed_input.liggghts("init.data", steps, 200, "final_dump.txt", 1)
+    deck = bed_input.liggghts("init.data", steps, 200, "final_dump.txt", 1,
+                              boxfile=os.path.join(d, "init.data"))
     with open(os.path.join(d, "in.liggghts"), "w") as f:
         f.write(deck)
     cmd = ["nice", "-n", "10", "liggghts", "-in", "in.liggghts", "-log", "log.liggghts"]
