@@ -6,7 +6,7 @@
 #   BENCH_CASES="dense_20k dense_80k dilute_20k dilute_80k"
 #   BENCH_NP="1 2"              MPI ranks (LIGGGHTS, LAMMPS) = --threads (cfddem)
 #   BENCH_PEERS="liggghts lammps"
-#   SETTLE80_STEPS=20000 SETTLE80_NP=2   one-off settling of the 80k bed (cached in bench/)
+#   SETTLE80_STEPS=10000 SETTLE80_NP=2   one-off settling of the 80k bed (cached in bench/)
 # Output: RESULT lines, bench/results.{json,csv}, and at the end one line per
 # case, thread count and peer:
 #   RATIO case=<name> threads=<n> peer=<liggghts|lammps> speedup=<cfddem rate / peer rate>

@@ -108,6 +108,10 @@ def main():
                 "min": min(v), "max": max(v)}
 
     psolver = steps[-1]["solves"]
+    win = [t for t in ts if t >= tval - 0.01 - 1e-9]
+    def wstats(vals):
+        m = statistics.mean(vals)
+        return {"mean": m, "std": statistics.pstdev(vals), "min": min(vals), "max": max(vals)}
     stats = {
         "case": "empty_riser",
         "solver": a.solver,
@@ -116,6 +120,11 @@ def main():
         "rho_kg_m3": RHO,
         "p_in_minus_out_Pa": RHO * (p_in[tl] - p_out[tl]),
         "p_z0.1_minus_z1.4_Pa": RHO * (p_a[tl] - p_b[tl]),
+        "last_0.01s_window": {
+            "t_from": win[0], "t_to": win[-1], "n_samples": len(win),
+            "p_in_minus_out_Pa": wstats([RHO * (p_in[t] - p_out[t]) for t in win]),
+            "p_z0.1_minus_z1.4_Pa": wstats([RHO * (p_a[t] - p_b[t]) for t in win]),
+        },
         "p_in_minus_out_Pa_from_fields": RHO * (sum(inlet_cells) / len(inlet_cells) - 0.0),
         "p_z0.1_minus_z1.4_Pa_from_fields": RHO * (pa - pb),
         "pressure_gradient_z0.1_to_z1.4_Pa_per_m": RHO * (pa - pb) / (SECTIONS[1] - SECTIONS[0]),
@@ -146,9 +155,10 @@ def main():
         "openfoam": a.version,
         "build": foamio.build_line(os.path.join(w, "log.icoFoam")),
         "solver": a.solver,
+        "run_started": foamio.run_start(os.path.join(w, "log.icoFoam")),
         "commands": a.commands,
         "run_folder": "reference/openfoam/_work/empty_riser (not committed)",
-        "date_utc": datetime.datetime.utcnow().strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "extracted_utc": datetime.datetime.utcnow().strftime("%Y-%m-%dT%H:%M:%SZ"),
         "extraction": "python3 reference/openfoam/extract_riser.py (standard library): "
                       "profiles from the final time folder (U, C); pressure time series "
                       "from the functionObjects pInlet/pOutlet (surfaceFieldValue "

@@ -69,9 +69,10 @@ def main():
         "openfoam": a.version,
         "build": foamio.build_line(os.path.join(w, "log.scalarTransportFoam")),
         "solver": a.solver,
+        "run_started": foamio.run_start(os.path.join(w, "log.scalarTransportFoam")),
         "commands": a.commands,
         "run_folder": "reference/openfoam/_work/scalar_transport (not committed)",
-        "date_utc": datetime.datetime.utcnow().strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "extracted_utc": datetime.datetime.utcnow().strftime("%Y-%m-%dT%H:%M:%SZ"),
         "extraction": "python3 reference/openfoam/extract_scalar.py (standard library): "
                       "T at cell centres (C from writeCellCentres) from time folders 1 and 3",
     }

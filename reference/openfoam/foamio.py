@@ -109,3 +109,17 @@ def build_line(path):
             if line.startswith("Build"):
                 return line.split(":", 1)[1].strip()
     return ""
+
+
+def run_start(path):
+    """'Date' and 'Time' from a solver log header."""
+    d = t = ""
+    with open(path) as f:
+        for k, line in enumerate(f):
+            if line.startswith("Date "):
+                d = line.split(":", 1)[1].strip()
+            elif line.startswith("Time ") and ":" in line and not d == "" and not t:
+                t = line.split(":", 1)[1].strip()
+            if k > 60:
+                break
+    return (d + " " + t).strip()

@@ -23,7 +23,7 @@
 use super::neighbor::{PairList, B_SIDE};
 use super::particles::Particles;
 use super::walls::Wall;
-use crate::closures::contact::{ContactInput, ContactLaw, Vec3};
+use crate::closures::contact::{ContactInput, ContactLaw, TangentialRule, Vec3};
 use rayon::prelude::*;
 
 /// Pair statistics of one force evaluation.
@@ -64,13 +64,16 @@ pub fn window(psi: f64, u: f64, dt: f64, windowed: bool) -> Option<(f64, f64)> {
 /// inside the impulse window: twice the largest speed times `dt/2`.
 pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, dt: f64, windowed: bool, reach: f64) -> ContactStats {
     let (a, b) = (&list.a, &list.b);
+    // `classic` is LIGGGHTS's scheme throughout: its tangential rule and its
+    // lever arm R - delta/2.
+    let rule = if windowed { TangentialRule::Spec } else { TangentialRule::Liggghts };
     let stats: Vec<ContactStats> = list
         .force
         .par_chunks_mut(PAIR_CHUNK)
         .zip(list.torque_arm.par_chunks_mut(PAIR_CHUNK))
-        .zip(list.hist.par_chunks_mut(PAIR_CHUNK))
+        .zip(list.hist.par_chunks_mut(PAIR_CHUNK).zip(list.arm_cut.par_chunks_mut(PAIR_CHUNK)))
         .enumerate()
-        .map(|(c, ((force, arm), hist))| {
+        .map(|(c, ((force, arm), (hist, cut)))| {
             let mut st = ContactStats::default();
             let k0 = c * PAIR_CHUNK;
             for k in 0..force.len() {
@@ -88,16 +91,19 @@ pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, d
                     let dist = dist2.sqrt();
                     let n = d / dist;
                     let psi = sum - dist;
-                    let v_ab = p.vp[ia] - p.vp[ib] + (ra * p.wp[ia] + rb * p.wp[ib]).cross(&n);
+                    let h = if windowed { 0.0 } else { 0.5 * psi };
+                    let v_ab = p.vp[ia] - p.vp[ib] + ((ra - h) * p.wp[ia] + (rb - h) * p.wp[ib]).cross(&n);
                     let u = v_ab.dot(&n);
-                    window(psi, u, dt, windowed).map(|(frac, delta)| (frac, delta, n, v_ab, u))
+                    window(psi, u, dt, windowed).map(|(frac, delta)| (frac, delta, n, v_ab, u, h))
                 };
-                let Some((frac, delta, n, v_ab, u)) = contact else {
+                let Some((frac, delta, n, v_ab, u, h)) = contact else {
                     force[k] = Vec3::zeros();
                     arm[k] = Vec3::zeros();
                     hist[k] = Vec3::zeros();
+                    cut[k] = 0.0;
                     continue;
                 };
+                cut[k] = h;
                 let v_n = n * u;
                 let input = ContactInput {
                     delta,
@@ -107,6 +113,7 @@ pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, d
                     m_eff: 1.0 / (p.inv_mass[ia] + p.inv_mass[ib]),
                     r_eff: ra * rb / sum,
                     dt: dt * frac,
+                    rule,
                 };
                 let out = law.force(&input, &mut hist[k]);
                 force[k] = frac * out.force;
@@ -138,7 +145,7 @@ fn merge_stats(stats: Vec<ContactStats>) -> ContactStats {
 
 /// Add each particle's pair forces and torques (in partner-id order) to `f`, `t`.
 pub fn gather(p: &mut Particles, list: &PairList) {
-    let (force, arm, start, adj) = (&list.force, &list.torque_arm, &list.start, &list.adj);
+    let (force, arm, cut, start, adj) = (&list.force, &list.torque_arm, &list.arm_cut, &list.start, &list.adj);
     let radius = &p.radius;
     p.f.par_iter_mut().zip(p.t.par_iter_mut()).enumerate().for_each(|(i, (f, t))| {
         let mut fs = Vec3::zeros();
@@ -150,10 +157,10 @@ pub fn gather(p: &mut Particles, list: &PairList) {
             } else {
                 fs += force[k];
             }
-            ts += arm[k];
+            ts += (radius[i] - cut[k]) * arm[k];
         }
         *f += fs;
-        *t += radius[i] * ts;
+        *t += ts;
     });
 }
 
@@ -165,6 +172,7 @@ pub fn wall_forces<L: ContactLaw>(law: &L, p: &mut Particles, walls: &[Wall], hi
         return ContactStats::default();
     }
     let (x, v, w, radius, inv_mass, id) = (&p.x, &p.vp, &p.wp, &p.radius, &p.inv_mass, &p.id);
+    let rule = if windowed { TangentialRule::Spec } else { TangentialRule::Liggghts };
     let stats: Vec<ContactStats> = p
         .f
         .par_chunks_mut(PAIR_CHUNK)
@@ -184,7 +192,8 @@ pub fn wall_forces<L: ContactLaw>(law: &L, p: &mut Particles, walls: &[Wall], hi
                     let r = radius[i];
                     let psi = r - wall.distance(&x[i]);
                     let n = -wall.normal;
-                    let v_ab = v[i] + (r * w[i]).cross(&n);
+                    let arm = if windowed { r } else { r - 0.5 * psi };
+                    let v_ab = v[i] + (arm * w[i]).cross(&n);
                     let u = v_ab.dot(&n);
                     let contact = if wall.covers(&x[i]) { window(psi, u, dt, windowed) } else { None };
                     let Some((frac, delta)) = contact else {
@@ -192,10 +201,10 @@ pub fn wall_forces<L: ContactLaw>(law: &L, p: &mut Particles, walls: &[Wall], hi
                         continue;
                     };
                     let v_n = n * u;
-                    let input = ContactInput { delta, n, v_n, v_t: v_ab - v_n, m_eff: 1.0 / inv_mass[i], r_eff: r, dt: dt * frac };
+                    let input = ContactInput { delta, n, v_n, v_t: v_ab - v_n, m_eff: 1.0 / inv_mass[i], r_eff: r, dt: dt * frac, rule };
                     let out = law.force(&input, h);
                     fc[k] += frac * out.force;
-                    tc[k] += frac * r * n.cross(&out.f_t);
+                    tc[k] += frac * arm * n.cross(&out.f_t);
                     st.contacts += 1;
                     let ratio = delta / r;
                     if ratio > st.max_overlap_ratio {

@@ -16,8 +16,11 @@
 //!   [`super::contacts`]). This removes the O(dt) error in the restitution
 //!   that comes from where a contact starts relative to the step grid.
 //! - `classic`: the half-step velocity `v(t+dt/2)` and no window, which is
-//!   exactly what LIGGGHTS's `fix nve/sphere` with `hooke/stiffness` does; kept
-//!   so that cfddem and LIGGGHTS can be compared step for step.
+//!   exactly what LIGGGHTS's `fix nve/sphere` with `hooke/stiffness` does,
+//!   together with LIGGGHTS's tangential rule
+//!   ([`crate::closures::contact::TangentialRule::Liggghts`]) and lever arm
+//!   `R - delta/2`; kept so that cfddem and LIGGGHTS can be compared step for
+//!   step (head-on and wall collisions agree to 1e-14).
 //!
 //! `I = (2/5) m R^2`; frozen particles (`inv_mass = 0`) do not move.
 

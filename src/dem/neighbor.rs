@@ -56,8 +56,12 @@ pub struct PairList {
     pub hist: Vec<Vec3>,
     /// Contact force on a, N, of the current step (zero when not in contact).
     pub force: Vec<Vec3>,
-    /// `n x F_t`, N, of the current step: the torque on a particle is its radius times this.
+    /// `n x F_t`, N, of the current step: the torque on a particle is its
+    /// lever arm (radius less `arm_cut`) times this.
     pub torque_arm: Vec<Vec3>,
+    /// Shortening of the lever arm, m: 0 (cfddem), or half the overlap
+    /// (`classic`, as LIGGGHTS).
+    pub arm_cut: Vec<f64>,
     /// Per particle, the range `start[i]..start[i+1]` of `adj`.
     pub start: Vec<u32>,
     /// Pair index, with [`B_SIDE`] set when the particle is side b.
@@ -262,6 +266,8 @@ impl PairList {
         self.force.resize(npairs, Vec3::zeros());
         self.torque_arm.clear();
         self.torque_arm.resize(npairs, Vec3::zeros());
+        self.arm_cut.clear();
+        self.arm_cut.resize(npairs, 0.0);
         // Gather structure: per particle, pairs as side b (partners of lower
         // id) then as side a (higher id), each sorted by partner id.
         self.start.clear();

@@ -20,6 +20,7 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
         ("dem_bounce", bounce),
         ("dem_packing", packing),
         ("dem_invariance", invariance),
+        ("dem_liggghts_collisions", liggghts_collisions),
     ]
 }
 
@@ -87,6 +88,13 @@ fn mass(d: f64, rho: f64) -> f64 {
 /// Two equal particles head-on (or one particle against the floor `z = 0`),
 /// restitution `e_n`, step `dt`, starting with surface gap `gap0`.
 pub fn binary_collision(base: &Case, wall: bool, e_n: f64, dt: f64, gap0: f64, speed: f64, integration: ContactIntegration) -> Result<(Collision, f64), String> {
+    impact(base, wall, e_n, dt, gap0, [0.0, speed], integration)
+}
+
+/// As [`binary_collision`], with a tangential velocity: `v = [v_t, v_n]`
+/// (along x and towards the other body / the wall), m/s.
+pub fn impact(base: &Case, wall: bool, e_n: f64, dt: f64, gap0: f64, v: [f64; 2], integration: ContactIntegration) -> Result<(Collision, f64), String> {
+    let speed = v[1];
     let mut case = base.clone();
     let s = case.particles.as_mut().ok_or("the case has no [particles]")?;
     let d = match s.init.first() {
@@ -105,7 +113,7 @@ pub fn binary_collision(base: &Case, wall: bool, e_n: f64, dt: f64, gap0: f64, s
     use crate::closures::contact::ContactLaw;
     let t_c = law.contact_time(if wall { m } else { 0.5 * m }, 0.0, 0.0);
     let list = if wall {
-        vec![ParticleSpec { x: [0.0, 0.0, r + gap0], v: [0.0, 0.0, -speed], w: [0.0; 3], d }]
+        vec![ParticleSpec { x: [0.0, 0.0, r + gap0], v: [v[0], 0.0, -speed], w: [0.0; 3], d }]
     } else {
         vec![
             ParticleSpec { x: [-(r + 0.5 * gap0), 0.0, 0.0], v: [0.5 * speed, 0.0, 0.0], w: [0.0; 3], d },
@@ -490,6 +498,76 @@ fn invariance(ctx: &CheckContext) -> Result<CheckOutput, String> {
         0.0,
         "bit-identical by construction (sums in partner-id order)",
     ));
+    Ok(out)
+}
+
+/// Read a reference CSV into rows of named numbers.
+fn read_reference(path: &std::path::Path) -> Result<Vec<std::collections::HashMap<String, f64>>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e} (rerun reference/liggghts/run.sh)", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().ok_or("empty reference file")?.split(',').collect();
+    Ok(lines
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| header.iter().zip(l.split(',')).filter_map(|(h, v)| v.trim().parse::<f64>().ok().map(|x| (h.to_string(), x))).collect())
+        .collect())
+}
+
+/// Collisions of `reference/liggghts/{head_on,wall_normal,oblique}` rerun
+/// with the `classic` contact integration (LIGGGHTS's scheme), same initial
+/// gap, velocities and dt: post-collision velocities compared.
+fn liggghts_collisions(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let base = load(ctx)?;
+    let refdir = ctx.dir.join("../../../reference/liggghts");
+    let mut out = CheckOutput::default();
+    let mut csv = String::from("case,e_n,dt,gap0,theta_deg,liggghts_v,cfddem_classic_v,cfddem_windowed_v\n");
+    for (name, wall) in [("head_on", false), ("wall_normal", true)] {
+        let rows = read_reference(&refdir.join(name).join(format!("{name}.csv")))?;
+        let mut worst: f64 = 0.0;
+        let mut worst_w: f64 = 0.0;
+        for r in &rows {
+            let (e, dt, gap0) = (r["e_n"], r["dt"], r["gap0"]);
+            let (lig, v0) = if wall { (r["vz_after"], -r["vz_before"]) } else { (r["v1x_after"], r["v1x_before"] - r["v2x_before"]) };
+            let (c, _) = binary_collision(&base, wall, e, dt, gap0, v0, ContactIntegration::Classic)?;
+            let (cw, _) = binary_collision(&base, wall, e, dt, gap0, v0, ContactIntegration::Windowed)?;
+            let mine = if wall { c.v_after.z } else { c.v_after.x };
+            let mine_w = if wall { cw.v_after.z } else { cw.v_after.x };
+            worst = worst.max((mine - lig).abs() / lig.abs());
+            worst_w = worst_w.max((mine_w - lig).abs() / lig.abs());
+            let _ = writeln!(csv, "{name},{e},{dt},{gap0},0,{lig},{mine},{mine_w}");
+        }
+        out.measured.push(Measured::against(format!("{name}_max_rel_difference_classic"), worst, 0.0, "LIGGGHTS 3.8 run (reference/liggghts)"));
+        let _ = worst_w; // in the CSV: the windowed scheme differs by LIGGGHTS's phase error
+    }
+    let rows = read_reference(&refdir.join("oblique/oblique.csv"))?;
+    let lig_params = read_reference(&refdir.join("wall_normal/wall_normal.csv"))?;
+    let _ = lig_params;
+    let s = base.particles.as_ref().ok_or("no [particles]")?;
+    let (k_n, e, e_t, mu) = linear_params(s.wall_contact.as_ref().unwrap_or(&s.contact))?;
+    let law = LinearSpringDashpot::new(k_n, e, e_t, mu);
+    let d = match s.init.first() {
+        Some(InitSpec::List { particles, .. }) if !particles.is_empty() => particles[0].d,
+        _ => return Err("the case must list its particle(s) under particles.init".into()),
+    };
+    let m = mass(d, s.materials[0].density);
+    use crate::closures::contact::ContactLaw;
+    let t_c = law.contact_time(m, 0.0, 0.0);
+    let (mut wn, mut wt, mut ww): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    for r in &rows {
+        let (vt0, vn0) = (r["vt_before"], -r["vn_before"]);
+        let speed = vt0.hypot(vn0);
+        let (c, _) = impact(&base, true, e, t_c / 50.0, 0.5e-5, [vt0, vn0], ContactIntegration::Classic)?;
+        wn = wn.max((c.v_after.z - r["vn_after"]).abs() / speed);
+        wt = wt.max((c.v_after.x - r["vt_after"]).abs() / speed);
+        ww = ww.max((c.w_after.y - r["omega_after"]).abs() * 0.5 * d / speed);
+        let _ = writeln!(csv, "oblique,{e},{},{},{},{},{},", t_c / 50.0, 0.5e-5, r["theta_deg"], r["vt_after"], c.v_after.x);
+    }
+    let src = "LIGGGHTS 3.8 run (reference/liggghts/oblique)";
+    out.measured.push(Measured::against("oblique_max_difference_vn_over_v0", wn, 0.0, src));
+    out.measured.push(Measured::against("oblique_max_difference_vt_over_v0", wt, 0.0, src));
+    out.measured.push(Measured::against("oblique_max_difference_omegaR_over_v0", ww, 0.0, src));
+    let path = ctx.out.join("liggghts_collisions.csv");
+    crate::output::write_atomic(&path, csv.as_bytes()).map_err(|e| e.to_string())?;
+    out.artifacts.push(path);
     Ok(out)
 }
 

@@ -74,7 +74,7 @@ def ensure_states():
 def settle_80k(prefix):
     """80k dense bed: 4 stacked copies of the settled 20k bed, settled once more
     with LIGGGHTS (gravity, walls, same contact law), cached as bench/dense_80k.*"""
-    steps = int(os.environ.get("SETTLE80_STEPS", "20000"))
+    steps = int(os.environ.get("SETTLE80_STEPS", "10000"))
     np_ = int(os.environ.get("SETTLE80_NP", "2"))
     d = os.path.join(BENCH, "settle_80k")
     os.makedirs(d, exist_ok=True)

@@ -51,6 +51,22 @@ pub struct ContactInput {
     pub r_eff: f64,
     /// Time step, s (the tangential spring integrates `v_t dt`).
     pub dt: f64,
+    /// The tangential update rule.
+    pub rule: TangentialRule,
+}
+
+/// How the tangential spring is updated and limited.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TangentialRule {
+    /// cfddem's rule (module docs): rotate keeping the length, then add
+    /// `v_t dt`; Coulomb test on spring plus dashpot; when sliding the force
+    /// is `mu |F_n|` along the trial force.
+    Spec,
+    /// LIGGGHTS 3.8 `tangential history`: add `v_t dt`, then project onto the
+    /// tangent plane (no rescaling); Coulomb test on the spring alone; when
+    /// sliding the spring force is scaled to `mu |F_n|` and no dashpot is
+    /// added; when sticking the dashpot is added after the test.
+    Liggghts,
 }
 
 /// Force of one contact on particle a.
@@ -76,6 +92,21 @@ pub trait ContactLaw: Copy + Send + Sync {
 #[inline(always)]
 pub(crate) fn tangential(k_t: f64, eta_t: f64, mu: f64, f_n_mag: f64, input: &ContactInput, delta_t: &mut Vec3) -> Vec3 {
     let n = input.n;
+    if input.rule == TangentialRule::Liggghts {
+        let mut d = *delta_t + input.v_t * input.dt;
+        d -= n * n.dot(&d);
+        let spring = -k_t * d;
+        let f_spring = k_t * d.norm();
+        let limit = mu * f_n_mag;
+        return if f_spring > limit {
+            let f = spring * (limit / f_spring);
+            *delta_t = if k_t > 0.0 { -f / k_t } else { Vec3::zeros() };
+            f
+        } else {
+            *delta_t = d;
+            spring - eta_t * input.v_t
+        };
+    }
     // Rotate the stored spring into the current tangent plane, keeping its length.
     let old2 = delta_t.norm_squared();
     let mut d = *delta_t - n * n.dot(delta_t);
