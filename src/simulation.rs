@@ -80,7 +80,13 @@ impl Simulation {
             Some(p) => Some(Dem::from_case(p, &case.base_dir, case.simulation.seed)?),
             None => None,
         };
-        Ok(Simulation { case, dem, time: 0.0, timers: StageTimers::default(), series: Vec::new() })
+        Ok(Simulation {
+            case,
+            dem,
+            time: 0.0,
+            timers: StageTimers::default(),
+            series: Vec::new(),
+        })
     }
 
     /// Derived quantities of the DEM part.
@@ -123,7 +129,11 @@ impl Simulation {
         let duration = self.case.simulation.duration;
         let dt = self.dt();
         let n_steps = (duration / dt - 1e-9).ceil().max(0.0) as u64;
-        let interval = if self.case.output.series_interval > 0.0 { self.case.output.series_interval } else { duration / 100.0 };
+        let interval = if self.case.output.series_interval > 0.0 {
+            self.case.output.series_interval
+        } else {
+            duration / 100.0
+        };
         let every = ((interval / dt).round() as u64).max(1);
         let t0 = std::time::Instant::now();
         self.sample();
@@ -160,7 +170,11 @@ impl Simulation {
             particles: n,
             threads: rayon::current_num_threads(),
             wall_seconds,
-            particle_steps_per_second: if wall_seconds > 0.0 { steps as f64 * n as f64 / wall_seconds } else { 0.0 },
+            particle_steps_per_second: if wall_seconds > 0.0 {
+                steps as f64 * n as f64 / wall_seconds
+            } else {
+                0.0
+            },
             neighbour_list_builds: builds,
             final_kinetic_energy: ke,
             stages: timers.seconds().into_iter().map(|(a, b)| (a.to_string(), b)).collect(),

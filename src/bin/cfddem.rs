@@ -104,13 +104,24 @@ fn main() -> ExitCode {
                         println!("particles:                     {}", d.particles);
                         println!("contact time particle-particle: {:.4e} s", d.contact_time_pp);
                         println!("contact time particle-wall:     {:.4e} s", d.contact_time_pw);
-                        println!("DEM dt / shortest contact time: {:.4} (DEM dt is {:.1} % of t_c)", d.dt_over_tc, 100.0 * d.dt_over_tc);
+                        println!(
+                            "DEM dt / shortest contact time: {:.4} (DEM dt is {:.1} % of t_c)",
+                            d.dt_over_tc,
+                            100.0 * d.dt_over_tc
+                        );
                     }
                     ExitCode::SUCCESS
                 }
             },
         },
-        Command::Verify { filter, full, json, out, root, threads } => {
+        Command::Verify {
+            filter,
+            full,
+            json,
+            out,
+            root,
+            threads,
+        } => {
             set_threads(threads);
             verify_cmd(&root, filter.as_deref(), full, json.as_deref(), &out)
         }
@@ -163,7 +174,11 @@ fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
             last_print = el;
             let eta = if frac > 0.0 { el * (1.0 - frac) / frac } else { 0.0 };
             let n = s.dem.as_ref().map(|d| d.particles.len()).unwrap_or(0);
-            eprintln!("t = {:.4e} s  {:5.1} %  {n} particles  elapsed {el:.1} s  ETA {eta:.1} s", s.time, 100.0 * frac);
+            eprintln!(
+                "t = {:.4e} s  {:5.1} %  {n} particles  elapsed {el:.1} s  ETA {eta:.1} s",
+                s.time,
+                100.0 * frac
+            );
         }
     });
     if let Err(e) = &result {
@@ -181,7 +196,10 @@ fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
     if final_particles {
         if let Some(d) = &sim.dem {
             let text = cfddem::dem::init::write_csv(&d.particles);
-            write("particles_final.csv", cfddem::output::write_atomic(&out.join("particles_final.csv"), text.as_bytes()));
+            write(
+                "particles_final.csv",
+                cfddem::output::write_atomic(&out.join("particles_final.csv"), text.as_bytes()),
+            );
         }
     }
     let mut timers = sim.timers.clone();
@@ -219,7 +237,10 @@ fn verify_cmd(root: &Path, filter: Option<&str>, full: bool, json: Option<&Path>
         return ExitCode::from(2);
     }
     let mut all = Vec::new();
-    println!("{:<34} {:<28} {:>13} {:>13} {:>9} {:<14} result", "case", "quantity", "value", "expected", "tol", "kind");
+    println!(
+        "{:<34} {:<28} {:>13} {:>13} {:>9} {:<14} result",
+        "case", "quantity", "value", "expected", "tol", "kind"
+    );
     for c in &cases {
         let recs = verify::run_case(c, out, full);
         for r in &recs {

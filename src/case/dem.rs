@@ -57,7 +57,10 @@ fn default_max_overlap() -> f64 {
     0.2
 }
 fn default_materials() -> Vec<MaterialSpec> {
-    vec![MaterialSpec { name: "glass".into(), density: 2500.0 }]
+    vec![MaterialSpec {
+        name: "glass".into(),
+        density: 2500.0,
+    }]
 }
 
 /// The time integration of contacts.
@@ -128,7 +131,13 @@ impl ContactSpec {
                 restitution(&format!("{key}.e_t"), e_t)?;
                 check_range(&format!("{key}.mu"), mu, 0.0, 10.0, "")?;
             }
-            ContactSpec::HertzMindlin { youngs_modulus, poisson_ratio, e_n, mu, characteristic_velocity } => {
+            ContactSpec::HertzMindlin {
+                youngs_modulus,
+                poisson_ratio,
+                e_n,
+                mu,
+                characteristic_velocity,
+            } => {
                 check_range(&format!("{key}.youngs_modulus"), youngs_modulus, 1e3, 1e13, "Pa")?;
                 check_range(&format!("{key}.poisson_ratio"), poisson_ratio, -0.99, 0.4999, "")?;
                 restitution(&format!("{key}.e_n"), e_n)?;
@@ -142,7 +151,10 @@ impl ContactSpec {
 
 fn restitution(key: &str, e: f64) -> Result<(), CaseError> {
     if !(e.is_finite() && e > 0.0 && e <= 1.0) {
-        return Err(CaseError::new(key, format!("a restitution coefficient must lie in (0, 1], got {e}")));
+        return Err(CaseError::new(
+            key,
+            format!("a restitution coefficient must lie in (0, 1], got {e}"),
+        ));
     }
     Ok(())
 }
@@ -264,7 +276,10 @@ impl ParticlesSection {
         for (i, m) in self.materials.iter().enumerate() {
             check_range(&format!("{key}.materials[{i}].density"), m.density, 1.0, 1e5, "kg/m^3")?;
             if self.materials[..i].iter().any(|o| o.name == m.name) {
-                return Err(CaseError::new(format!("{key}.materials[{i}].name"), format!("duplicate material {:?}", m.name)));
+                return Err(CaseError::new(
+                    format!("{key}.materials[{i}].name"),
+                    format!("duplicate material {:?}", m.name),
+                ));
             }
         }
         let material_known = |k: &str, name: &str| -> Result<(), CaseError> {
@@ -283,7 +298,12 @@ impl ParticlesSection {
         for (i, w) in self.walls.iter().enumerate() {
             let k = format!("{key}.walls[{i}]");
             match w {
-                WallSpec::Plane { point, normal, extent_min, extent_max } => {
+                WallSpec::Plane {
+                    point,
+                    normal,
+                    extent_min,
+                    extent_max,
+                } => {
                     check_vec(&format!("{k}.point"), point)?;
                     check_vec(&format!("{k}.normal"), normal)?;
                     let n2: f64 = normal.iter().map(|c| c * c).sum();
@@ -291,11 +311,17 @@ impl ParticlesSection {
                         return Err(CaseError::new(format!("{k}.normal"), "the normal must not be zero"));
                     }
                     if extent_min.is_some() != extent_max.is_some() {
-                        return Err(CaseError::new(format!("{k}.extent_min"), "give both extent_min and extent_max, or neither"));
+                        return Err(CaseError::new(
+                            format!("{k}.extent_min"),
+                            "give both extent_min and extent_max, or neither",
+                        ));
                     }
                     if let (Some(a), Some(b)) = (extent_min, extent_max) {
                         if (0..3).any(|d| a[d] > b[d]) {
-                            return Err(CaseError::new(format!("{k}.extent_max"), "must be >= extent_min in every component"));
+                            return Err(CaseError::new(
+                                format!("{k}.extent_max"),
+                                "must be >= extent_min in every component",
+                            ));
                         }
                     }
                 }
@@ -321,7 +347,9 @@ impl ParticlesSection {
                         check_range(&format!("{kp}.d"), p.d, DIAMETER_RANGE.0, DIAMETER_RANGE.1, "m")?;
                     }
                 }
-                InitSpec::File { path, material, diameter, .. } => {
+                InitSpec::File {
+                    path, material, diameter, ..
+                } => {
                     material_known(&format!("{k}.material"), material)?;
                     if let Some(d) = diameter {
                         check_range(&format!("{k}.diameter"), *d, DIAMETER_RANGE.0, DIAMETER_RANGE.1, "m")?;
@@ -331,7 +359,16 @@ impl ParticlesSection {
                         return Err(CaseError::new(format!("{k}.path"), format!("file {} not found", p.display())));
                     }
                 }
-                InitSpec::Lattice { min, max, spacing, diameter, jitter, material, velocity, .. } => {
+                InitSpec::Lattice {
+                    min,
+                    max,
+                    spacing,
+                    diameter,
+                    jitter,
+                    material,
+                    velocity,
+                    ..
+                } => {
                     material_known(&format!("{k}.material"), material)?;
                     check_vec(&format!("{k}.min"), min)?;
                     check_vec(&format!("{k}.max"), max)?;
@@ -344,7 +381,10 @@ impl ParticlesSection {
                     }
                     let n: f64 = (0..3).map(|d| ((max[d] - min[d]) / spacing).floor().max(0.0) + 1.0).product();
                     if n > 5e7 {
-                        return Err(CaseError::new(format!("{k}.spacing"), format!("the lattice would hold {n:e} particles (limit 5e7)")));
+                        return Err(CaseError::new(
+                            format!("{k}.spacing"),
+                            format!("the lattice would hold {n:e} particles (limit 5e7)"),
+                        ));
                     }
                 }
             }

@@ -35,7 +35,10 @@ impl std::error::Error for CaseError {}
 
 impl CaseError {
     pub fn new(key: impl Into<String>, message: impl Into<String>) -> Self {
-        Self { key: key.into(), message: message.into() }
+        Self {
+            key: key.into(),
+            message: message.into(),
+        }
     }
 }
 
@@ -56,7 +59,10 @@ pub fn check_range(key: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Resul
 /// Check `value > 0` and finite.
 pub fn check_positive(key: &str, value: f64, unit: &str) -> Result<(), CaseError> {
     if !(value.is_finite() && value > 0.0) {
-        return Err(CaseError::new(key, format!("must be a positive finite number ({unit}), got {value}")));
+        return Err(CaseError::new(
+            key,
+            format!("must be a positive finite number ({unit}), got {value}"),
+        ));
     }
     Ok(())
 }
@@ -131,8 +137,7 @@ impl Case {
 
     /// Read and parse a case file.
     pub fn from_file(path: &Path) -> Result<Case, CaseError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| CaseError::new("(file)", format!("cannot read {}: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path).map_err(|e| CaseError::new("(file)", format!("cannot read {}: {e}", path.display())))?;
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Case::from_toml(&text, &base)
     }
@@ -144,7 +149,10 @@ impl Case {
             return Err(CaseError::new("simulation.duration", "must be positive (s)"));
         }
         if self.output.series_interval < 0.0 || !self.output.series_interval.is_finite() {
-            return Err(CaseError::new("output.series_interval", "must be zero or a positive number of seconds"));
+            return Err(CaseError::new(
+                "output.series_interval",
+                "must be zero or a positive number of seconds",
+            ));
         }
         if self.particles.is_none() {
             return Err(CaseError::new("(case)", "the case has no part to run: add a [particles] section"));

@@ -173,48 +173,56 @@ pub fn wall_forces<L: ContactLaw>(law: &L, p: &mut Particles, walls: &[Wall], hi
     }
     let (x, v, w, radius, inv_mass, id) = (&p.x, &p.vp, &p.wp, &p.radius, &p.inv_mass, &p.id);
     let rule = if windowed { TangentialRule::Spec } else { TangentialRule::Liggghts };
-    let stats: Vec<ContactStats> = p
-        .f
-        .par_chunks_mut(PAIR_CHUNK)
-        .zip(p.t.par_chunks_mut(PAIR_CHUNK))
-        .zip(hist.par_chunks_mut(PAIR_CHUNK * nw))
-        .enumerate()
-        .map(|(c, ((fc, tc), hc))| {
-            let mut st = ContactStats::default();
-            let i0 = c * PAIR_CHUNK;
-            for k in 0..fc.len() {
-                let i = i0 + k;
-                if inv_mass[i] == 0.0 {
-                    continue;
-                }
-                for (iw, wall) in walls.iter().enumerate() {
-                    let h = &mut hc[k * nw + iw];
-                    let r = radius[i];
-                    let psi = r - wall.distance(&x[i]);
-                    let n = -wall.normal;
-                    let arm = if windowed { r } else { r - 0.5 * psi };
-                    let v_ab = v[i] + (arm * w[i]).cross(&n);
-                    let u = v_ab.dot(&n);
-                    let contact = if wall.covers(&x[i]) { window(psi, u, dt, windowed) } else { None };
-                    let Some((frac, delta)) = contact else {
-                        *h = Vec3::zeros();
+    let stats: Vec<ContactStats> =
+        p.f.par_chunks_mut(PAIR_CHUNK)
+            .zip(p.t.par_chunks_mut(PAIR_CHUNK))
+            .zip(hist.par_chunks_mut(PAIR_CHUNK * nw))
+            .enumerate()
+            .map(|(c, ((fc, tc), hc))| {
+                let mut st = ContactStats::default();
+                let i0 = c * PAIR_CHUNK;
+                for k in 0..fc.len() {
+                    let i = i0 + k;
+                    if inv_mass[i] == 0.0 {
                         continue;
-                    };
-                    let v_n = n * u;
-                    let input = ContactInput { delta, n, v_n, v_t: v_ab - v_n, m_eff: 1.0 / inv_mass[i], r_eff: r, dt: dt * frac, rule };
-                    let out = law.force(&input, h);
-                    fc[k] += frac * out.force;
-                    tc[k] += frac * arm * n.cross(&out.f_t);
-                    st.contacts += 1;
-                    let ratio = delta / r;
-                    if ratio > st.max_overlap_ratio {
-                        st.max_overlap_ratio = ratio;
-                        st.worst = Some((id[i], u64::MAX));
+                    }
+                    for (iw, wall) in walls.iter().enumerate() {
+                        let h = &mut hc[k * nw + iw];
+                        let r = radius[i];
+                        let psi = r - wall.distance(&x[i]);
+                        let n = -wall.normal;
+                        let arm = if windowed { r } else { r - 0.5 * psi };
+                        let v_ab = v[i] + (arm * w[i]).cross(&n);
+                        let u = v_ab.dot(&n);
+                        let contact = if wall.covers(&x[i]) { window(psi, u, dt, windowed) } else { None };
+                        let Some((frac, delta)) = contact else {
+                            *h = Vec3::zeros();
+                            continue;
+                        };
+                        let v_n = n * u;
+                        let input = ContactInput {
+                            delta,
+                            n,
+                            v_n,
+                            v_t: v_ab - v_n,
+                            m_eff: 1.0 / inv_mass[i],
+                            r_eff: r,
+                            dt: dt * frac,
+                            rule,
+                        };
+                        let out = law.force(&input, h);
+                        fc[k] += frac * out.force;
+                        tc[k] += frac * arm * n.cross(&out.f_t);
+                        st.contacts += 1;
+                        let ratio = delta / r;
+                        if ratio > st.max_overlap_ratio {
+                            st.max_overlap_ratio = ratio;
+                            st.worst = Some((id[i], u64::MAX));
+                        }
                     }
                 }
-            }
-            st
-        })
-        .collect();
+                st
+            })
+            .collect();
     merge_stats(stats)
 }

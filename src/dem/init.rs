@@ -34,7 +34,11 @@ pub fn build_particles(s: &ParticlesSection, base: &Path, seed: u64) -> Result<P
     };
     for (k, spec) in s.init.iter().enumerate() {
         match spec {
-            InitSpec::List { material, frozen, particles } => {
+            InitSpec::List {
+                material,
+                frozen,
+                particles,
+            } => {
                 let (m, rho) = mat(material);
                 for q in particles {
                     p.push(NewParticle {
@@ -50,12 +54,22 @@ pub fn build_particles(s: &ParticlesSection, base: &Path, seed: u64) -> Result<P
                     });
                 }
             }
-            InitSpec::File { path, material, diameter, frozen } => {
+            InitSpec::File {
+                path,
+                material,
+                diameter,
+                frozen,
+            } => {
                 let key = format!("particles.init[{k}].path");
                 let full = base.join(path);
-                let text = std::fs::read_to_string(&full).map_err(|e| CaseError::new(&key, format!("cannot read {}: {e}", full.display())))?;
-                let rows = if text.starts_with("ITEM:") { read_dump(&text) } else { read_csv(&text) }
-                    .map_err(|e| CaseError::new(&key, format!("{}: {e}", full.display())))?;
+                let text =
+                    std::fs::read_to_string(&full).map_err(|e| CaseError::new(&key, format!("cannot read {}: {e}", full.display())))?;
+                let rows = if text.starts_with("ITEM:") {
+                    read_dump(&text)
+                } else {
+                    read_csv(&text)
+                }
+                .map_err(|e| CaseError::new(&key, format!("{}: {e}", full.display())))?;
                 let (m, rho) = mat(material);
                 for (line, r) in rows.iter().enumerate() {
                     let radius = match (r.radius, diameter) {
@@ -69,15 +83,38 @@ pub fn build_particles(s: &ParticlesSection, base: &Path, seed: u64) -> Result<P
                         }
                     };
                     if !(radius >= 0.5 * crate::case::DIAMETER_RANGE.0 && radius <= 0.5 * crate::case::DIAMETER_RANGE.1) {
-                        return Err(CaseError::new(&key, format!("particle {} (row {}) has radius {radius} m, out of range", r.id, line + 1)));
+                        return Err(CaseError::new(
+                            &key,
+                            format!("particle {} (row {}) has radius {radius} m, out of range", r.id, line + 1),
+                        ));
                     }
                     if !seen_ids.insert(r.id) {
                         return Err(CaseError::new(&key, format!("duplicate particle id {}", r.id)));
                     }
-                    p.push(NewParticle { x: r.x, v: r.v, w: r.w, radius, density: rho, material: m, frozen: *frozen, active: true, id: Some(r.id) });
+                    p.push(NewParticle {
+                        x: r.x,
+                        v: r.v,
+                        w: r.w,
+                        radius,
+                        density: rho,
+                        material: m,
+                        frozen: *frozen,
+                        active: true,
+                        id: Some(r.id),
+                    });
                 }
             }
-            InitSpec::Lattice { min, max, spacing, diameter, jitter, count, material, velocity, frozen } => {
+            InitSpec::Lattice {
+                min,
+                max,
+                spacing,
+                diameter,
+                jitter,
+                count,
+                material,
+                velocity,
+                frozen,
+            } => {
                 let (m, rho) = mat(material);
                 let r = 0.5 * diameter;
                 let room = 0.5 * (spacing - diameter) * jitter;
@@ -154,7 +191,11 @@ pub fn check_initial_overlaps(p: &Particles, walls: &[Wall]) -> Result<(), CaseE
             if w.covers(&p.x[i]) && w.distance(&p.x[i]) < p.radius[i] * (1.0 - INITIAL_OVERLAP_TOL) {
                 return Err(CaseError::new(
                     format!("particles.walls[{iw}]"),
-                    format!("particle {} at {:?} overlaps this wall (or lies outside it) at insertion", p.id[i], p.x[i].as_slice()),
+                    format!(
+                        "particle {} at {:?} overlaps this wall (or lies outside it) at insertion",
+                        p.id[i],
+                        p.x[i].as_slice()
+                    ),
                 ));
             }
         }
@@ -193,7 +234,10 @@ fn row(fields: &[&str], map: &[Option<usize>; 11], line: usize) -> Result<FilePa
             None => Ok(None),
             Some(c) => {
                 let s = fields.get(c).ok_or_else(|| format!("line {line}: too few fields"))?;
-                let v: f64 = s.trim().parse().map_err(|_| format!("line {line}: cannot read {s:?} as a number"))?;
+                let v: f64 = s
+                    .trim()
+                    .parse()
+                    .map_err(|_| format!("line {line}: cannot read {s:?} as a number"))?;
                 if !v.is_finite() {
                     return Err(format!("line {line}: non-finite value {s:?}"));
                 }
@@ -205,14 +249,29 @@ fn row(fields: &[&str], map: &[Option<usize>; 11], line: usize) -> Result<FilePa
     if idf < 0.0 || idf.fract() != 0.0 {
         return Err(format!("line {line}: id must be a non-negative integer"));
     }
-    let v3 = |a: usize| -> Result<Vec3, String> { Ok(Vec3::new(get(a)?.unwrap_or(0.0), get(a + 1)?.unwrap_or(0.0), get(a + 2)?.unwrap_or(0.0))) };
-    Ok(FileParticle { id: idf as u64, x: v3(1)?, v: v3(4)?, w: v3(7)?, radius: get(10)? })
+    let v3 = |a: usize| -> Result<Vec3, String> {
+        Ok(Vec3::new(
+            get(a)?.unwrap_or(0.0),
+            get(a + 1)?.unwrap_or(0.0),
+            get(a + 2)?.unwrap_or(0.0),
+        ))
+    };
+    Ok(FileParticle {
+        id: idf as u64,
+        x: v3(1)?,
+        v: v3(4)?,
+        w: v3(7)?,
+        radius: get(10)?,
+    })
 }
 
 /// Read particles from CSV with a header naming `id,x,y,z` and optionally
 /// `vx,vy,vz`, `wx,wy,wz`, `radius` (SI units).
 pub fn read_csv(text: &str) -> Result<Vec<FileParticle>, String> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
     let (_, header) = lines.next().ok_or("empty file")?;
     let names: Vec<&str> = header.split(',').collect();
     let map = column_map(&names)?;
@@ -223,7 +282,10 @@ pub fn read_csv(text: &str) -> Result<Vec<FileParticle>, String> {
 /// an `ITEM: ATOMS id ... x y z ...` header; `omegax..` name the spin).
 pub fn read_dump(text: &str) -> Result<Vec<FileParticle>, String> {
     let lines: Vec<&str> = text.lines().collect();
-    let start = lines.iter().rposition(|l| l.starts_with("ITEM: ATOMS")).ok_or("no 'ITEM: ATOMS' line")?;
+    let start = lines
+        .iter()
+        .rposition(|l| l.starts_with("ITEM: ATOMS"))
+        .ok_or("no 'ITEM: ATOMS' line")?;
     let names: Vec<&str> = lines[start]["ITEM: ATOMS".len()..].split_whitespace().collect();
     let map = column_map(&names)?;
     lines[start + 1..]

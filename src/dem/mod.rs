@@ -34,9 +34,13 @@ impl Law {
     pub fn from_spec(s: &ContactSpec) -> Law {
         match *s {
             ContactSpec::LinearSpringDashpot { k_n, e_n, e_t, mu } => Law::Linear(LinearSpringDashpot::new(k_n, e_n, e_t, mu)),
-            ContactSpec::HertzMindlin { youngs_modulus, poisson_ratio, e_n, mu, .. } => {
-                Law::Hertz(HertzMindlin::new(youngs_modulus, poisson_ratio, e_n, mu))
-            }
+            ContactSpec::HertzMindlin {
+                youngs_modulus,
+                poisson_ratio,
+                e_n,
+                mu,
+                ..
+            } => Law::Hertz(HertzMindlin::new(youngs_modulus, poisson_ratio, e_n, mu)),
         }
     }
 
@@ -53,7 +57,13 @@ impl Law {
 #[derive(Debug, Clone, PartialEq)]
 pub enum DemError {
     /// Two bodies overlap by more than the allowed fraction of a radius.
-    RunawayOverlap { time: f64, id_a: u64, id_b: Option<u64>, ratio: f64, limit: f64 },
+    RunawayOverlap {
+        time: f64,
+        id_a: u64,
+        id_b: Option<u64>,
+        ratio: f64,
+        limit: f64,
+    },
     /// A particle's position or velocity is not finite.
     NonFinite { time: f64, id: u64, what: &'static str },
 }
@@ -61,7 +71,13 @@ pub enum DemError {
 impl std::fmt::Display for DemError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            DemError::RunawayOverlap { time, id_a, id_b, ratio, limit } => {
+            DemError::RunawayOverlap {
+                time,
+                id_a,
+                id_b,
+                ratio,
+                limit,
+            } => {
                 let other = match id_b {
                     Some(b) => format!("particle {b}"),
                     None => "a wall".into(),
@@ -193,12 +209,19 @@ impl Dem {
             None => (f64::INFINITY, 1.0),
         };
         let v = match s.contact {
-            ContactSpec::HertzMindlin { characteristic_velocity, .. } => characteristic_velocity,
+            ContactSpec::HertzMindlin {
+                characteristic_velocity, ..
+            } => characteristic_velocity,
             _ => 1.0,
         };
         let tpp = self.pair_law.contact_time(0.5 * m, 0.5 * r, v);
         let tpw = self.wall_law.contact_time(m, r, v);
-        DemDerived { particles: p.len(), contact_time_pp: tpp, contact_time_pw: tpw, dt_over_tc: s.dt / tpp.min(tpw) }
+        DemDerived {
+            particles: p.len(),
+            contact_time_pp: tpp,
+            contact_time_pw: tpw,
+            dt_over_tc: s.dt / tpp.min(tpw),
+        }
     }
 
     /// Compute the forces of the initial state (the first half kick needs them).
@@ -303,7 +326,7 @@ impl Dem {
         let windowed = self.windowed;
         timers.time("integration", || integrate::kick_drift(&mut self.particles, dt, windowed));
         let rebuilt = timers.time("neighbour", || {
-            if self.sort_interval > 0 && self.steps > 0 && self.steps % self.sort_interval == 0 {
+            if self.sort_interval > 0 && self.steps > 0 && self.steps.is_multiple_of(self.sort_interval) {
                 self.sort_particles();
             }
             // Keep a margin for contacts that start inside the impulse window.
@@ -333,7 +356,7 @@ impl Dem {
                 });
             }
         }
-        if self.steps % 64 == 0 {
+        if self.steps.is_multiple_of(64) {
             self.check_finite()?;
         }
         Ok(self.last)
@@ -352,7 +375,11 @@ impl Dem {
             } else {
                 continue;
             };
-            return Err(DemError::NonFinite { time: self.time, id: p.id[i], what });
+            return Err(DemError::NonFinite {
+                time: self.time,
+                id: p.id[i],
+                what,
+            });
         }
         Ok(())
     }

@@ -137,7 +137,11 @@ impl CellGrid {
 
 impl PairList {
     pub fn new(skin: f64) -> Self {
-        Self { skin, stale: true, ..Default::default() }
+        Self {
+            skin,
+            stale: true,
+            ..Default::default()
+        }
     }
 
     /// Number of pairs in the list.
@@ -157,7 +161,9 @@ impl PairList {
         }
         let half = (0.5 * self.skin - margin).max(0.0);
         let half2 = half * half;
-        p.x.par_iter().zip(self.x_ref.par_iter()).any(|(x, r)| (x - r).norm_squared() > half2)
+        p.x.par_iter()
+            .zip(self.x_ref.par_iter())
+            .any(|(x, r)| (x - r).norm_squared() > half2)
     }
 
     /// Rebuild the list for the current positions, carrying the history over.
@@ -259,9 +265,11 @@ impl PairList {
             }
         }
         self.ids_of.clear();
-        self.ids_of.extend(self.a.iter().zip(&self.b).map(|(&a, &b)| (p.id[a as usize], p.id[b as usize])));
+        self.ids_of
+            .extend(self.a.iter().zip(&self.b).map(|(&a, &b)| (p.id[a as usize], p.id[b as usize])));
         self.hist.clear();
-        self.hist.extend(self.ids_of.iter().map(|k| carry.get(k).copied().unwrap_or_else(Vec3::zeros)));
+        self.hist
+            .extend(self.ids_of.iter().map(|k| carry.get(k).copied().unwrap_or_else(Vec3::zeros)));
         self.force.clear();
         self.force.resize(npairs, Vec3::zeros());
         self.torque_arm.clear();

@@ -37,7 +37,12 @@ pub fn build_walls(specs: &[WallSpec]) -> Vec<Wall> {
     let mut walls = Vec::new();
     for s in specs {
         match s {
-            WallSpec::Plane { point, normal, extent_min, extent_max } => {
+            WallSpec::Plane {
+                point,
+                normal,
+                extent_min,
+                extent_max,
+            } => {
                 let n = Vec3::from(*normal);
                 walls.push(Wall {
                     point: Vec3::from(*point),
@@ -52,8 +57,16 @@ pub fn build_walls(specs: &[WallSpec]) -> Vec<Wall> {
                 for d in 0..3 {
                     let mut n = Vec3::zeros();
                     n[d] = 1.0;
-                    walls.push(Wall { point: Vec3::from(*min), normal: n, extent: None });
-                    walls.push(Wall { point: Vec3::from(*max), normal: -n, extent: None });
+                    walls.push(Wall {
+                        point: Vec3::from(*min),
+                        normal: n,
+                        extent: None,
+                    });
+                    walls.push(Wall {
+                        point: Vec3::from(*max),
+                        normal: -n,
+                        extent: None,
+                    });
                 }
             }
         }

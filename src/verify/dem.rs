@@ -78,7 +78,12 @@ fn run_collision(dem: &mut Dem, gap: impl Fn(&Dem) -> f64, vn: impl Fn(&Dem) -> 
         return Err("the contact did not start and end within the run".into());
     };
     let p = &dem.particles;
-    Ok(Collision { e: -vn(dem) / v0, duration: b - a, v_after: p.v[0], w_after: p.w[0] })
+    Ok(Collision {
+        e: -vn(dem) / v0,
+        duration: b - a,
+        v_after: p.v[0],
+        w_after: p.w[0],
+    })
 }
 
 fn mass(d: f64, rho: f64) -> f64 {
@@ -87,13 +92,29 @@ fn mass(d: f64, rho: f64) -> f64 {
 
 /// Two equal particles head-on (or one particle against the floor `z = 0`),
 /// restitution `e_n`, step `dt`, starting with surface gap `gap0`.
-pub fn binary_collision(base: &Case, wall: bool, e_n: f64, dt: f64, gap0: f64, speed: f64, integration: ContactIntegration) -> Result<(Collision, f64), String> {
+pub fn binary_collision(
+    base: &Case,
+    wall: bool,
+    e_n: f64,
+    dt: f64,
+    gap0: f64,
+    speed: f64,
+    integration: ContactIntegration,
+) -> Result<(Collision, f64), String> {
     impact(base, wall, e_n, dt, gap0, [0.0, speed], integration)
 }
 
 /// As [`binary_collision`], with a tangential velocity: `v = [v_t, v_n]`
 /// (along x and towards the other body / the wall), m/s.
-pub fn impact(base: &Case, wall: bool, e_n: f64, dt: f64, gap0: f64, v: [f64; 2], integration: ContactIntegration) -> Result<(Collision, f64), String> {
+pub fn impact(
+    base: &Case,
+    wall: bool,
+    e_n: f64,
+    dt: f64,
+    gap0: f64,
+    v: [f64; 2],
+    integration: ContactIntegration,
+) -> Result<(Collision, f64), String> {
     let speed = v[1];
     let mut case = base.clone();
     let s = case.particles.as_mut().ok_or("the case has no [particles]")?;
@@ -105,7 +126,11 @@ pub fn impact(base: &Case, wall: bool, e_n: f64, dt: f64, gap0: f64, v: [f64; 2]
     let r = 0.5 * d;
     s.dt = dt;
     s.contact_integration = integration;
-    let spec = if wall { s.wall_contact.get_or_insert(s.contact) } else { &mut s.contact };
+    let spec = if wall {
+        s.wall_contact.get_or_insert(s.contact)
+    } else {
+        &mut s.contact
+    };
     let (k_n, _, e_t, mu) = linear_params(spec)?;
     *spec = ContactSpec::LinearSpringDashpot { k_n, e_n, e_t, mu };
     let m = mass(d, rho);
@@ -113,23 +138,52 @@ pub fn impact(base: &Case, wall: bool, e_n: f64, dt: f64, gap0: f64, v: [f64; 2]
     use crate::closures::contact::ContactLaw;
     let t_c = law.contact_time(if wall { m } else { 0.5 * m }, 0.0, 0.0);
     let list = if wall {
-        vec![ParticleSpec { x: [0.0, 0.0, r + gap0], v: [v[0], 0.0, -speed], w: [0.0; 3], d }]
+        vec![ParticleSpec {
+            x: [0.0, 0.0, r + gap0],
+            v: [v[0], 0.0, -speed],
+            w: [0.0; 3],
+            d,
+        }]
     } else {
         vec![
-            ParticleSpec { x: [-(r + 0.5 * gap0), 0.0, 0.0], v: [0.5 * speed, 0.0, 0.0], w: [0.0; 3], d },
-            ParticleSpec { x: [r + 0.5 * gap0, 0.0, 0.0], v: [-0.5 * speed, 0.0, 0.0], w: [0.0; 3], d },
+            ParticleSpec {
+                x: [-(r + 0.5 * gap0), 0.0, 0.0],
+                v: [0.5 * speed, 0.0, 0.0],
+                w: [0.0; 3],
+                d,
+            },
+            ParticleSpec {
+                x: [r + 0.5 * gap0, 0.0, 0.0],
+                v: [-0.5 * speed, 0.0, 0.0],
+                w: [0.0; 3],
+                d,
+            },
         ]
     };
-    s.init = vec![InitSpec::List { material: s.materials[0].name.clone(), frozen: false, particles: list }];
+    s.init = vec![InitSpec::List {
+        material: s.materials[0].name.clone(),
+        frozen: false,
+        particles: list,
+    }];
     if wall {
-        s.walls = vec![crate::case::WallSpec::Plane { point: [0.0; 3], normal: [0.0, 0.0, 1.0], extent_min: None, extent_max: None }];
+        s.walls = vec![crate::case::WallSpec::Plane {
+            point: [0.0; 3],
+            normal: [0.0, 0.0, 1.0],
+            extent_min: None,
+            extent_max: None,
+        }];
     } else {
         s.walls.clear();
     }
     s.gravity = [0.0; 3];
     let mut dem = Dem::from_case(s, &case.base_dir, 1).map_err(|e| e.to_string())?;
     let c = if wall {
-        run_collision(&mut dem, |d| d.particles.x[0].z - d.particles.radius[0], |d| -d.particles.v[0].z, t_c)?
+        run_collision(
+            &mut dem,
+            |d| d.particles.x[0].z - d.particles.radius[0],
+            |d| -d.particles.v[0].z,
+            t_c,
+        )?
     } else {
         run_collision(
             &mut dem,
@@ -167,7 +221,12 @@ fn collision_check(ctx: &CheckContext, wall: bool) -> Result<CheckOutput, String
                     worst_t = Some((c.duration, t_c));
                 }
             }
-            out.measured.push(Measured::against(format!("restitution[{}]", tag(e, frac)), worst_e, e, "input e_n (the linear law's exact restitution); worst of 8 start phases"));
+            out.measured.push(Measured::against(
+                format!("restitution[{}]", tag(e, frac)),
+                worst_e,
+                e,
+                "input e_n (the linear law's exact restitution); worst of 8 start phases",
+            ));
             let (d, tc) = worst_t.unwrap();
             out.measured.push(Measured::against(
                 format!("contact_time[{}]", tag(e, frac)),
@@ -276,7 +335,9 @@ fn oblique(ctx: &CheckContext) -> Result<CheckOutput, String> {
     // t_c/100 and t_c/200 at 5 degrees, where sticking and slipping alternate.
     let steps_per_tc = 200.0;
     let mut out = CheckOutput::default();
-    let mut csv = String::from("theta_deg,vt_before,vn_before,vt_after,vn_after,omega_after,vt_ref,vn_ref,omega_ref,vt_sliding,omega_sliding,gross_sliding\n");
+    let mut csv = String::from(
+        "theta_deg,vt_before,vn_before,vt_after,vn_after,omega_after,vt_ref,vn_ref,omega_ref,vt_sliding,omega_sliding,gross_sliding\n",
+    );
     let (mut err_vt, mut err_w, mut err_vn, mut err_slide): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
     for theta_deg in (5..=85).step_by(5) {
         let th = (theta_deg as f64).to_radians();
@@ -288,11 +349,26 @@ fn oblique(ctx: &CheckContext) -> Result<CheckOutput, String> {
         sp.init = vec![InitSpec::List {
             material: sp.materials[0].name.clone(),
             frozen: false,
-            particles: vec![ParticleSpec { x: [0.0, 0.0, r + 3e-6], v: [vt0, 0.0, -vn0], w: [0.0; 3], d }],
+            particles: vec![ParticleSpec {
+                x: [0.0, 0.0, r + 3e-6],
+                v: [vt0, 0.0, -vn0],
+                w: [0.0; 3],
+                d,
+            }],
         }];
-        sp.walls = vec![crate::case::WallSpec::Plane { point: [0.0; 3], normal: [0.0, 0.0, 1.0], extent_min: None, extent_max: None }];
+        sp.walls = vec![crate::case::WallSpec::Plane {
+            point: [0.0; 3],
+            normal: [0.0, 0.0, 1.0],
+            extent_min: None,
+            extent_max: None,
+        }];
         let mut dem = Dem::from_case(sp, &case.base_dir, 1).map_err(|e| e.to_string())?;
-        let c = run_collision(&mut dem, |d| d.particles.x[0].z - d.particles.radius[0], |d| -d.particles.v[0].z, t_c)?;
+        let c = run_collision(
+            &mut dem,
+            |d| d.particles.x[0].z - d.particles.radius[0],
+            |d| -d.particles.v[0].z,
+            t_c,
+        )?;
         let (vt_ref, vn_ref, w_ref) = oblique_reference(&law, m, r, vt0, vn0);
         let (vt_sl, w_sl, sliding) = gross_sliding(&law, m, r, vt0, vn0, e);
         let (vt1, vn1, w1) = (c.v_after.x, c.v_after.z, c.w_after.y);
@@ -302,7 +378,11 @@ fn oblique(ctx: &CheckContext) -> Result<CheckOutput, String> {
         if sliding {
             err_slide = err_slide.max((vt1 - vt_sl).abs() / speed).max((w1 - w_sl).abs() * r / speed);
         }
-        let _ = writeln!(csv, "{theta_deg},{vt0},{},{vt1},{vn1},{w1},{vt_ref},{vn_ref},{w_ref},{vt_sl},{w_sl},{sliding}", -vn0);
+        let _ = writeln!(
+            csv,
+            "{theta_deg},{vt0},{},{vt1},{vn1},{w1},{vt_ref},{vn_ref},{w_ref},{vt_sl},{w_sl},{sliding}",
+            -vn0
+        );
     }
     let path = ctx.out.join("oblique.csv");
     crate::output::write_atomic(&path, csv.as_bytes()).map_err(|e| e.to_string())?;
@@ -311,7 +391,12 @@ fn oblique(ctx: &CheckContext) -> Result<CheckOutput, String> {
     out.measured.push(Measured::against("max_error_vt_over_v0", err_vt, 0.0, src));
     out.measured.push(Measured::against("max_error_vn_over_v0", err_vn, 0.0, src));
     out.measured.push(Measured::against("max_error_omegaR_over_v0", err_w, 0.0, src));
-    out.measured.push(Measured::against("max_error_vs_gross_sliding_over_v0", err_slide, 0.0, "closed-form gross-sliding rebound (angles where it holds)"));
+    out.measured.push(Measured::against(
+        "max_error_vs_gross_sliding_over_v0",
+        err_slide,
+        0.0,
+        "closed-form gross-sliding rebound (angles where it holds)",
+    ));
     let th: f64 = 5f64.to_radians();
     let (vt0, vn0) = (speed * th.sin(), speed * th.cos());
     let (_, _, w_ref) = oblique_reference(&law, m, r, vt0, vn0);
@@ -324,14 +409,34 @@ fn oblique(ctx: &CheckContext) -> Result<CheckOutput, String> {
         sp.init = vec![InitSpec::List {
             material: sp.materials[0].name.clone(),
             frozen: false,
-            particles: vec![ParticleSpec { x: [0.0, 0.0, r + 3e-6], v: [vt0, 0.0, -vn0], w: [0.0; 3], d }],
+            particles: vec![ParticleSpec {
+                x: [0.0, 0.0, r + 3e-6],
+                v: [vt0, 0.0, -vn0],
+                w: [0.0; 3],
+                d,
+            }],
         }];
-        sp.walls = vec![crate::case::WallSpec::Plane { point: [0.0; 3], normal: [0.0, 0.0, 1.0], extent_min: None, extent_max: None }];
+        sp.walls = vec![crate::case::WallSpec::Plane {
+            point: [0.0; 3],
+            normal: [0.0, 0.0, 1.0],
+            extent_min: None,
+            extent_max: None,
+        }];
         let mut dem = Dem::from_case(sp, &case.base_dir, 1).map_err(|e| e.to_string())?;
-        let c = run_collision(&mut dem, |d| d.particles.x[0].z - d.particles.radius[0], |d| -d.particles.v[0].z, t_c)?;
+        let c = run_collision(
+            &mut dem,
+            |d| d.particles.x[0].z - d.particles.radius[0],
+            |d| -d.particles.v[0].z,
+            t_c,
+        )?;
         errs.push((c.w_after.y - w_ref).abs());
     }
-    out.measured.push(Measured::against("spin_error_order_5deg", (errs[0] / errs[2]).log2() / 2.0, 1.0, "first order expected from the stick-slip switch"));
+    out.measured.push(Measured::against(
+        "spin_error_order_5deg",
+        (errs[0] / errs[2]).log2() / 2.0,
+        1.0,
+        "first order expected from the stick-slip switch",
+    ));
     Ok(out)
 }
 
@@ -388,11 +493,21 @@ fn bounce(ctx: &CheckContext) -> Result<CheckOutput, String> {
     for (k, h) in peaks.iter().enumerate() {
         let kk = (k + 1) as i32;
         let expect = (h0 - r) * e.powi(2 * kk) + r;
-        out.measured.push(Measured::against(format!("peak_height_{}", k + 1), *h, expect, "h_k = (h_0 - R) e^(2k) + R"));
+        out.measured.push(Measured::against(
+            format!("peak_height_{}", k + 1),
+            *h,
+            expect,
+            "h_k = (h_0 - R) e^(2k) + R",
+        ));
     }
     let e0 = in_flight_energy[0];
     let drift = in_flight_energy.iter().map(|x| (x - e0).abs()).fold(0.0, f64::max) / e0;
-    out.measured.push(Measured::against("free_flight_energy_drift", drift, 0.0, "exact conservation in ballistic flight"));
+    out.measured.push(Measured::against(
+        "free_flight_energy_drift",
+        drift,
+        0.0,
+        "exact conservation in ballistic flight",
+    ));
     // Observed order of the restitution error of a single bounce-free impact.
     let mut errs = Vec::new();
     for frac in [0.1, 0.05, 0.025] {
@@ -400,14 +515,27 @@ fn bounce(ctx: &CheckContext) -> Result<CheckOutput, String> {
         for k in 0..PHASES {
             let (_, t_c) = binary_collision(&base, true, e, 1e-7, 1e-6, 1.0, ContactIntegration::Windowed)?;
             let dt = frac * t_c;
-            let (c, _) = binary_collision(&base, true, e, dt, 2e-6 + k as f64 / PHASES as f64 * dt, 1.0, ContactIntegration::Windowed)?;
+            let (c, _) = binary_collision(
+                &base,
+                true,
+                e,
+                dt,
+                2e-6 + k as f64 / PHASES as f64 * dt,
+                1.0,
+                ContactIntegration::Windowed,
+            )?;
             worst = worst.max((c.e - e).abs());
         }
         errs.push(worst);
     }
     let _ = k_n;
     let order = (errs[0] / errs[2]).log2() / 2.0;
-    out.measured.push(Measured::against("restitution_error_order", order, 2.0, "second-order integration (windowed contacts)"));
+    out.measured.push(Measured::against(
+        "restitution_error_order",
+        order,
+        2.0,
+        "second-order integration (windowed contacts)",
+    ));
     Ok(out)
 }
 
@@ -420,7 +548,10 @@ pub fn bed_stats(dem: &Dem, area: f64) -> (f64, f64) {
     let r = p.max_radius();
     let h = z[((0.99 * (z.len() - 1) as f64).round()) as usize] + r;
     let (lo, hi) = (0.25 * h, 0.75 * h);
-    let vol: f64 = (0..p.len()).filter(|&i| p.x[i].z >= lo && p.x[i].z < hi).map(|i| 4.0 / 3.0 * PI * p.radius[i].powi(3)).sum();
+    let vol: f64 = (0..p.len())
+        .filter(|&i| p.x[i].z >= lo && p.x[i].z < hi)
+        .map(|i| 4.0 / 3.0 * PI * p.radius[i].powi(3))
+        .sum();
     (vol / (area * (hi - lo)), h)
 }
 
@@ -470,7 +601,10 @@ fn max_state_difference(a: &Dem, b: &Dem) -> f64 {
         if pa.id[i] != pb.id[j] {
             return f64::INFINITY;
         }
-        m = m.max((pa.x[i] - pb.x[j]).amax()).max((pa.v[i] - pb.v[j]).amax()).max((pa.w[i] - pb.w[j]).amax());
+        m = m
+            .max((pa.x[i] - pb.x[j]).amax())
+            .max((pa.v[i] - pb.v[j]).amax())
+            .max((pa.w[i] - pb.w[j]).amax());
     }
     m
 }
@@ -478,7 +612,10 @@ fn max_state_difference(a: &Dem, b: &Dem) -> f64 {
 fn invariance(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let case = load(ctx)?;
     let in_pool = |threads: usize, case: &Case| -> Result<Dem, String> {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| e.to_string())?;
         pool.install(|| run_dem(case))
     };
     let one = in_pool(1, &case)?;
@@ -491,7 +628,12 @@ fn invariance(ctx: &CheckContext) -> Result<CheckOutput, String> {
     }
     let other = in_pool(2, &resorted)?;
     let mut out = CheckOutput::default();
-    out.measured.push(Measured::against("max_difference_1_vs_2_threads", max_state_difference(&one, &two), 0.0, "bit-identical by construction"));
+    out.measured.push(Measured::against(
+        "max_difference_1_vs_2_threads",
+        max_state_difference(&one, &two),
+        0.0,
+        "bit-identical by construction",
+    ));
     out.measured.push(Measured::against(
         "max_difference_resort_and_skin",
         max_state_difference(&two, &other),
@@ -508,7 +650,13 @@ fn read_reference(path: &std::path::Path) -> Result<Vec<std::collections::HashMa
     let header: Vec<&str> = lines.next().ok_or("empty reference file")?.split(',').collect();
     Ok(lines
         .filter(|l| !l.trim().is_empty())
-        .map(|l| header.iter().zip(l.split(',')).filter_map(|(h, v)| v.trim().parse::<f64>().ok().map(|x| (h.to_string(), x))).collect())
+        .map(|l| {
+            header
+                .iter()
+                .zip(l.split(','))
+                .filter_map(|(h, v)| v.trim().parse::<f64>().ok().map(|x| (h.to_string(), x)))
+                .collect()
+        })
         .collect())
 }
 
@@ -526,7 +674,11 @@ fn liggghts_collisions(ctx: &CheckContext) -> Result<CheckOutput, String> {
         let mut worst_w: f64 = 0.0;
         for r in &rows {
             let (e, dt, gap0) = (r["e_n"], r["dt"], r["gap0"]);
-            let (lig, v0) = if wall { (r["vz_after"], -r["vz_before"]) } else { (r["v1x_after"], r["v1x_before"] - r["v2x_before"]) };
+            let (lig, v0) = if wall {
+                (r["vz_after"], -r["vz_before"])
+            } else {
+                (r["v1x_after"], r["v1x_before"] - r["v2x_before"])
+            };
             let (c, _) = binary_collision(&base, wall, e, dt, gap0, v0, ContactIntegration::Classic)?;
             let (cw, _) = binary_collision(&base, wall, e, dt, gap0, v0, ContactIntegration::Windowed)?;
             let mine = if wall { c.v_after.z } else { c.v_after.x };
@@ -535,7 +687,12 @@ fn liggghts_collisions(ctx: &CheckContext) -> Result<CheckOutput, String> {
             worst_w = worst_w.max((mine_w - lig).abs() / lig.abs());
             let _ = writeln!(csv, "{name},{e},{dt},{gap0},0,{lig},{mine},{mine_w}");
         }
-        out.measured.push(Measured::against(format!("{name}_max_rel_difference_classic"), worst, 0.0, "LIGGGHTS 3.8 run (reference/liggghts)"));
+        out.measured.push(Measured::against(
+            format!("{name}_max_rel_difference_classic"),
+            worst,
+            0.0,
+            "LIGGGHTS 3.8 run (reference/liggghts)",
+        ));
         let _ = worst_w; // in the CSV: the windowed scheme differs by LIGGGHTS's phase error
     }
     let rows = read_reference(&refdir.join("oblique/oblique.csv"))?;
@@ -559,12 +716,23 @@ fn liggghts_collisions(ctx: &CheckContext) -> Result<CheckOutput, String> {
         wn = wn.max((c.v_after.z - r["vn_after"]).abs() / speed);
         wt = wt.max((c.v_after.x - r["vt_after"]).abs() / speed);
         ww = ww.max((c.w_after.y - r["omega_after"]).abs() * 0.5 * d / speed);
-        let _ = writeln!(csv, "oblique,{e},{},{},{},{},{},", t_c / 50.0, 0.5e-5, r["theta_deg"], r["vt_after"], c.v_after.x);
+        let _ = writeln!(
+            csv,
+            "oblique,{e},{},{},{},{},{},",
+            t_c / 50.0,
+            0.5e-5,
+            r["theta_deg"],
+            r["vt_after"],
+            c.v_after.x
+        );
     }
     let src = "LIGGGHTS 3.8 run (reference/liggghts/oblique)";
-    out.measured.push(Measured::against("oblique_max_difference_vn_over_v0", wn, 0.0, src));
-    out.measured.push(Measured::against("oblique_max_difference_vt_over_v0", wt, 0.0, src));
-    out.measured.push(Measured::against("oblique_max_difference_omegaR_over_v0", ww, 0.0, src));
+    out.measured
+        .push(Measured::against("oblique_max_difference_vn_over_v0", wn, 0.0, src));
+    out.measured
+        .push(Measured::against("oblique_max_difference_vt_over_v0", wt, 0.0, src));
+    out.measured
+        .push(Measured::against("oblique_max_difference_omegaR_over_v0", ww, 0.0, src));
     let path = ctx.out.join("liggghts_collisions.csv");
     crate::output::write_atomic(&path, csv.as_bytes()).map_err(|e| e.to_string())?;
     out.artifacts.push(path);
@@ -597,7 +765,13 @@ mod tests {
             let mut case = Case::from_toml(&text, std::path::Path::new(".")).unwrap();
             case.particles.as_mut().unwrap().dt = t_c / n;
             let mut dem = Dem::from_case(case.particles.as_ref().unwrap(), std::path::Path::new("."), 1).unwrap();
-            let c = run_collision(&mut dem, |d| d.particles.x[0].z - d.particles.radius[0], |d| -d.particles.v[0].z, t_c).unwrap();
+            let c = run_collision(
+                &mut dem,
+                |d| d.particles.x[0].z - d.particles.radius[0],
+                |d| -d.particles.v[0].z,
+                t_c,
+            )
+            .unwrap();
             errs.push(((c.v_after.x - vt_ref).abs(), (c.w_after.y - w_ref).abs() * r));
         }
         eprintln!("{errs:?}");

@@ -62,11 +62,21 @@ pub struct Measured {
 impl Measured {
     /// A measurement with an expected value computed by the check.
     pub fn against(quantity: impl Into<String>, value: f64, expected: f64, source: impl Into<String>) -> Self {
-        Self { quantity: quantity.into(), value, expected: Some(expected), source: Some(source.into()) }
+        Self {
+            quantity: quantity.into(),
+            value,
+            expected: Some(expected),
+            source: Some(source.into()),
+        }
     }
     /// A measurement whose expected value is fixed in `expected.toml`.
     pub fn value(quantity: impl Into<String>, value: f64) -> Self {
-        Self { quantity: quantity.into(), value, expected: None, source: None }
+        Self {
+            quantity: quantity.into(),
+            value,
+            expected: None,
+            source: None,
+        }
     }
 }
 
@@ -183,7 +193,10 @@ pub fn discover(root: &Path, filter: Option<&str>, full: bool) -> Result<Vec<Cas
     for area in AREAS {
         let adir = root.join(area);
         let Ok(rd) = std::fs::read_dir(&adir) else { continue };
-        let mut dirs: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.join("expected.toml").is_file()).collect();
+        let mut dirs: Vec<PathBuf> = rd
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.join("expected.toml").is_file())
+            .collect();
         dirs.sort();
         for dir in dirs {
             let cname = dir.file_name().unwrap().to_string_lossy().to_string();
@@ -197,7 +210,11 @@ pub fn discover(root: &Path, filter: Option<&str>, full: bool) -> Result<Vec<Cas
             let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
             let expected: ExpectedFile = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
             if expected.tier != "fast" && expected.tier != "full" {
-                return Err(format!("{}: tier must be \"fast\" or \"full\", not {:?}", path.display(), expected.tier));
+                return Err(format!(
+                    "{}: tier must be \"fast\" or \"full\", not {:?}",
+                    path.display(),
+                    expected.tier
+                ));
             }
             if expected.tier == "full" && !full {
                 continue;
@@ -213,7 +230,11 @@ pub fn run_case(case: &CaseEntry, out: &Path, full: bool) -> Vec<Record> {
     let t0 = std::time::Instant::now();
     let case_out = out.join(case.name.replace('/', "__"));
     let _ = std::fs::create_dir_all(&case_out);
-    let ctx = CheckContext { dir: &case.dir, out: &case_out, full };
+    let ctx = CheckContext {
+        dir: &case.dir,
+        out: &case_out,
+        full,
+    };
     let result = registry::run(&case.expected.check, &ctx);
     let secs = t0.elapsed().as_secs_f64();
     let mut records = Vec::new();

@@ -111,7 +111,8 @@ def run_peer(tool, case, np_, steps):
     sh(mpirun(np_) + [exe, "-in", "in.txt", "-log", "log.txt"], cwd=d, log=os.path.join(d, "screen.txt"))
     lt = loop_time(os.path.join(d, "log.txt"))
     t, procs, nst, nat = lt
-    return dict(loop_time_s=t, procs=procs, steps=nst, atoms=nat, rate=nat * nst / t)
+    return dict(loop_time_s=t, procs=procs, steps=nst, atoms=nat, rate=nat * nst / t,
+                loadavg_1min_after=os.getloadavg()[0])
 
 
 def run_cfddem(case, threads):
@@ -128,7 +129,8 @@ def run_cfddem(case, threads):
         sh([exe, "run", os.path.relpath(toml, REPO), "--threads", str(threads), "--out", out], cwd=REPO,
            log=os.path.join(RUNS, "%s_cfddem_t%d.txt" % (case, threads)))
         with open(os.path.join(out, "summary.json")) as f:
-            return dict(rate=float(json.load(f)["particle_steps_per_second"]))
+            return dict(rate=float(json.load(f)["particle_steps_per_second"]),
+                        loadavg_1min_after=os.getloadavg()[0])
     except (subprocess.CalledProcessError, KeyError, OSError, ValueError) as e:
         print("bench: cfddem failed for %s threads=%d: %s" % (case, threads, e), flush=True)
         return None
@@ -143,6 +145,9 @@ def main():
     peers = os.environ.get("BENCH_PEERS", "liggghts lammps").split()
     os.makedirs(RUNS, exist_ok=True)
     ensure_states()
+    if os.getloadavg()[0] > 0.5:
+        print("bench: note: 1-min load average is %.2f before the timings (machine has %d CPUs): "
+              "other jobs will distort the numbers" % (os.getloadavg()[0], os.cpu_count()), flush=True)
     results = []
     for case in cases:
         for np_ in nps:
@@ -150,8 +155,8 @@ def main():
             for peer in peers:
                 r = run_peer(peer, case, np_, steps)
                 row[peer] = r
-                print("RESULT case=%s tool=%s np=%d loop_time_s=%.4g particle_steps_per_s=%.6g"
-                      % (case, peer, np_, r["loop_time_s"], r["rate"]), flush=True)
+                print("RESULT case=%s tool=%s np=%d loop_time_s=%.4g particle_steps_per_s=%.6g loadavg=%.2f"
+                      % (case, peer, np_, r["loop_time_s"], r["rate"], r["loadavg_1min_after"]), flush=True)
             c = run_cfddem(case, np_)
             row["cfddem"] = c
             if c:

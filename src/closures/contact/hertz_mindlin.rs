@@ -39,7 +39,12 @@ impl HertzMindlin {
         let g_star = youngs_modulus / (4.0 * (2.0 - poisson) * (1.0 + poisson));
         let l = e_n.ln();
         let beta = l / (l * l + std::f64::consts::PI.powi(2)).sqrt();
-        Self { e_star, g_star, c_damp: -2.0 * (5.0f64 / 6.0).sqrt() * beta, mu }
+        Self {
+            e_star,
+            g_star,
+            c_damp: -2.0 * (5.0f64 / 6.0).sqrt() * beta,
+            mu,
+        }
     }
 }
 
