@@ -65,6 +65,10 @@ pub struct Summary {
     /// Particle steps per second of wall time.
     pub particle_steps_per_second: f64,
     pub neighbour_list_builds: u64,
+    /// Pairs in the Verlet list at the end.
+    pub pairs_in_list: usize,
+    /// Contacts (pair and wall) at the end.
+    pub contacts: usize,
     pub final_kinetic_energy: f64,
     /// Seconds per stage.
     pub stages: Vec<(String, f64)>,
@@ -176,6 +180,8 @@ impl Simulation {
                 0.0
             },
             neighbour_list_builds: builds,
+            pairs_in_list: self.dem.as_ref().map(|d| d.list.len()).unwrap_or(0),
+            contacts: self.dem.as_ref().map(|d| d.last.pair.contacts + d.last.wall.contacts).unwrap_or(0),
             final_kinetic_energy: ke,
             stages: timers.seconds().into_iter().map(|(a, b)| (a.to_string(), b)).collect(),
             dem: self.dem_derived(),

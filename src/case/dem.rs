@@ -32,6 +32,11 @@ pub struct ParticlesSection {
     /// `classic` (LIGGGHTS's scheme); see `dem::integrate`.
     #[serde(default)]
     pub contact_integration: ContactIntegration,
+    /// Overlap tolerated in the initial state, as a fraction of the smaller
+    /// radius (default 1e-9: none). A settled bed read from a file has small
+    /// contact overlaps; give their size here (e.g. 0.01) to accept it.
+    #[serde(default = "default_initial_overlap")]
+    pub initial_overlap: f64,
     /// Particle–particle contact law.
     pub contact: ContactSpec,
     /// Particle–wall contact law (defaults to the particle–particle one).
@@ -52,6 +57,9 @@ fn default_skin() -> f64 {
 }
 fn default_sort_interval() -> u64 {
     1000
+}
+fn default_initial_overlap() -> f64 {
+    1e-9
 }
 fn default_max_overlap() -> f64 {
     0.2
@@ -260,6 +268,7 @@ impl ParticlesSection {
         check_vec(&format!("{key}.gravity"), &self.gravity)?;
         check_range(&format!("{key}.skin"), self.skin, 0.0, 2.0, "diameters")?;
         check_range(&format!("{key}.max_overlap"), self.max_overlap, 1e-6, 1.0, "radii")?;
+        check_range(&format!("{key}.initial_overlap"), self.initial_overlap, 0.0, 0.1, "radii")?;
         self.contact.validate(&format!("{key}.contact"))?;
         if let Some(w) = &self.wall_contact {
             w.validate(&format!("{key}.wall_contact"))?;

@@ -10,9 +10,6 @@ use crate::closures::contact::Vec3;
 use crate::rng::Rng;
 use std::path::Path;
 
-/// Relative overlap tolerated in an initial state (round-off of a file).
-pub const INITIAL_OVERLAP_TOL: f64 = 1e-9;
-
 /// One particle as read from a file.
 #[derive(Debug, Clone, Copy)]
 pub struct FileParticle {
@@ -165,18 +162,19 @@ pub fn build_particles(s: &ParticlesSection, base: &Path, seed: u64) -> Result<P
 }
 
 /// Refuse an initial state in which particles overlap each other or a wall.
-pub fn check_initial_overlaps(p: &Particles, walls: &[Wall]) -> Result<(), CaseError> {
+/// `tol` is the overlap tolerated, as a fraction of the smaller radius.
+pub fn check_initial_overlaps(p: &Particles, walls: &[Wall], tol: f64) -> Result<(), CaseError> {
     let mut list = PairList::new(0.0);
     list.build(p);
     for k in 0..list.len() {
         let (a, b) = (list.a[k] as usize, list.b[k] as usize);
         let dist = (p.x[b] - p.x[a]).norm();
         let sum = p.radius[a] + p.radius[b];
-        if dist < sum * (1.0 - INITIAL_OVERLAP_TOL) {
+        if sum - dist > tol * p.radius[a].min(p.radius[b]) {
             return Err(CaseError::new(
                 "particles.init",
                 format!(
-                    "particles {} at {:?} and {} at {:?} overlap by {:.3e} m at insertion",
+                    "particles {} at {:?} and {} at {:?} overlap by {:.3e} m at insertion (particles.initial_overlap allows a fraction of the radius)",
                     p.id[a],
                     p.x[a].as_slice(),
                     p.id[b],
@@ -188,7 +186,7 @@ pub fn check_initial_overlaps(p: &Particles, walls: &[Wall]) -> Result<(), CaseE
     }
     for i in 0..p.len() {
         for (iw, w) in walls.iter().enumerate() {
-            if w.covers(&p.x[i]) && w.distance(&p.x[i]) < p.radius[i] * (1.0 - INITIAL_OVERLAP_TOL) {
+            if w.covers(&p.x[i]) && w.distance(&p.x[i]) < p.radius[i] * (1.0 - tol) {
                 return Err(CaseError::new(
                     format!("particles.walls[{iw}]"),
                     format!(

@@ -177,7 +177,7 @@ impl Dem {
             windowed: s.contact_integration == crate::case::ContactIntegration::Windowed,
         };
         dem.list.skin = s.skin * 2.0 * dem.particles.max_radius();
-        init::check_initial_overlaps(&dem.particles, &dem.walls)?;
+        init::check_initial_overlaps(&dem.particles, &dem.walls, s.initial_overlap.max(1e-9))?;
         let derived = dem.derived(s);
         if derived.dt_over_tc > MAX_DT_OVER_TC {
             return Err(CaseError::new(

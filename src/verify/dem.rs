@@ -21,6 +21,7 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
         ("dem_packing", packing),
         ("dem_invariance", invariance),
         ("dem_liggghts_collisions", liggghts_collisions),
+        ("dem_packing_liggghts", packing_liggghts),
     ]
 }
 
@@ -582,6 +583,37 @@ fn packing(ctx: &CheckContext) -> Result<CheckOutput, String> {
     out.measured.push(Measured::value("kinetic_energy", ke));
     let path = ctx.out.join("packing_final.csv");
     crate::output::write_atomic(&path, crate::dem::init::write_csv(&dem.particles).as_bytes()).map_err(|e| e.to_string())?;
+    out.artifacts.push(path);
+    Ok(out)
+}
+
+/// The 20,000-particle pour against LIGGGHTS's statistics.
+fn packing_liggghts(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let case = load(ctx)?;
+    let refpath = ctx.dir.join("../../../reference/liggghts/packing/packing_stats.json");
+    let text =
+        std::fs::read_to_string(&refpath).map_err(|e| format!("{}: {e} (rerun reference/liggghts/run.sh packing)", refpath.display()))?;
+    let r: serde_json::Value = serde_json::from_str(&text).map_err(|e| e.to_string())?;
+    let get = |k: &str| r[k].as_f64().ok_or(format!("{k} missing in {}", refpath.display()));
+    let t0 = std::time::Instant::now();
+    let dem = run_dem(&case)?;
+    let wall = t0.elapsed().as_secs_f64();
+    let (phi, h) = bed_stats(&dem, 0.07 * 0.006);
+    let mut out = CheckOutput::default();
+    out.measured
+        .push(Measured::against("solid_fraction", phi, get("solid_fraction")?, "LIGGGHTS 3.8"));
+    out.measured
+        .push(Measured::against("bed_height", h, get("bed_height_H")?, "LIGGGHTS 3.8"));
+    out.measured.push(Measured::value("kinetic_energy", dem.particles.kinetic_energy()));
+    let summary = serde_json::json!({
+        "cfddem_wall_seconds": wall,
+        "steps": dem.steps,
+        "particles": dem.particles.len(),
+        "liggghts_wall_seconds": get("liggghts_wall_time_s")?,
+        "liggghts_steps": get("steps")?,
+    });
+    let path = ctx.out.join("packing_timing.json");
+    crate::output::write_json(&path, &summary).map_err(|e| e.to_string())?;
     out.artifacts.push(path);
     Ok(out)
 }

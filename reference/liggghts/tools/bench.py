@@ -51,10 +51,23 @@ def loop_time(logfile):
 
 
 def ensure_states():
-    """Create the initial states under bench/ if missing (cached)."""
+    """Create the initial states under bench/ if missing (cached). A dense case
+    whose .csv is there but whose .data is not gets the .data rebuilt from the
+    .csv (same positions, same box); the dilute cases are regenerated from their
+    seed (byte-identical)."""
     def have(prefix):
         return os.path.exists(prefix + ".data") and os.path.exists(prefix + ".csv")
 
+    def data_from_csv(prefix):
+        tmp = tempfile.mkdtemp(prefix="bench_state_")
+        sh([sys.executable, MAKE_INIT, "csv", "--csv", prefix + ".csv", "--out", os.path.join(tmp, "s")])
+        shutil.move(os.path.join(tmp, "s.data"), prefix + ".data")
+        shutil.rmtree(tmp, ignore_errors=True)
+
+    for case in ("dense_20k", "dense_80k"):
+        p = os.path.join(BENCH, case)
+        if not os.path.exists(p + ".data") and os.path.exists(p + ".csv"):
+            data_from_csv(p)
     p = os.path.join(BENCH, "dense_20k")
     if not have(p):
         src = os.path.join(ROOT, "packing", "packing_final.csv")
