@@ -38,3 +38,6 @@ pub mod rng;
 pub mod simulation;
 pub mod timers;
 pub mod verify;
+pub mod grid;
+pub mod linsolve;
+pub mod gas;

@@ -1,0 +1,587 @@
+//! The gas phase: volume-averaged incompressible Navier–Stokes (G1–G2 of
+//! MODEL.md) and species mass fractions (G3–G4) on a staggered grid.
+//!
+//! ## Equations
+//! ```text
+//! d(eps)/dt + div(eps u) = 0                                       (G1, rho constant)
+//! d(eps rho u)/dt + div(eps rho u u) = -eps grad p + div(eps mu (grad u + grad u^T - 2/3 div u I))
+//!                                      - K (u) + f + eps rho g     (G2)
+//! d(eps rho w)/dt + div(eps rho u w) = div(rho Dbed(eps) grad w) - s_imp w - s_exp   (G3)
+//! Dbed(eps) = D_AB (1 - sqrt(1 - eps))                              (G4)
+//! ```
+//! The interphase momentum exchange `-S_p` is split into a semi-implicit part
+//! `-K u` (the drag coefficient `K`, kg m^-3 s^-1, on the diagonal:
+//! [`Gas::drag_coef`]) and an explicit force density `f` (N m^-3:
+//! [`Gas::force`], e.g. `K v_p` minus nothing else); the coupling stage fills
+//! both per face, here tests set them. The species sink is `s_imp w + s_exp`
+//! (kg m^-3 s^-1) per cell ([`Species::sink_coef`], [`Species::sink_rate`]).
+//!
+//! **Density choice**: constant `rho` (incompressible). MODEL.md section 1
+//! allows it: the riser's ~2 kPa pressure drop changes the density by ~2 %.
+//! Continuity then reads `d(eps)/dt + div(eps u) = 0`.
+//!
+//! ## One step (from time n to n+1)
+//! 1. CFL check on `u^n` (error when above `cfl_max`).
+//! 2. Momentum predictor per component: backward Euler, viscous `eps mu grad u`
+//!    part, upwind convection and drag implicit (BiCGSTAB); the transposed and
+//!    dilatational viscous parts, the pressure gradient `p^n` and the
+//!    higher-order convection correction (deferred correction) explicit.
+//! 3. Pressure correction: `-div(c grad p') = -(div(eps^{n+1} u*) + (eps^{n+1} - eps^n)/dt)`,
+//!    `c = eps_f^2 / (rho eps_f / dt + K)`, solved by PCG with the
+//!    plane-transform preconditioner; `u = u* - (c/eps_f) grad p'`, `p += p'`.
+//! 4. Species with the new mass fluxes: backward Euler, implicit upwind
+//!    convection, diffusion and sink, deferred correction; clipped to [0, 1]
+//!    (the clipped mass is reported in the budget).
+//! 5. Budgets on demand ([`GasParams::budgets`]).
+//!
+//! Time accuracy is first order (backward Euler, incremental projection);
+//! space second order with Barton or van Leer in smooth regions.
+
+use crate::grid::{others, Boundaries, FaceBc, Field, Grid, IndexBox, PatchKind, Side, Wall, NG};
+use crate::linsolve::{self, FaceLaplacian, KrylovWork, PlaneTransform, SolverError, SolverInfo, SolverParams, Stencil7};
+
+pub mod budget;
+pub mod convection;
+mod momentum;
+pub mod species;
+
+pub use budget::{GasBudget, SpeciesBudget};
+pub use convection::{face_value, Scheme};
+
+/// Zehner–Schluender bed diffusivity (G4): `D_AB (1 - sqrt(1 - eps))`, m^2/s.
+#[inline]
+pub fn dbed_zehner_schluender(d_ab: f64, eps: f64) -> f64 {
+    d_ab * (1.0 - (1.0 - eps.clamp(0.0, 1.0)).sqrt())
+}
+
+/// Typed parameters of the gas solver.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GasParams {
+    /// Density, kg/m^3 (constant).
+    pub rho: f64,
+    /// Dynamic viscosity, Pa s.
+    pub mu: f64,
+    /// Time step, s.
+    pub dt: f64,
+    /// Gravitational acceleration, m/s^2.
+    pub gravity: [f64; 3],
+    pub scheme: Scheme,
+    /// Largest allowed `dt sum_d |u_d| / h_d` per cell.
+    pub cfl_max: f64,
+    pub pressure: SolverParams,
+    pub momentum: SolverParams,
+    pub species: SolverParams,
+    /// Compute the budgets every step.
+    pub budgets: bool,
+}
+
+impl Default for GasParams {
+    fn default() -> Self {
+        Self {
+            rho: 1.2,
+            mu: 1.8e-5,
+            dt: 5e-5,
+            gravity: [0.0; 3],
+            scheme: Scheme::Barton,
+            cfl_max: 1.0,
+            pressure: SolverParams { rel_tol: 1e-10, abs_tol: 1e-300, max_iter: 500 },
+            momentum: SolverParams { rel_tol: 1e-10, abs_tol: 1e-300, max_iter: 200 },
+            species: SolverParams { rel_tol: 1e-12, abs_tol: 1e-300, max_iter: 200 },
+            budgets: false,
+        }
+    }
+}
+
+/// One species (a mass fraction field).
+#[derive(Debug, Clone)]
+pub struct Species {
+    pub name: String,
+    /// Molecular diffusivity in the gas, m^2/s.
+    pub d_ab: f64,
+    /// Mass fraction (cell field).
+    pub w: Field,
+    /// Implicit sink coefficient per cell, kg m^-3 s^-1 (sink = coef * w).
+    pub sink_coef: Field,
+    /// Explicit sink per cell, kg m^-3 s^-1 (negative: a source).
+    pub sink_rate: Field,
+    /// Boundary fluxes, consumption and clipping of the last step, kg.
+    pub last_fluxes: species::SpeciesFluxes,
+}
+
+/// What a step did.
+#[derive(Debug, Clone, Default)]
+pub struct GasStepInfo {
+    /// Time at the end of the step, s.
+    pub time: f64,
+    /// CFL number of the velocity at the start of the step.
+    pub cfl: f64,
+    pub momentum: [SolverInfo; 3],
+    pub pressure: SolverInfo,
+    pub species: Vec<SolverInfo>,
+    /// Present when [`GasParams::budgets`] is set.
+    pub budget: Option<GasBudget>,
+}
+
+/// What went wrong in a step.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GasErrorKind {
+    Cfl { cfl: f64, limit: f64 },
+    Solver(SolverError),
+    NonFinite { what: &'static str },
+    BadVoidage { value: f64 },
+}
+
+/// A gas-step error: the stage, the cell (where one is to blame) and the time.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub struct GasError {
+    pub stage: &'static str,
+    /// Time at the start of the failed step, s.
+    pub time: f64,
+    pub step: u64,
+    pub cell: Option<[isize; 3]>,
+    pub kind: GasErrorKind,
+}
+
+impl std::fmt::Display for GasError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "gas step {} at t = {:.6e} s, stage `{}`", self.step, self.time, self.stage)?;
+        if let Some(c) = self.cell {
+            write!(f, ", cell ({}, {}, {})", c[0], c[1], c[2])?;
+        }
+        match &self.kind {
+            GasErrorKind::Cfl { cfl, limit } => {
+                write!(f, ": CFL number {cfl:.3} exceeds the limit {limit} (reduce gas.dt or check the inflow)")
+            }
+            GasErrorKind::Solver(e) => write!(f, ": {e}"),
+            GasErrorKind::NonFinite { what } => write!(f, ": non-finite {what}"),
+            GasErrorKind::BadVoidage { value } => write!(f, ": voidage {value} outside (0, 1]"),
+        }
+    }
+}
+
+/// The gas phase state and its solver.
+pub struct Gas {
+    pub grid: Grid,
+    pub bc: Boundaries,
+    pub params: GasParams,
+    /// Interstitial velocity components on their faces, m/s.
+    pub u: [Field; 3],
+    /// Pressure (cell field), Pa.
+    pub p: Field,
+    /// Voidage at the current time level (cell field).
+    pub eps: Field,
+    /// Voidage at the end of the next step; set it before [`Gas::step`]
+    /// (equal to [`Gas::eps`] for a frozen bed). Ghosts are filled by `step`.
+    pub eps_next: Field,
+    /// Semi-implicit drag coefficient per face and component, kg m^-3 s^-1.
+    pub drag_coef: [Field; 3],
+    /// Explicit interphase force density on the gas per face, N m^-3.
+    pub force: [Field; 3],
+    pub species: Vec<Species>,
+    /// Time, s.
+    pub time: f64,
+    pub steps: u64,
+    // Work space (allocated once).
+    op: Stencil7,
+    rhs: Field,
+    flux: [Field; 3],
+    corr: Field,
+    lap: FaceLaplacian,
+    pre: PlaneTransform,
+    dp: Field,
+    work: KrylovWork,
+    ustar: [Field; 3],
+}
+
+impl Gas {
+    /// A gas at rest (`u = 0`, `p` at the outflow pressure or 0, `eps = 1`),
+    /// with the species at the given uniform initial mass fractions.
+    pub fn new(grid: Grid, bc: Boundaries, params: GasParams, species: Vec<(String, f64, f64)>) -> Gas {
+        let f = grid.field();
+        let p0 = bc
+            .patches
+            .iter()
+            .find_map(|p| match p.kind {
+                PatchKind::Outflow { pressure } => Some(pressure),
+                _ => None,
+            })
+            .unwrap_or(0.0);
+        let species = species
+            .into_iter()
+            .map(|(name, d_ab, w0)| Species {
+                name,
+                d_ab,
+                w: grid.field_const(w0),
+                sink_coef: f.clone(),
+                sink_rate: f.clone(),
+                last_fluxes: Default::default(),
+            })
+            .collect();
+        let periodic = bc.periodic;
+        Gas {
+            u: [f.clone(), f.clone(), f.clone()],
+            p: grid.field_const(p0),
+            eps: grid.field_const(1.0),
+            eps_next: grid.field_const(1.0),
+            drag_coef: [f.clone(), f.clone(), f.clone()],
+            force: [f.clone(), f.clone(), f.clone()],
+            species,
+            time: 0.0,
+            steps: 0,
+            op: Stencil7::new(&grid),
+            rhs: f.clone(),
+            flux: [f.clone(), f.clone(), f.clone()],
+            corr: f.clone(),
+            lap: FaceLaplacian::new(&grid, periodic),
+            pre: PlaneTransform::new(&grid, periodic),
+            dp: f.clone(),
+            work: KrylovWork::new(&grid),
+            ustar: [f.clone(), f.clone(), f],
+            grid,
+            bc,
+            params,
+        }
+    }
+
+    /// Set the boundary-face velocities (walls 0, inflow values) and fill
+    /// the velocity ghosts. Call after setting [`Gas::u`] by hand.
+    pub fn apply_velocity_bc(&mut self) {
+        apply_velocity_bc(&self.grid, &self.bc, &mut self.u);
+    }
+
+    /// The CFL number `max_cells dt sum_d max(|u_d|) / h_d` and its cell.
+    pub fn cfl(&self) -> (f64, [isize; 3]) {
+        let g = &self.grid;
+        let dt = self.params.dt;
+        let mut best = (0.0, [0isize; 3]);
+        g.for_each_cell(|i, j, k, c| {
+            let mut s = 0.0;
+            for d in 0..3 {
+                let a = self.u[d][c].abs().max(self.u[d][c + g.stride(d)].abs());
+                s += a * dt / g.h[d];
+            }
+            if s > best.0 || s.is_nan() {
+                best = (s, [i, j, k]);
+            }
+        });
+        best
+    }
+
+    fn err(&self, stage: &'static str, cell: Option<[isize; 3]>, kind: GasErrorKind) -> GasError {
+        GasError { stage, time: self.time, step: self.steps, cell, kind }
+    }
+
+    /// Advance one time step.
+    pub fn step(&mut self) -> Result<GasStepInfo, GasError> {
+        let mut info = GasStepInfo::default();
+        let g = self.grid.clone();
+        // 0. Voidage checks and ghosts.
+        let mut bad = None;
+        g.for_each_cell(|i, j, k, c| {
+            let e = self.eps_next[c];
+            if bad.is_none() && !(e > 0.0 && e <= 1.0) {
+                bad = Some(([i, j, k], e));
+            }
+        });
+        if let Some((cell, value)) = bad {
+            return Err(self.err("voidage", Some(cell), GasErrorKind::BadVoidage { value }));
+        }
+        g.fill_ghosts_mirror(&mut self.eps, self.bc.periodic);
+        g.fill_ghosts_mirror(&mut self.eps_next, self.bc.periodic);
+        // 1. CFL.
+        apply_velocity_bc(&g, &self.bc, &mut self.u);
+        let (cfl, cell) = self.cfl();
+        info.cfl = cfl;
+        if !(cfl <= self.params.cfl_max) {
+            return Err(self.err("cfl", Some(cell), GasErrorKind::Cfl { cfl, limit: self.params.cfl_max }));
+        }
+        let budget_before = if self.params.budgets { Some(budget::masses(self)) } else { None };
+        // 2. Momentum predictor: u* into `ustar` (u^n stays for the explicit terms).
+        flux_eps_u(&g, &self.eps, &self.u, &mut self.flux, self.bc.periodic);
+        for d in 0..3 {
+            self.ustar[d].copy_from_slice(&self.u[d]);
+            if g.n[d] == 1 && !self.bc.periodic[d] {
+                continue; // no interior face
+            }
+            let ctx = momentum::Ctx {
+                g: &g,
+                bc: &self.bc,
+                params: &self.params,
+                u_old: &self.u,
+                p: &self.p,
+                eps_old: &self.eps,
+                eps_new: &self.eps_next,
+                flux: &self.flux,
+                drag: &self.drag_coef[d],
+                force: &self.force[d],
+            };
+            momentum::assemble(&ctx, d, &mut self.op, &mut self.rhs, &mut self.corr);
+            let r = linsolve::bicgstab(&g, &self.op, &self.rhs, &mut self.ustar[d], &self.params.momentum, &mut self.work);
+            match r {
+                Ok(i) => info.momentum[d] = i,
+                Err(e) => return Err(self.err("momentum", None, GasErrorKind::Solver(e))),
+            }
+        }
+        std::mem::swap(&mut self.u, &mut self.ustar);
+        outflow_extrapolate(&g, &self.bc, &mut self.u);
+        apply_velocity_bc(&g, &self.bc, &mut self.u);
+        // 3. Pressure correction.
+        let pinfo = self.project(&g)?;
+        info.pressure = pinfo;
+        // 4. Species.
+        flux_eps_u(&g, &self.eps_next, &self.u, &mut self.flux, self.bc.periodic);
+        for s in 0..self.species.len() {
+            let r = species::solve(self, &g, s);
+            match r {
+                Ok(i) => info.species.push(i),
+                Err(e) => return Err(self.err("species", None, GasErrorKind::Solver(e))),
+            }
+        }
+        // 5. Budgets, advance.
+        if let Some(before) = budget_before {
+            info.budget = Some(budget::close(self, &before));
+        }
+        std::mem::swap(&mut self.eps, &mut self.eps_next);
+        self.eps_next.copy_from_slice(&self.eps);
+        self.time += self.params.dt;
+        self.steps += 1;
+        info.time = self.time;
+        for d in 0..3 {
+            if let Some(c) = self.u[d].iter().position(|v| !v.is_finite()) {
+                return Err(self.err("momentum", Some(g.ijk(c)), GasErrorKind::NonFinite { what: "velocity" }));
+            }
+        }
+        Ok(info)
+    }
+}
+
+/// The unknown faces of velocity component `d`: interior faces along `d`
+/// (all `n_d` faces when periodic), all cells across.
+pub fn unknown_box(g: &Grid, periodic: [bool; 3], d: usize) -> IndexBox {
+    let mut b = g.cell_box();
+    if !periodic[d] {
+        b.lo[d] = 1;
+    }
+    b
+}
+
+/// True if index `i` along direction `e` is inside the domain for a field
+/// centred on cells (`face = false`) or on `e`-faces (`face = true`).
+#[inline]
+fn inside(g: &Grid, periodic: [bool; 3], e: usize, i: isize, face: bool) -> bool {
+    periodic[e] || (i >= 0 && i < g.n[e] as isize + face as isize)
+}
+
+/// The tangential-velocity condition next to side `s` for component `d`
+/// at face index `f`: `-1` (reflect: no-slip wall or inflow, zero tangential
+/// velocity) or `+1` (copy: free-slip wall or outflow).
+fn tangential_sign(g: &Grid, bc: &Boundaries, d: usize, s: Side, f: [isize; 3]) -> f64 {
+    let e = s.dir();
+    let clampw = |dir: usize, i: isize| -> isize {
+        let n = g.n[dir] as isize;
+        if bc.periodic[dir] {
+            i.rem_euclid(n)
+        } else {
+            i.clamp(0, n - 1)
+        }
+    };
+    let (a, b) = others(e);
+    let mut reflect = false;
+    for cand in [f[d] - 1, f[d]] {
+        let mut c = f;
+        c[d] = cand;
+        let ca = clampw(a, c[a]) as usize;
+        let cb = clampw(b, c[b]) as usize;
+        match bc.face_bc(g, s, ca, cb) {
+            FaceBc::Wall(Wall::NoSlip) | FaceBc::Inflow(_) => reflect = true,
+            _ => {}
+        }
+    }
+    if reflect {
+        -1.0
+    } else {
+        1.0
+    }
+}
+
+/// Boundary-face normal velocities (walls 0, inflow values), periodic
+/// copies and tangential ghosts of all components.
+pub fn apply_velocity_bc(g: &Grid, bc: &Boundaries, u: &mut [Field; 3]) {
+    bc.for_each_boundary_face(g, |s, face, _cell, fbc| {
+        let d = s.dir();
+        match fbc {
+            FaceBc::Wall(_) => u[d][face] = 0.0,
+            FaceBc::Inflow(pi) => {
+                if let PatchKind::Inflow { velocity, .. } = bc.patches[pi].kind {
+                    u[d][face] = -s.outward() * velocity;
+                }
+            }
+            FaceBc::Outflow(_) | FaceBc::Periodic => {}
+        }
+    });
+    let gi = NG as isize;
+    for (d, ud) in u.iter_mut().enumerate() {
+        g.sync_periodic(ud, bc.periodic);
+        // Beyond the boundary faces along d: constant extrapolation.
+        if !bc.periodic[d] {
+            let n = g.n[d] as isize;
+            let (a, b) = others(d);
+            for q in -gi..g.n[b] as isize + gi + 1 {
+                for r in -gi..g.n[a] as isize + gi + 1 {
+                    for l in 1..=gi {
+                        let mut lo = [0isize; 3];
+                        lo[a] = r;
+                        lo[b] = q;
+                        let mut src = lo;
+                        lo[d] = -l;
+                        src[d] = 0;
+                        ud[g.idx(lo[0], lo[1], lo[2])] = ud[g.idx(src[0], src[1], src[2])];
+                        lo[d] = n + l;
+                        src[d] = n;
+                        ud[g.idx(lo[0], lo[1], lo[2])] = ud[g.idx(src[0], src[1], src[2])];
+                    }
+                }
+            }
+        }
+        for e in 0..3 {
+            if e == d || bc.periodic[e] {
+                continue;
+            }
+            let n = g.n[e] as isize;
+            let b = 3 - d - e;
+            for s in [Side::ALL[2 * e], Side::ALL[2 * e + 1]] {
+                for q in -gi..g.n[b] as isize + gi + 1 {
+                    for r in -gi..g.n[d] as isize + gi + 1 {
+                        let mut f = [0isize; 3];
+                        f[d] = r;
+                        f[b] = q;
+                        let sign = tangential_sign(g, bc, d, s, f);
+                        for l in 0..gi {
+                            let (dst, src) = if s.is_hi() { (n + l, (n - 1 - l).max(0)) } else { (-1 - l, l.min(n - 1)) };
+                            let mut fd = f;
+                            fd[e] = dst;
+                            let mut fs = f;
+                            fs[e] = src;
+                            ud[g.idx(fd[0], fd[1], fd[2])] = sign * ud[g.idx(fs[0], fs[1], fs[2])];
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Face fluxes `eps_f u` (m/s) of all components, `eps_f` the mean of the
+/// two cells; periodic ghosts copied.
+pub fn flux_eps_u(g: &Grid, eps: &[f64], u: &[Field; 3], flux: &mut [Field; 3], periodic: [bool; 3]) {
+    for d in 0..3 {
+        let s = g.stride(d);
+        let mut b = g.cell_box();
+        b.hi[d] += 1;
+        let fd = &mut flux[d];
+        g.for_each_in(&b, |_, _, _, f| fd[f] = 0.5 * (eps[f - s] + eps[f]) * u[d][f]);
+        g.sync_periodic(fd, periodic);
+    }
+}
+
+/// Outflow faces: zero normal gradient of the normal velocity.
+fn outflow_extrapolate(g: &Grid, bc: &Boundaries, u: &mut [Field; 3]) {
+    bc.for_each_boundary_face(g, |s, face, _cell, fbc| {
+        if let FaceBc::Outflow(_) = fbc {
+            let d = s.dir();
+            let inner = if s.is_hi() { face - g.stride(d) } else { face + g.stride(d) };
+            u[d][face] = u[d][inner];
+        }
+    });
+}
+
+impl Gas {
+    /// Pressure correction: solve for `p'`, correct `u` and `p`.
+    fn project(&mut self, g: &Grid) -> Result<SolverInfo, GasError> {
+        let rho = self.params.rho;
+        let dt = self.params.dt;
+        let periodic = self.bc.periodic;
+        let en = &self.eps_next;
+        // Face coefficients c/h^2 and d_f = eps_f / (rho eps_f / dt + K).
+        for d in 0..3 {
+            let s = g.stride(d);
+            let inv_h2 = 1.0 / (g.h[d] * g.h[d]);
+            let coef = &mut self.lap.coef[d];
+            coef.iter_mut().for_each(|v| *v = 0.0);
+            let bx = unknown_box(g, periodic, d);
+            let drag = &self.drag_coef[d];
+            g.for_each_in(&bx, |_, _, _, f| {
+                let ef = 0.5 * (en[f - s] + en[f]);
+                coef[f] = ef * ef / (rho * ef / dt + drag[f]) * inv_h2;
+            });
+            g.sync_periodic(coef, periodic);
+        }
+        for v in self.lap.bface.iter_mut() {
+            v.iter_mut().for_each(|x| *x = 0.0);
+        }
+        {
+            let lap = &mut self.lap;
+            let drag = &self.drag_coef;
+            self.bc.for_each_boundary_face(g, |s, face, cell, fbc| {
+                if let FaceBc::Outflow(_) = fbc {
+                    let d = s.dir();
+                    let ef = en[cell];
+                    let c = ef * ef / (rho * ef / dt + drag[d][face]);
+                    let [i, j, k] = g.ijk(cell);
+                    let ijk = [i, j, k];
+                    let (a, b) = others(d);
+                    lap.bface[s.index()][ijk[a] as usize + g.n[a] * ijk[b] as usize] = 2.0 * c / (g.h[d] * g.h[d]);
+                }
+            });
+        }
+        self.lap.finish(g);
+        self.pre.update(g, &self.lap);
+        // Right-hand side: -(div(eps u*) + d eps / dt).
+        let eo = &self.eps;
+        let u = &self.u;
+        let rhs = &mut self.rhs;
+        let (sx, sy, sz) = (g.stride(0), g.stride(1), g.stride(2));
+        let ef = |c: usize, s: usize| 0.5 * (en[c - s] + en[c]);
+        g.for_each_cell(|_, _, _, c| {
+            let div = (ef(c + sx, sx) * u[0][c + sx] - ef(c, sx) * u[0][c]) / g.h[0]
+                + (ef(c + sy, sy) * u[1][c + sy] - ef(c, sy) * u[1][c]) / g.h[1]
+                + (ef(c + sz, sz) * u[2][c + sz] - ef(c, sz) * u[2][c]) / g.h[2];
+            rhs[c] = -(div + (en[c] - eo[c]) / dt);
+        });
+        self.dp.iter_mut().for_each(|v| *v = 0.0);
+        let info = linsolve::pcg(g, &self.lap, &mut self.pre, &mut self.rhs, &mut self.dp, &self.params.pressure, &mut self.work)
+            .map_err(|e| self.err("pressure", None, GasErrorKind::Solver(e)))?;
+        g.sync_periodic(&mut self.dp, periodic);
+        // Correct the velocities and the pressure.
+        let dp = &self.dp;
+        for d in 0..3 {
+            let s = g.stride(d);
+            let bx = unknown_box(g, periodic, d);
+            let h = g.h[d];
+            let drag = &self.drag_coef[d];
+            let ud = &mut self.u[d];
+            g.for_each_in(&bx, |_, _, _, f| {
+                let ef = 0.5 * (en[f - s] + en[f]);
+                ud[f] -= ef / (rho * ef / dt + drag[f]) * (dp[f] - dp[f - s]) / h;
+            });
+        }
+        {
+            let u = &mut self.u;
+            let drag = &self.drag_coef;
+            self.bc.for_each_boundary_face(g, |s, face, cell, fbc| {
+                if let FaceBc::Outflow(_) = fbc {
+                    let d = s.dir();
+                    let ef = en[cell];
+                    let df = ef / (rho * ef / dt + drag[d][face]);
+                    // p' = 0 on the face, half a cell from the centre.
+                    u[d][face] -= df * (-s.outward()) * 2.0 * dp[cell] / g.h[d];
+                }
+            });
+        }
+        let p = &mut self.p;
+        g.for_each_cell(|_, _, _, c| p[c] += dp[c]);
+        g.sync_periodic(p, periodic);
+        apply_velocity_bc(g, &self.bc, &mut self.u);
+        Ok(info)
+    }
+}

@@ -1,0 +1,152 @@
+//! The momentum predictor of one velocity component on its staggered
+//! control volume (the face of the MAC grid), per unit volume:
+//! ```text
+//! rho (eps_f^{n+1} u* - eps_f^n u^n) / dt + div(F u*)_upwind + K u*
+//!     - div(eps mu grad u*) = -eps_f^{n+1} grad p^n + eps_f^{n+1} rho g + f
+//!     - div(F (u_HO - u_UW))^n + [transposed and dilatational stress]^n
+//! ```
+//! `F` are mass fluxes on the control-volume faces: means of the two cell
+//! fluxes `rho eps_f u` (at time n) that meet there, so the momentum control
+//! volume sees the mean of the continuity of its two cells.
+
+use super::{convection::face_value, inside, tangential_sign, unknown_box, GasParams};
+use crate::grid::{Boundaries, Field, Grid, Side};
+use crate::linsolve::Stencil7;
+
+pub(super) struct Ctx<'a> {
+    pub g: &'a Grid,
+    pub bc: &'a Boundaries,
+    pub params: &'a GasParams,
+    pub u_old: &'a [Field; 3],
+    pub p: &'a Field,
+    pub eps_old: &'a Field,
+    pub eps_new: &'a Field,
+    /// `eps_f u` at time n on all faces.
+    pub flux: &'a [Field; 3],
+    pub drag: &'a Field,
+    pub force: &'a Field,
+}
+
+/// Mass flux (kg m^-2 s^-1) through the high face (direction `e`) of the
+/// control volume of component `d` at face `f`.
+#[inline]
+fn cv_flux(ctx: &Ctx, d: usize, e: usize, f: usize) -> f64 {
+    let g = ctx.g;
+    let rho = ctx.params.rho;
+    let sd = g.stride(d);
+    let se = g.stride(e);
+    if e == d {
+        rho * 0.5 * (ctx.flux[d][f] + ctx.flux[d][f + sd])
+    } else {
+        rho * 0.5 * (ctx.flux[e][f - sd + se] + ctx.flux[e][f + se])
+    }
+}
+
+/// Assemble the system of component `d` into `op` and `rhs`; `corr` is
+/// scratch for the deferred-correction fluxes.
+pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, corr: &mut Field) {
+    let g = ctx.g;
+    let prm = ctx.params;
+    let periodic = ctx.bc.periodic;
+    let (rho, mu, dt) = (prm.rho, prm.mu, prm.dt);
+    let bx = unknown_box(g, periodic, d);
+    op.unknowns = bx;
+    op.periodic = periodic;
+    let sd = g.stride(d);
+    let hd = g.h[d];
+    let (eo, en, ud) = (ctx.eps_old, ctx.eps_new, &ctx.u_old[d]);
+    let u = ctx.u_old;
+    let gd = prm.gravity[d];
+    // Time, drag, pressure, body forces and the dilatational stress.
+    g.for_each_in(&bx, |_, _, _, f| {
+        let (cm, cp) = (f - sd, f);
+        let efo = 0.5 * (eo[cm] + eo[cp]);
+        let efn = 0.5 * (en[cm] + en[cp]);
+        op.diag[f] = rho * efn / dt + ctx.drag[f];
+        let div = |c: usize| -> f64 {
+            (0..3).map(|e| (u[e][c + g.stride(e)] - u[e][c]) / g.h[e]).sum::<f64>()
+        };
+        let tdd = |c: usize| mu * en[c] * ((ud[c + sd] - ud[c]) / hd - 2.0 / 3.0 * div(c));
+        rhs[f] = rho * efo * ud[f] / dt - efn * (ctx.p[cp] - ctx.p[cm]) / hd
+            + efn * rho * gd
+            + ctx.force[f]
+            + (tdd(cp) - tdd(cm)) / hd;
+        for e in 0..3 {
+            op.lo[e][f] = 0.0;
+            op.hi[e][f] = 0.0;
+        }
+    });
+    for e in 0..3 {
+        let se = g.stride(e);
+        let he = g.h[e];
+        let is_d = e == d;
+        // Deferred-correction fluxes on the high CV faces of f - se .. f.
+        let mut cb = bx;
+        cb.lo[e] -= 1;
+        let scheme = prm.scheme;
+        g.for_each_in(&cb, |i, j, k, f| {
+            let ie = [i, j, k][e];
+            let fl = cv_flux(ctx, d, e, f);
+            let (up, c, dn, iu, ic, idn) = if fl > 0.0 {
+                (f.wrapping_sub(se), f, f + se, ie - 1, ie, ie + 1)
+            } else {
+                (f + 2 * se, f + se, f, ie + 2, ie + 1, ie)
+            };
+            let ok = inside(g, periodic, e, iu, is_d) && inside(g, periodic, e, ic, is_d) && inside(g, periodic, e, idn, is_d);
+            corr[f] = if ok { fl * (face_value(scheme, ud[up], ud[c], ud[dn]) - ud[c]) } else { 0.0 };
+        });
+        let ne = g.n[e] as isize;
+        let inv_h2 = mu / (he * he);
+        g.for_each_in(&bx, |i, j, k, f| {
+            let ie = [i, j, k][e];
+            let (cm, cp) = (f - sd, f);
+            let fh = cv_flux(ctx, d, e, f);
+            let fl = cv_flux(ctx, d, e, f - se);
+            let (dh, dl) = if is_d {
+                (inv_h2 * en[cp], inv_h2 * en[cm])
+            } else {
+                (
+                    inv_h2 * 0.25 * (en[cm] + en[cp] + en[cm + se] + en[cp + se]),
+                    inv_h2 * 0.25 * (en[cm] + en[cp] + en[cm - se] + en[cp - se]),
+                )
+            };
+            let mut hi = (-fh).max(0.0) / he + dh;
+            let mut lo = fl.max(0.0) / he + dl;
+            let mut diag = fh.max(0.0) / he + dh + (-fl).max(0.0) / he + dl;
+            let mut b = -(corr[f] - corr[f - se]) / he;
+            if !is_d {
+                // Transposed stress: d/de (eps mu du_e/dd) on the CV's e-edges.
+                let th = mu * 0.25 * (en[cm] + en[cp] + en[cm + se] + en[cp + se]) * (u[e][cp + se] - u[e][cm + se]) / hd;
+                let tl = mu * 0.25 * (en[cm] + en[cp] + en[cm - se] + en[cp - se]) * (u[e][cp] - u[e][cm]) / hd;
+                b += (th - tl) / he;
+            }
+            if !periodic[e] {
+                if is_d {
+                    // Neighbours that are boundary faces: known values.
+                    if ie + 1 == ne {
+                        b += hi * ud[f + se];
+                        hi = 0.0;
+                    }
+                    if ie - 1 == 0 {
+                        b += lo * ud[f - se];
+                        lo = 0.0;
+                    }
+                } else {
+                    // Neighbours that are ghosts: fold the reflection into the diagonal.
+                    if ie + 1 == ne {
+                        diag -= tangential_sign(g, ctx.bc, d, Side::ALL[2 * e + 1], [i, j, k]) * hi;
+                        hi = 0.0;
+                    }
+                    if ie == 0 {
+                        diag -= tangential_sign(g, ctx.bc, d, Side::ALL[2 * e], [i, j, k]) * lo;
+                        lo = 0.0;
+                    }
+                }
+            }
+            op.hi[e][f] = hi;
+            op.lo[e][f] = lo;
+            op.diag[f] += diag;
+            rhs[f] += b;
+        });
+    }
+}

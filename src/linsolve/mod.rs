@@ -1,0 +1,506 @@
+//! Matrix-free Krylov solvers on grid fields: preconditioned conjugate
+//! gradients for the pressure (symmetric) and BiCGSTAB for the momentum and
+//! species systems (upwind convection makes them non-symmetric).
+//!
+//! Every solve follows the params / info / error pattern: [`SolverParams`]
+//! in, [`SolverInfo`] (iterations, relative residual) out, or a
+//! [`SolverError`] that says what failed. Convergence means
+//! `|b - A x|_2 <= max(rel_tol |b|_2, abs_tol)`.
+//!
+//! Vectors are padded grid fields ([`crate::grid::Field`]); only the entries
+//! in the operator's index box are unknowns. Reductions run per z-plane in
+//! parallel and are then summed in plane order, so results are bit-identical
+//! for any number of threads.
+
+use crate::grid::{Field, Grid, IndexBox};
+use rayon::prelude::*;
+
+pub mod plane_transform;
+
+pub use plane_transform::PlaneTransform;
+
+/// Tolerances and limits of an iterative solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolverParams {
+    /// Relative residual `|r| / |b|` to reach.
+    pub rel_tol: f64,
+    /// Absolute residual that also counts as converged (units of `b`).
+    pub abs_tol: f64,
+    /// Iteration limit.
+    pub max_iter: usize,
+}
+
+impl Default for SolverParams {
+    fn default() -> Self {
+        Self { rel_tol: 1e-10, abs_tol: 1e-300, max_iter: 500 }
+    }
+}
+
+/// What a converged solve did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SolverInfo {
+    pub iterations: usize,
+    /// `|b - A x| / |b|` at exit (0 for `b = 0`).
+    pub rel_residual: f64,
+    /// `|b|`.
+    pub rhs_norm: f64,
+}
+
+/// Why a solve failed.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum SolverError {
+    #[error("not converged after {iterations} iterations: relative residual {rel_residual:.3e} > {rel_tol:.1e}")]
+    NotConverged { iterations: usize, rel_residual: f64, rel_tol: f64 },
+    #[error("breakdown ({what}) at iteration {iteration}")]
+    Breakdown { iteration: usize, what: &'static str },
+    #[error("non-finite residual at iteration {iteration}")]
+    NonFinite { iteration: usize },
+}
+
+/// A linear operator on grid fields over an index box.
+pub trait Operator: Sync {
+    /// The unknowns.
+    fn index_box(&self) -> IndexBox;
+    /// Fill the ghost entries of `x` the operator reads (periodic copies).
+    fn prepare(&self, grid: &Grid, x: &mut [f64]);
+    /// `y = A x` over the box (`x` prepared).
+    fn apply(&self, grid: &Grid, x: &[f64], y: &mut [f64]);
+    /// True if constants are a null vector (all-Neumann pressure).
+    fn singular(&self) -> bool {
+        false
+    }
+}
+
+/// A preconditioner `z = M^-1 r` over the operator's box.
+pub trait Preconditioner {
+    fn apply(&mut self, grid: &Grid, r: &[f64], z: &mut [f64]);
+}
+
+/// The identity.
+pub struct Identity;
+
+impl Preconditioner for Identity {
+    fn apply(&mut self, grid: &Grid, r: &[f64], z: &mut [f64]) {
+        let _ = grid;
+        z.copy_from_slice(r);
+    }
+}
+
+/// Apply `f(idx)` per z-plane of the box in parallel, returning per-plane sums
+/// added in plane order (deterministic for any thread count).
+fn plane_sum(grid: &Grid, b: &IndexBox, f: impl Fn(usize) -> f64 + Sync) -> f64 {
+    let parts: Vec<f64> = (b.lo[2]..b.hi[2])
+        .into_par_iter()
+        .map(|k| {
+            let mut s = 0.0;
+            for j in b.lo[1]..b.hi[1] {
+                let row = grid.idx(0, j, k) as isize;
+                for i in b.lo[0]..b.hi[0] {
+                    s += f((row + i) as usize);
+                }
+            }
+            s
+        })
+        .collect();
+    parts.iter().sum()
+}
+
+/// `sum_box a b`.
+pub fn dot(grid: &Grid, b: &IndexBox, x: &[f64], y: &[f64]) -> f64 {
+    plane_sum(grid, b, |c| x[c] * y[c])
+}
+
+/// `y += alpha x` over the box.
+fn axpy(grid: &Grid, b: &IndexBox, alpha: f64, x: &[f64], y: &mut [f64]) {
+    grid.for_each_in(b, |_, _, _, c| y[c] += alpha * x[c]);
+}
+
+/// Subtract the box mean (for singular operators).
+fn remove_mean(grid: &Grid, b: &IndexBox, x: &mut [f64]) {
+    let mean = plane_sum(grid, b, |c| x[c]) / b.count() as f64;
+    grid.for_each_in(b, |_, _, _, c| x[c] -= mean);
+}
+
+/// Work vectors of a Krylov solve, allocated once per grid.
+#[derive(Debug, Clone)]
+pub struct KrylovWork {
+    r: Field,
+    z: Field,
+    p: Field,
+    q: Field,
+    s: Field,
+    t: Field,
+    r0: Field,
+    v: Field,
+}
+
+impl KrylovWork {
+    pub fn new(grid: &Grid) -> Self {
+        let f = grid.field();
+        Self { r: f.clone(), z: f.clone(), p: f.clone(), q: f.clone(), s: f.clone(), t: f.clone(), r0: f.clone(), v: f }
+    }
+}
+
+/// Preconditioned conjugate gradients for a symmetric positive (semi-)definite
+/// operator. For a singular operator the right-hand side and the iterates are
+/// kept at zero mean. `x` holds the initial guess and returns the solution.
+pub fn pcg(
+    grid: &Grid,
+    op: &impl Operator,
+    m: &mut impl Preconditioner,
+    b: &mut [f64],
+    x: &mut [f64],
+    params: &SolverParams,
+    w: &mut KrylovWork,
+) -> Result<SolverInfo, SolverError> {
+    let bx = op.index_box();
+    let singular = op.singular();
+    if singular {
+        remove_mean(grid, &bx, b);
+        remove_mean(grid, &bx, x);
+    }
+    let bnorm = dot(grid, &bx, b, b).sqrt();
+    let target = (params.rel_tol * bnorm).max(params.abs_tol);
+    op.prepare(grid, x);
+    op.apply(grid, x, &mut w.q);
+    grid.for_each_in(&bx, |_, _, _, c| w.r[c] = b[c] - w.q[c]);
+    let mut rnorm = dot(grid, &bx, &w.r, &w.r).sqrt();
+    let info = |it: usize, rn: f64| SolverInfo {
+        iterations: it,
+        rel_residual: if bnorm > 0.0 { rn / bnorm } else { 0.0 },
+        rhs_norm: bnorm,
+    };
+    if rnorm <= target {
+        return Ok(info(0, rnorm));
+    }
+    m.apply(grid, &w.r, &mut w.z);
+    if singular {
+        remove_mean(grid, &bx, &mut w.z);
+    }
+    grid.for_each_in(&bx, |_, _, _, c| w.p[c] = w.z[c]);
+    let mut rz = dot(grid, &bx, &w.r, &w.z);
+    for it in 1..=params.max_iter {
+        op.prepare(grid, &mut w.p);
+        op.apply(grid, &w.p, &mut w.q);
+        let pq = dot(grid, &bx, &w.p, &w.q);
+        if pq <= 0.0 || !pq.is_finite() {
+            return Err(SolverError::Breakdown { iteration: it, what: "p.Ap <= 0" });
+        }
+        let alpha = rz / pq;
+        axpy(grid, &bx, alpha, &w.p, x);
+        axpy(grid, &bx, -alpha, &w.q, &mut w.r);
+        rnorm = dot(grid, &bx, &w.r, &w.r).sqrt();
+        if !rnorm.is_finite() {
+            return Err(SolverError::NonFinite { iteration: it });
+        }
+        if rnorm <= target {
+            if singular {
+                remove_mean(grid, &bx, x);
+            }
+            return Ok(info(it, rnorm));
+        }
+        m.apply(grid, &w.r, &mut w.z);
+        if singular {
+            remove_mean(grid, &bx, &mut w.z);
+        }
+        let rz_new = dot(grid, &bx, &w.r, &w.z);
+        let beta = rz_new / rz;
+        rz = rz_new;
+        let (z, p) = (&w.z, &mut w.p);
+        grid.for_each_in(&bx, |_, _, _, c| p[c] = z[c] + beta * p[c]);
+    }
+    Err(SolverError::NotConverged { iterations: params.max_iter, rel_residual: rnorm / bnorm, rel_tol: params.rel_tol })
+}
+
+/// BiCGSTAB with a diagonal (Jacobi) preconditioner `1 / diag`.
+pub fn bicgstab(
+    grid: &Grid,
+    op: &Stencil7,
+    b: &[f64],
+    x: &mut [f64],
+    params: &SolverParams,
+    w: &mut KrylovWork,
+) -> Result<SolverInfo, SolverError> {
+    let bx = op.index_box();
+    let bnorm = dot(grid, &bx, b, b).sqrt();
+    let target = (params.rel_tol * bnorm).max(params.abs_tol);
+    let info = |it: usize, rn: f64| SolverInfo {
+        iterations: it,
+        rel_residual: if bnorm > 0.0 { rn / bnorm } else { 0.0 },
+        rhs_norm: bnorm,
+    };
+    op.prepare(grid, x);
+    op.apply(grid, x, &mut w.q);
+    grid.for_each_in(&bx, |_, _, _, c| {
+        w.r[c] = b[c] - w.q[c];
+        w.r0[c] = w.r[c];
+        w.p[c] = 0.0;
+        w.v[c] = 0.0;
+    });
+    let mut rnorm = dot(grid, &bx, &w.r, &w.r).sqrt();
+    if rnorm <= target {
+        return Ok(info(0, rnorm));
+    }
+    let (mut rho, mut alpha, mut omega) = (1.0, 1.0, 1.0);
+    for it in 1..=params.max_iter {
+        let rho_new = dot(grid, &bx, &w.r0, &w.r);
+        if rho_new == 0.0 || omega == 0.0 {
+            return Err(SolverError::Breakdown { iteration: it, what: "rho or omega = 0" });
+        }
+        let beta = (rho_new / rho) * (alpha / omega);
+        rho = rho_new;
+        {
+            let (p, r, v) = (&mut w.p, &w.r, &w.v);
+            grid.for_each_in(&bx, |_, _, _, c| p[c] = r[c] + beta * (p[c] - omega * v[c]));
+        }
+        // z = M^-1 p
+        {
+            let (z, p) = (&mut w.z, &w.p);
+            grid.for_each_in(&bx, |_, _, _, c| z[c] = p[c] / op.diag[c]);
+        }
+        op.prepare(grid, &mut w.z);
+        op.apply(grid, &w.z, &mut w.v);
+        let r0v = dot(grid, &bx, &w.r0, &w.v);
+        if r0v == 0.0 || !r0v.is_finite() {
+            return Err(SolverError::Breakdown { iteration: it, what: "r0.v = 0" });
+        }
+        alpha = rho / r0v;
+        axpy(grid, &bx, alpha, &w.z, x);
+        {
+            let (s, r, v) = (&mut w.s, &w.r, &w.v);
+            grid.for_each_in(&bx, |_, _, _, c| s[c] = r[c] - alpha * v[c]);
+        }
+        let snorm = dot(grid, &bx, &w.s, &w.s).sqrt();
+        if snorm <= target {
+            return Ok(info(it, snorm));
+        }
+        {
+            let (z, s) = (&mut w.z, &w.s);
+            grid.for_each_in(&bx, |_, _, _, c| z[c] = s[c] / op.diag[c]);
+        }
+        op.prepare(grid, &mut w.z);
+        op.apply(grid, &w.z, &mut w.t);
+        let tt = dot(grid, &bx, &w.t, &w.t);
+        if tt == 0.0 {
+            return Err(SolverError::Breakdown { iteration: it, what: "t = 0" });
+        }
+        omega = dot(grid, &bx, &w.t, &w.s) / tt;
+        axpy(grid, &bx, omega, &w.z, x);
+        {
+            let (r, s, t) = (&mut w.r, &w.s, &w.t);
+            grid.for_each_in(&bx, |_, _, _, c| r[c] = s[c] - omega * t[c]);
+        }
+        rnorm = dot(grid, &bx, &w.r, &w.r).sqrt();
+        if !rnorm.is_finite() {
+            return Err(SolverError::NonFinite { iteration: it });
+        }
+        if rnorm <= target {
+            return Ok(info(it, rnorm));
+        }
+    }
+    Err(SolverError::NotConverged { iterations: params.max_iter, rel_residual: rnorm / bnorm, rel_tol: params.rel_tol })
+}
+
+/// A 7-point operator `(A x)_c = diag_c x_c - sum_d (lo_d,c x_{c-s_d} + hi_d,c x_{c+s_d})`
+/// with stored coefficients (momentum and species systems).
+#[derive(Debug, Clone)]
+pub struct Stencil7 {
+    pub unknowns: IndexBox,
+    pub periodic: [bool; 3],
+    pub diag: Field,
+    pub lo: [Field; 3],
+    pub hi: [Field; 3],
+}
+
+impl Stencil7 {
+    pub fn new(grid: &Grid) -> Self {
+        let f = grid.field();
+        Self {
+            unknowns: grid.cell_box(),
+            periodic: [false; 3],
+            diag: grid.field_const(1.0),
+            lo: [f.clone(), f.clone(), f.clone()],
+            hi: [f.clone(), f.clone(), f],
+        }
+    }
+}
+
+impl Operator for Stencil7 {
+    fn index_box(&self) -> IndexBox {
+        self.unknowns
+    }
+    fn prepare(&self, grid: &Grid, x: &mut [f64]) {
+        grid.sync_periodic(x, self.periodic);
+    }
+    fn apply(&self, grid: &Grid, x: &[f64], y: &mut [f64]) {
+        let (sx, sy, sz) = (grid.stride(0), grid.stride(1), grid.stride(2));
+        grid.for_each_in(&self.unknowns, |_, _, _, c| {
+            y[c] = self.diag[c] * x[c]
+                - self.lo[0][c] * x[c - sx]
+                - self.hi[0][c] * x[c + sx]
+                - self.lo[1][c] * x[c - sy]
+                - self.hi[1][c] * x[c + sy]
+                - self.lo[2][c] * x[c - sz]
+                - self.hi[2][c] * x[c + sz];
+        });
+    }
+}
+
+/// `(A x)_c = shift_c x_c + sum_faces coef_f (x_c - x_nb)`: minus a
+/// variable-coefficient Laplacian with the face coefficients already divided
+/// by `h_d^2` (the pressure operator). `coef` is zero on non-periodic
+/// boundary faces; a Dirichlet boundary face adds its coefficient
+/// (`bface`) to `shift`.
+#[derive(Debug, Clone)]
+pub struct FaceLaplacian {
+    pub periodic: [bool; 3],
+    /// Face coefficients per direction, on face fields.
+    pub coef: [Field; 3],
+    /// Per side (order of [`crate::grid::Side::ALL`]), the Dirichlet
+    /// coefficient of each boundary face (0 where Neumann), indexed as
+    /// [`crate::grid::Boundaries::face_bc`].
+    pub bface: [Vec<f64>; 6],
+    /// Diagonal addition per cell (the sum of its Dirichlet faces).
+    pub shift: Field,
+    /// No Dirichlet face at all: constants are a null vector.
+    pub is_singular: bool,
+    cells: IndexBox,
+}
+
+impl FaceLaplacian {
+    pub fn new(grid: &Grid, periodic: [bool; 3]) -> Self {
+        let f = grid.field();
+        let bface = std::array::from_fn(|s| {
+            let (a, b) = crate::grid::others(s / 2);
+            vec![0.0; grid.n[a] * grid.n[b]]
+        });
+        Self {
+            periodic,
+            coef: [f.clone(), f.clone(), f.clone()],
+            bface,
+            shift: f,
+            is_singular: true,
+            cells: grid.cell_box(),
+        }
+    }
+
+    /// Recompute `shift` and `is_singular` from `bface`.
+    pub fn finish(&mut self, grid: &Grid) {
+        self.shift.iter_mut().for_each(|v| *v = 0.0);
+        let mut any = false;
+        for s in crate::grid::Side::ALL {
+            let d = s.dir();
+            let (a, b) = crate::grid::others(d);
+            for q in 0..grid.n[b] {
+                for r in 0..grid.n[a] {
+                    let v = self.bface[s.index()][r + grid.n[a] * q];
+                    if v != 0.0 {
+                        any = true;
+                        let mut c = [0isize; 3];
+                        c[a] = r as isize;
+                        c[b] = q as isize;
+                        c[d] = if s.is_hi() { grid.n[d] as isize - 1 } else { 0 };
+                        self.shift[grid.idx(c[0], c[1], c[2])] += v;
+                    }
+                }
+            }
+        }
+        self.is_singular = !any;
+    }
+}
+
+impl Operator for FaceLaplacian {
+    fn index_box(&self) -> IndexBox {
+        self.cells
+    }
+    fn prepare(&self, grid: &Grid, x: &mut [f64]) {
+        grid.sync_periodic(x, self.periodic);
+    }
+    fn apply(&self, grid: &Grid, x: &[f64], y: &mut [f64]) {
+        let (sx, sy, sz) = (grid.stride(0), grid.stride(1), grid.stride(2));
+        let [cx, cy, cz] = &self.coef;
+        let plane = sz;
+        let b = self.cells;
+        let k0 = grid.idx(0, 0, 0) / plane;
+        y.par_chunks_mut(plane).enumerate().for_each(|(kk, yp)| {
+            let k = kk as isize - k0 as isize;
+            if k < b.lo[2] || k >= b.hi[2] {
+                return;
+            }
+            let base = kk * plane;
+            for j in b.lo[1]..b.hi[1] {
+                let row = grid.idx(0, j, k);
+                for i in b.lo[0]..b.hi[0] {
+                    let c = row + i as usize;
+                    let xc = x[c];
+                    yp[c - base] = self.shift[c] * xc
+                        + cx[c] * (xc - x[c - sx])
+                        + cx[c + sx] * (xc - x[c + sx])
+                        + cy[c] * (xc - x[c - sy])
+                        + cy[c + sy] * (xc - x[c + sy])
+                        + cz[c] * (xc - x[c - sz])
+                        + cz[c + sz] * (xc - x[c + sz]);
+                }
+            }
+        });
+    }
+    fn singular(&self) -> bool {
+        self.is_singular
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A Poisson problem with a known solution: PCG with the plane-transform
+    /// preconditioner converges in one or two iterations on uniform
+    /// coefficients, BiCGSTAB solves the same system.
+    #[test]
+    fn poisson_uniform_coefficients() {
+        let g = Grid::new([12, 5, 40], [0.03, 0.0125, 0.1], [0.0; 3]);
+        let mut op = FaceLaplacian::new(&g, [false; 3]);
+        for d in 0..3 {
+            let inv = 1.0 / (g.h[d] * g.h[d]);
+            let mut bx = g.cell_box();
+            bx.lo[d] = 1;
+            g.for_each_in(&bx, |_, _, _, f| op.coef[d][f] = inv);
+        }
+        // Dirichlet on the whole top.
+        let top = 5;
+        for v in op.bface[top].iter_mut() {
+            *v = 2.0 / (g.h[2] * g.h[2]);
+        }
+        op.finish(&g);
+        let mut exact = g.field();
+        g.for_each_cell(|i, j, k, c| exact[c] = ((i * 7 + j * 3 + k) % 11) as f64);
+        let mut b = g.field();
+        op.apply(&g, &exact, &mut b);
+        let mut x = g.field();
+        let mut w = KrylovWork::new(&g);
+        let mut pre = PlaneTransform::new(&g, [false; 3]);
+        pre.update(&g, &op);
+        let params = SolverParams { rel_tol: 1e-12, ..Default::default() };
+        let info = pcg(&g, &op, &mut pre, &mut b.clone(), &mut x, &params, &mut w).unwrap();
+        assert!(info.iterations <= 3, "{info:?}");
+        let mut err: f64 = 0.0;
+        g.for_each_cell(|_, _, _, c| err = err.max((x[c] - exact[c]).abs()));
+        assert!(err < 1e-8, "{err}");
+        let mut st = Stencil7::new(&g);
+        g.for_each_cell(|_, _, _, c| {
+            st.diag[c] = op.shift[c];
+            for d in 0..3 {
+                let s = g.stride(d);
+                st.lo[d][c] = op.coef[d][c];
+                st.hi[d][c] = op.coef[d][c + s];
+                st.diag[c] += op.coef[d][c] + op.coef[d][c + s];
+            }
+        });
+        let mut x2 = g.field();
+        let info2 = bicgstab(&g, &st, &b, &mut x2, &params, &mut w).unwrap();
+        assert!(info2.iterations < 200);
+        let mut err2: f64 = 0.0;
+        g.for_each_cell(|_, _, _, c| err2 = err2.max((x2[c] - exact[c]).abs()));
+        assert!(err2 < 1e-7, "{err2}");
+    }
+}
