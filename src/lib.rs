@@ -41,3 +41,7 @@ pub mod verify;
 pub mod grid;
 pub mod linsolve;
 pub mod gas;
+/// The `[gas]` case section, in `src/case/gas.rs`. Temporary home until
+/// `case/mod.rs` declares `pub mod gas;` (then delete these two lines).
+#[path = "case/gas.rs"]
+pub mod gas_case;

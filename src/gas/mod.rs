@@ -267,6 +267,27 @@ impl Gas {
         best
     }
 
+    /// Transport the species only, in the given velocity field `u` (kept
+    /// fixed) and voidage `eps -> eps_next`: a frozen-flow step. The
+    /// caller is responsible for `eps_next u` being consistent with continuity.
+    pub fn step_species(&mut self) -> Result<Vec<SolverInfo>, GasError> {
+        let g = self.grid.clone();
+        g.fill_ghosts_mirror(&mut self.eps, self.bc.periodic);
+        g.fill_ghosts_mirror(&mut self.eps_next, self.bc.periodic);
+        apply_velocity_bc(&g, &self.bc, &mut self.u);
+        flux_eps_u(&g, &self.eps_next, &self.u, &mut self.flux, self.bc.periodic);
+        let mut out = Vec::new();
+        for s in 0..self.species.len() {
+            let i = species::solve(self, &g, s).map_err(|e| self.err("species", None, GasErrorKind::Solver(e)))?;
+            out.push(i);
+        }
+        std::mem::swap(&mut self.eps, &mut self.eps_next);
+        self.eps_next.copy_from_slice(&self.eps);
+        self.time += self.params.dt;
+        self.steps += 1;
+        Ok(out)
+    }
+
     fn err(&self, stage: &'static str, cell: Option<[isize; 3]>, kind: GasErrorKind) -> GasError {
         GasError { stage, time: self.time, step: self.steps, cell, kind }
     }

@@ -89,9 +89,7 @@ impl Preconditioner for Identity {
 /// Apply `f(idx)` per z-plane of the box in parallel, returning per-plane sums
 /// added in plane order (deterministic for any thread count).
 fn plane_sum(grid: &Grid, b: &IndexBox, f: impl Fn(usize) -> f64 + Sync) -> f64 {
-    let parts: Vec<f64> = (b.lo[2]..b.hi[2])
-        .into_par_iter()
-        .map(|k| {
+    let plane = |k: isize| {
             let mut s = 0.0;
             for j in b.lo[1]..b.hi[1] {
                 let row = grid.idx(0, j, k) as isize;
@@ -100,10 +98,17 @@ fn plane_sum(grid: &Grid, b: &IndexBox, f: impl Fn(usize) -> f64 + Sync) -> f64 
                 }
             }
             s
-        })
-        .collect();
-    parts.iter().sum()
+    };
+    if b.count() < PAR_MIN {
+        return (b.lo[2]..b.hi[2]).map(plane).fold(0.0, |a, x| a + x);
+    }
+    let parts: Vec<f64> = (b.lo[2]..b.hi[2]).into_par_iter().map(plane).collect();
+    parts.iter().fold(0.0, |a, x| a + x)
 }
+
+/// Boxes smaller than this run serially (rayon's overhead would dominate);
+/// the per-plane summation order is the same either way.
+pub const PAR_MIN: usize = 32 * 1024;
 
 /// `sum_box a b`.
 pub fn dot(grid: &Grid, b: &IndexBox, x: &[f64], y: &[f64]) -> f64 {
@@ -422,7 +427,7 @@ impl Operator for FaceLaplacian {
         let plane = sz;
         let b = self.cells;
         let k0 = grid.idx(0, 0, 0) / plane;
-        y.par_chunks_mut(plane).enumerate().for_each(|(kk, yp)| {
+        let body = |(kk, yp): (usize, &mut [f64])| {
             let k = kk as isize - k0 as isize;
             if k < b.lo[2] || k >= b.hi[2] {
                 return;
@@ -442,7 +447,12 @@ impl Operator for FaceLaplacian {
                         + cz[c + sz] * (xc - x[c + sz]);
                 }
             }
-        });
+        };
+        if b.count() < PAR_MIN {
+            y.chunks_mut(plane).enumerate().for_each(body);
+        } else {
+            y.par_chunks_mut(plane).enumerate().for_each(body);
+        }
     }
     fn singular(&self) -> bool {
         self.is_singular

@@ -19,6 +19,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 pub mod dem;
+pub mod gas;
 pub mod registry;
 
 /// The kind of a tolerance; kinds are never mixed in one quantity.

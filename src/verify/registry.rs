@@ -9,6 +9,7 @@ pub type CheckFn = fn(&CheckContext) -> Result<CheckOutput, String>;
 pub fn checks() -> Vec<(&'static str, CheckFn)> {
     let mut v: Vec<(&'static str, CheckFn)> = Vec::new();
     v.extend(crate::verify::dem::checks());
+    v.extend(crate::verify::gas::checks());
     v
 }
 

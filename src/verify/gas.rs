@@ -1,0 +1,598 @@
+//! Gas-phase verification checks (cases in `verification/gas/`).
+
+use super::registry::CheckFn;
+use super::{CheckContext, CheckOutput, Measured};
+use crate::gas::{dbed_zehner_schluender, Gas, GasParams, Scheme};
+use crate::grid::{Boundaries, Grid, Patch, PatchKind, Side, SideBc, Wall};
+use crate::linsolve::SolverParams;
+use std::f64::consts::PI;
+
+/// The gas checks, by name.
+pub fn checks() -> Vec<(&'static str, CheckFn)> {
+    vec![
+        ("gas_poiseuille", poiseuille as CheckFn),
+        ("gas_taylor_green", taylor_green as CheckFn),
+        ("gas_species_mms", species_mms as CheckFn),
+        ("gas_erfc_slab", erfc_slab as CheckFn),
+        ("gas_vans_mms", vans_mms as CheckFn),
+        ("gas_free_stream", free_stream as CheckFn),
+        ("gas_budgets", budgets as CheckFn),
+    ]
+}
+
+fn e2s<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
+fn tight(tol: f64) -> SolverParams {
+    SolverParams { rel_tol: tol, abs_tol: 1e-300, max_iter: 2000 }
+}
+
+/// Observed order from errors on grids refined by 2.
+fn order(e_coarse: f64, e_fine: f64) -> f64 {
+    (e_coarse / e_fine).log2()
+}
+
+/// 4th-order central difference of `f` in coordinate `dir` (3 = time).
+fn d1(f: &dyn Fn([f64; 4]) -> f64, x: [f64; 4], dir: usize) -> f64 {
+    let h = 1e-3;
+    let at = |s: f64| {
+        let mut y = x;
+        y[dir] += s;
+        f(y)
+    };
+    (8.0 * (at(h) - at(-h)) - (at(2.0 * h) - at(-2.0 * h))) / (12.0 * h)
+}
+
+fn periodic_gas(n: [usize; 3], ext: [f64; 3], params: GasParams, species: Vec<(String, f64, f64)>) -> Gas {
+    let g = Grid::new(n, ext, [0.0; 3]);
+    let mut sides = [SideBc::Periodic; 6];
+    if n[2] == 1 {
+        sides[4] = SideBc::Wall(Wall::FreeSlip);
+        sides[5] = SideBc::Wall(Wall::FreeSlip);
+    }
+    let bc = Boundaries::new(&g, sides, vec![]).expect("periodic set-up");
+    Gas::new(g, bc, params, species)
+}
+
+/// (4) Plane Poiseuille flow in a pseudo-2D channel along z: uniform inflow,
+/// outflow at prescribed pressure, no-slip walls at x = 0, H, free-slip in y.
+fn poiseuille(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let nx = if ctx.full { 64 } else { 32 };
+    let (h_ch, len, u_mean, mu, rho) = (0.01, 0.06, 0.01, 0.01, 1.0);
+    let g = Grid::new([nx, 1, 48], [h_ch, h_ch / nx as f64, len], [0.0; 3]);
+    let mut sides = [SideBc::Wall(Wall::NoSlip); 6];
+    sides[2] = SideBc::Wall(Wall::FreeSlip);
+    sides[3] = SideBc::Wall(Wall::FreeSlip);
+    let ext = g.extent();
+    let patches = vec![
+        Patch {
+            name: "inlet".into(),
+            side: Side::ZLo,
+            lo: [0.0, 0.0],
+            hi: [ext[0], ext[1]],
+            kind: PatchKind::Inflow { velocity: u_mean, species: vec![] },
+        },
+        Patch { name: "outlet".into(), side: Side::ZHi, lo: [0.0, 0.0], hi: [ext[0], ext[1]], kind: PatchKind::Outflow { pressure: 0.0 } },
+    ];
+    let bc = Boundaries::new(&g, sides, patches).map_err(|e| e.message)?;
+    let params = GasParams { rho, mu, dt: 2e-3, scheme: Scheme::Barton, pressure: tight(1e-12), ..Default::default() };
+    let mut gas = Gas::new(g.clone(), bc, params, vec![]);
+    let mut last = 0.0;
+    for _ in 0..300 {
+        let info = gas.step().map_err(e2s)?;
+        last = info.pressure.iterations as f64;
+    }
+    let _ = last;
+    // Profile at 5/6 of the length; pressure gradient between 1/2 and 5/6.
+    let (k1, k2) = (24isize, 40isize);
+    let umax = 1.5 * u_mean;
+    let mut err: f64 = 0.0;
+    for i in 0..nx as isize {
+        let x = g.cell_centre(i, 0, k2)[0];
+        let exact = umax * (1.0 - (2.0 * x / h_ch - 1.0).powi(2));
+        err = err.max((gas.u[2][g.idx(i, 0, k2)] - exact).abs() / umax);
+    }
+    let mut dp = 0.0;
+    for i in 0..nx as isize {
+        dp += gas.p[g.idx(i, 0, k1)] - gas.p[g.idx(i, 0, k2)];
+    }
+    let grad = dp / nx as f64 / ((k2 - k1) as f64 * g.h[2]);
+    let exact_grad = 12.0 * mu * u_mean / (h_ch * h_ch);
+    Ok(CheckOutput {
+        measured: vec![
+            Measured::value("profile_max_rel_error", err),
+            Measured::against("pressure_gradient", grad, exact_grad, "12 mu U / H^2 (plane Poiseuille)"),
+        ],
+        artifacts: vec![],
+    })
+}
+
+/// (5) Taylor–Green vortex in a periodic square, dt ~ h^2.
+fn taylor_green(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let nu = 0.1;
+    let t_end = 1.0;
+    let grids: &[usize] = if ctx.full { &[16, 32, 64, 128] } else { &[16, 32, 64] };
+    let mut errs = Vec::new();
+    let mut rate = 0.0;
+    for &n in grids {
+        let h = 2.0 * PI / n as f64;
+        let steps = (t_end / (0.5 * h * h)).ceil() as usize;
+        let dt = t_end / steps as f64;
+        let params = GasParams { rho: 1.0, mu: nu, dt, scheme: Scheme::Barton, cfl_max: 2.0, pressure: tight(1e-12), ..Default::default() };
+        let mut gas = periodic_gas([n, n, 1], [2.0 * PI, 2.0 * PI, h], params, vec![]);
+        let g = gas.grid.clone();
+        let exact = |d: usize, x: [f64; 3], t: f64| {
+            let a = (-2.0 * nu * t).exp();
+            if d == 0 {
+                x[0].sin() * x[1].cos() * a
+            } else {
+                -x[0].cos() * x[1].sin() * a
+            }
+        };
+        for d in 0..2 {
+            for j in 0..n as isize {
+                for i in 0..n as isize {
+                    gas.u[d][g.idx(i, j, 0)] = exact(d, g.face_centre(d, i, j, 0), 0.0);
+                }
+            }
+        }
+        g.for_each_cell(|i, j, _, c| {
+            let x = g.cell_centre(i, j, 0);
+            gas.p[c] = 0.25 * ((2.0 * x[0]).cos() + (2.0 * x[1]).cos());
+        });
+        gas.apply_velocity_bc();
+        let ke = |gas: &Gas| -> f64 {
+            let mut s = 0.0;
+            g.for_each_cell(|_, _, _, c| s += gas.u[0][c].powi(2) + gas.u[1][c].powi(2));
+            s
+        };
+        let ke0 = ke(&gas);
+        for _ in 0..steps {
+            gas.step().map_err(e2s)?;
+        }
+        rate = -(ke(&gas) / ke0).ln() / t_end;
+        let mut e2 = 0.0;
+        for d in 0..2 {
+            for j in 0..n as isize {
+                for i in 0..n as isize {
+                    let v = gas.u[d][g.idx(i, j, 0)] - exact(d, g.face_centre(d, i, j, 0), t_end);
+                    e2 += v * v;
+                }
+            }
+        }
+        errs.push((e2 / (2 * n * n) as f64).sqrt());
+    }
+    let m = errs.len();
+    Ok(CheckOutput {
+        measured: vec![
+            Measured::against("ke_decay_rate", rate, 4.0 * nu, "4 nu k^2, k = 1 (exact Taylor-Green)"),
+            Measured::value("velocity_l2_order", order(errs[m - 2], errs[m - 1])),
+            Measured::value("velocity_l2_error_finest", errs[m - 1]),
+        ],
+        artifacts: vec![],
+    })
+}
+
+// --- (1) manufactured convection–diffusion of a species ---------------------
+
+const MMS_D: f64 = 0.05;
+const MMS_SINK: f64 = 1.0;
+
+fn mms_eps(x: [f64; 4]) -> f64 {
+    0.75 + 0.15 * x[0].sin() * (2.0 * x[1] + x[2]).cos()
+}
+fn mms_w(x: [f64; 4]) -> f64 {
+    0.5 + 0.3 * x[0].sin() * x[1].cos() * x[2].sin()
+}
+/// Vector potential: `a1(y, z)` on x-edges, `a3(x, y)` on z-edges.
+fn mms_a1(y: f64, z: f64) -> f64 {
+    0.5 * y.sin() * z.sin()
+}
+fn mms_a3(x: f64, y: f64) -> f64 {
+    x.sin() * y.sin()
+}
+const MMS_G0: [f64; 3] = [0.5, 0.3, 0.2];
+/// The continuous flux `eps u = G0 + curl A`.
+fn mms_g(x: [f64; 4]) -> [f64; 3] {
+    [
+        MMS_G0[0] + x[0].sin() * x[1].cos(),
+        MMS_G0[1] + 0.5 * x[1].sin() * x[2].cos() - x[0].cos() * x[1].sin(),
+        MMS_G0[2] - 0.5 * x[1].cos() * x[2].sin(),
+    ]
+}
+
+/// Source of the steady species equation with rho = 1.
+fn mms_source(x: [f64; 4]) -> f64 {
+    let gvec = mms_g(x);
+    let mut conv = 0.0;
+    let mut diff = 0.0;
+    for e in 0..3 {
+        conv += gvec[e] * d1(&mms_w, x, e);
+        let flux = move |y: [f64; 4]| dbed_zehner_schluender(MMS_D, mms_eps(y)) * d1(&mms_w, y, e);
+        diff += d1(&flux, x, e);
+    }
+    conv - diff + MMS_SINK * mms_w(x)
+}
+
+fn species_mms_error(n: usize, scheme: Scheme) -> Result<f64, String> {
+    let l = 2.0 * PI;
+    let params = GasParams { rho: 1.0, dt: 20.0, scheme, species: tight(1e-12), ..Default::default() };
+    let mut gas = periodic_gas([n; 3], [l; 3], params, vec![("a".into(), MMS_D, 0.5)]);
+    let g = gas.grid.clone();
+    let h = g.h;
+    g.for_each_cell(|i, j, k, c| {
+        let p = g.cell_centre(i, j, k);
+        let x = [p[0], p[1], p[2], 0.0];
+        gas.eps[c] = mms_eps(x);
+        gas.species[0].sink_coef[c] = MMS_SINK;
+        gas.species[0].sink_rate[c] = -mms_source(x);
+    });
+    gas.eps_next.copy_from_slice(&gas.eps);
+    g.fill_ghosts_mirror(&mut gas.eps, [true; 3]);
+    // Discretely divergence-free fluxes from the vector potential on edges.
+    for k in 0..n as isize {
+        for j in 0..n as isize {
+            for i in 0..n as isize {
+                let (xi, yj, zk) = (i as f64 * h[0], j as f64 * h[1], k as f64 * h[2]);
+                let gx = MMS_G0[0] + (mms_a3(xi, yj + h[1]) - mms_a3(xi, yj)) / h[1];
+                let gy = MMS_G0[1] + (mms_a1(yj, zk + h[2]) - mms_a1(yj, zk)) / h[2] - (mms_a3(xi + h[0], yj) - mms_a3(xi, yj)) / h[0];
+                let gz = MMS_G0[2] - (mms_a1(yj + h[1], zk) - mms_a1(yj, zk)) / h[1];
+                for (d, gv) in [gx, gy, gz].into_iter().enumerate() {
+                    let f = g.idx(i, j, k);
+                    let ef = 0.5 * (gas.eps[f - g.stride(d)] + gas.eps[f]);
+                    gas.u[d][f] = gv / ef;
+                }
+            }
+        }
+    }
+    let mut prev = gas.species[0].w.clone();
+    for it in 0..400 {
+        gas.step_species().map_err(e2s)?;
+        let mut change: f64 = 0.0;
+        g.for_each_cell(|_, _, _, c| change = change.max((gas.species[0].w[c] - prev[c]).abs()));
+        prev.copy_from_slice(&gas.species[0].w);
+        if change < 1e-11 {
+            break;
+        }
+        if it == 399 {
+            return Err(format!("species MMS n={n} {scheme:?}: no steady state (change {change:e})"));
+        }
+    }
+    let mut e1 = 0.0;
+    g.for_each_cell(|i, j, k, c| {
+        let p = g.cell_centre(i, j, k);
+        e1 += (gas.species[0].w[c] - mms_w([p[0], p[1], p[2], 0.0])).abs();
+    });
+    Ok(e1 / g.n_cells() as f64)
+}
+
+fn species_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let grids: &[usize] = if ctx.full { &[16, 32, 64] } else { &[10, 20, 40] };
+    let mut measured = Vec::new();
+    for (scheme, name) in [(Scheme::Upwind, "upwind"), (Scheme::Barton, "barton"), (Scheme::VanLeer, "van_leer")] {
+        let errs: Vec<f64> = grids.iter().map(|&n| species_mms_error(n, scheme)).collect::<Result<_, _>>()?;
+        measured.push(Measured::value(format!("{name}_order"), order(errs[1], errs[2])));
+        measured.push(Measured::value(format!("{name}_l1_error_finest"), errs[2]));
+    }
+    Ok(CheckOutput { measured, artifacts: vec![] })
+}
+
+/// (3) 1D diffusion into a slab of uniform voidage from a fixed-composition face.
+fn erfc_slab(_ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let (nz, len, d_ab, eps0, t_end, dt) = (200, 0.01, 1e-5, 0.6, 0.3, 2e-4);
+    let g = Grid::new([1, 1, nz], [len / nz as f64, len / nz as f64, len], [0.0; 3]);
+    let ext = g.extent();
+    let patches = vec![Patch {
+        name: "face".into(),
+        side: Side::ZLo,
+        lo: [0.0, 0.0],
+        hi: [ext[0], ext[1]],
+        kind: PatchKind::Inflow { velocity: 0.0, species: vec![1.0] },
+    }];
+    let bc = Boundaries::new(&g, [SideBc::Wall(Wall::FreeSlip); 6], patches).map_err(|e| e.message)?;
+    let params = GasParams { rho: 1.2, dt, ..Default::default() };
+    let mut gas = Gas::new(g.clone(), bc, params, vec![("a".into(), d_ab, 0.0)]);
+    gas.eps.iter_mut().for_each(|v| *v = eps0);
+    gas.eps_next.iter_mut().for_each(|v| *v = eps0);
+    let steps = (t_end / dt).round() as usize;
+    for _ in 0..steps {
+        gas.step_species().map_err(e2s)?;
+    }
+    let d_eff = dbed_zehner_schluender(d_ab, eps0) / eps0;
+    let mut err: f64 = 0.0;
+    let mut uptake = 0.0;
+    for k in 0..nz as isize {
+        let c = g.idx(0, 0, k);
+        let z = g.cell_centre(0, 0, k)[2];
+        let exact = erfc(z / (2.0 * (d_eff * t_end).sqrt()));
+        err = err.max((gas.species[0].w[c] - exact).abs());
+        uptake += eps0 * gas.species[0].w[c] * g.h[2];
+    }
+    let exact_uptake = eps0 * 2.0 * (d_eff * t_end / PI).sqrt();
+    Ok(CheckOutput {
+        measured: vec![
+            Measured::value("max_abs_error", err),
+            Measured::against("uptake_per_area", uptake, exact_uptake, "2 eps sqrt(D_eff t / pi), D_eff = Dbed/eps"),
+        ],
+        artifacts: vec![],
+    })
+}
+
+/// Complementary error function (W. J. Cody's rational approximations are
+/// not needed here: erfc via a continued-fraction-free series/asymptotic
+/// switch accurate to ~1e-13 for the arguments used).
+fn erfc(x: f64) -> f64 {
+    if x < 3.0 {
+        // erf by its Taylor series.
+        let mut term = x;
+        let mut sum = x;
+        let x2 = x * x;
+        for n in 1..200 {
+            term *= -x2 / n as f64;
+            let add = term / (2 * n + 1) as f64;
+            sum += add;
+            if add.abs() < 1e-17 {
+                break;
+            }
+        }
+        1.0 - 2.0 / PI.sqrt() * sum
+    } else {
+        // Asymptotic expansion.
+        let x2 = x * x;
+        let mut s = 1.0;
+        let mut t = 1.0;
+        for n in 1..8 {
+            t *= -((2 * n - 1) as f64) / (2.0 * x2);
+            s += t;
+        }
+        (-x2).exp() / (x * PI.sqrt()) * s
+    }
+}
+
+// --- (2) VANS MMS --------------------------------------------------------
+
+const VM_C: f64 = 1.0;
+const VM_MU: f64 = 0.05;
+
+fn vm_eps(x: [f64; 4]) -> f64 {
+    0.7 + 0.15 * (x[0] - VM_C * x[3]).sin() * x[1].cos()
+}
+/// Flux `eps u = c eps e_x + curl(a3 e_z)`, `a3 = 0.3 sin x sin y cos t`:
+/// `d(eps)/dt + div(eps u) = 0` exactly.
+fn vm_u(x: [f64; 4], d: usize) -> f64 {
+    let ct = 0.3 * x[3].cos();
+    let g = match d {
+        0 => VM_C * vm_eps(x) + ct * x[0].sin() * x[1].cos(),
+        1 => -ct * x[0].cos() * x[1].sin(),
+        _ => 0.0,
+    };
+    g / vm_eps(x)
+}
+fn vm_p(x: [f64; 4]) -> f64 {
+    0.2 * x[0].cos() * x[1].sin() * (1.0 + x[3])
+}
+/// Velocity gradient `du_i/dx_j` by 4th-order differences.
+fn vm_grad(x: [f64; 4], i: usize, j: usize) -> f64 {
+    d1(&|z| vm_u(z, i), x, j)
+}
+
+/// Momentum source with rho = 1.
+fn vm_source(x: [f64; 4], i: usize) -> f64 {
+    let ui = move |y: [f64; 4]| vm_eps(y) * vm_u(y, i);
+    let mut s = d1(&ui, x, 3) + vm_eps(x) * d1(&vm_p, x, i);
+    for j in 0..2 {
+        let conv = move |y: [f64; 4]| vm_eps(y) * vm_u(y, i) * vm_u(y, j);
+        s += d1(&conv, x, j);
+        let stress = move |y: [f64; 4]| {
+            let mut t = vm_grad(y, i, j) + vm_grad(y, j, i);
+            if i == j {
+                t -= 2.0 / 3.0 * (vm_grad(y, 0, 0) + vm_grad(y, 1, 1));
+            }
+            vm_eps(y) * VM_MU * t
+        };
+        s -= d1(&stress, x, j);
+    }
+    s
+}
+
+/// Run the VANS MMS to `t_end`; returns the face velocities of the final state.
+fn vans_run(n: usize, dt: f64, t_end: f64) -> Result<(Gas, Vec<f64>), String> {
+    let l = 2.0 * PI;
+    let params = GasParams { rho: 1.0, mu: VM_MU, dt, scheme: Scheme::Barton, cfl_max: 5.0, pressure: tight(1e-12), ..Default::default() };
+    let mut gas = periodic_gas([n, n, 1], [l, l, l / n as f64], params, vec![]);
+    let g = gas.grid.clone();
+    let set_eps = |f: &mut Vec<f64>, t: f64| {
+        g.for_each_cell(|i, j, _, c| {
+            let p = g.cell_centre(i, j, 0);
+            f[c] = vm_eps([p[0], p[1], 0.0, t]);
+        })
+    };
+    set_eps(&mut gas.eps, 0.0);
+    for d in 0..2 {
+        for j in 0..n as isize {
+            for i in 0..n as isize {
+                let p = g.face_centre(d, i, j, 0);
+                gas.u[d][g.idx(i, j, 0)] = vm_u([p[0], p[1], 0.0, 0.0], d);
+            }
+        }
+    }
+    g.for_each_cell(|i, j, _, c| {
+        let p = g.cell_centre(i, j, 0);
+        gas.p[c] = vm_p([p[0], p[1], 0.0, 0.0]);
+    });
+    let steps = (t_end / dt).round() as usize;
+    for s in 0..steps {
+        let t1 = (s + 1) as f64 * dt;
+        set_eps(&mut gas.eps_next, t1);
+        for d in 0..2 {
+            for j in 0..n as isize {
+                for i in 0..n as isize {
+                    let p = g.face_centre(d, i, j, 0);
+                    gas.force[d][g.idx(i, j, 0)] = vm_source([p[0], p[1], 0.0, t1], d);
+                }
+            }
+        }
+        gas.step().map_err(e2s)?;
+    }
+    let mut err = Vec::new();
+    for d in 0..2 {
+        for j in 0..n as isize {
+            for i in 0..n as isize {
+                let p = g.face_centre(d, i, j, 0);
+                err.push(gas.u[d][g.idx(i, j, 0)] - vm_u([p[0], p[1], 0.0, t_end], d));
+            }
+        }
+    }
+    Ok((gas, err))
+}
+
+fn rms(v: &[f64]) -> f64 {
+    (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+}
+
+fn vans_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let t_end = 0.1;
+    // Space: dt small against the spatial error.
+    let grids: &[usize] = if ctx.full { &[16, 32, 64, 128] } else { &[16, 32, 64] };
+    let mut es = Vec::new();
+    for &n in grids {
+        let (_, e) = vans_run(n, 5e-4, t_end)?;
+        es.push(rms(&e));
+    }
+    let m = es.len();
+    // Time: self-convergence on one grid.
+    let n = 32;
+    let mut sol = Vec::new();
+    for dt in [0.01, 0.005, 0.0025] {
+        let (gas, _) = vans_run(n, dt, t_end)?;
+        sol.push(gas.u.clone());
+    }
+    let diff = |a: &[Vec<f64>; 3], b: &[Vec<f64>; 3]| -> f64 {
+        let mut s = 0.0;
+        for d in 0..2 {
+            for (x, y) in a[d].iter().zip(&b[d]) {
+                s += (x - y).powi(2);
+            }
+        }
+        s.sqrt()
+    };
+    let time_order = order(diff(&sol[0], &sol[1]), diff(&sol[1], &sol[2]));
+    Ok(CheckOutput {
+        measured: vec![
+            Measured::value("space_order", order(es[m - 2], es[m - 1])),
+            Measured::value("space_rms_error_finest", es[m - 1]),
+            Measured::value("time_order", time_order),
+        ],
+        artifacts: vec![],
+    })
+}
+
+// --- (6) free stream and (7) budgets -------------------------------------
+
+fn column(n: [usize; 3], ext: [f64; 3], side_outlet: bool, species: Vec<f64>, u_in: f64) -> Result<(Grid, Boundaries), String> {
+    let g = Grid::new(n, ext, [0.0; 3]);
+    let mut patches = vec![Patch {
+        name: "inlet".into(),
+        side: Side::ZLo,
+        lo: [0.0, 0.0],
+        hi: [ext[0], ext[1]],
+        kind: PatchKind::Inflow { velocity: u_in, species },
+    }];
+    if side_outlet {
+        let top = 0.25 * ext[2];
+        patches.push(Patch {
+            name: "outlet".into(),
+            side: Side::XLo,
+            lo: [0.0, ext[2] - top],
+            hi: [ext[1], ext[2]],
+            kind: PatchKind::Outflow { pressure: 0.0 },
+        });
+    } else {
+        patches.push(Patch { name: "outlet".into(), side: Side::ZHi, lo: [0.0, 0.0], hi: [ext[0], ext[1]], kind: PatchKind::Outflow { pressure: 0.0 } });
+    }
+    let bc = Boundaries::new(&g, [SideBc::Wall(Wall::FreeSlip); 6], patches).map_err(|e| e.message)?;
+    Ok((g, bc))
+}
+
+fn free_stream(_ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let w0 = 0.3;
+    // 3D voidage: a uniform composition stays uniform.
+    let (g, bc) = column([6, 6, 24], [0.06, 0.06, 0.24], false, vec![w0], 0.5)?;
+    let params = GasParams { mu: 1.8e-5, dt: 2e-3, pressure: tight(1e-13), species: tight(1e-14), ..Default::default() };
+    let mut gas = Gas::new(g.clone(), bc, params.clone(), vec![("a".into(), 1e-5, w0)]);
+    g.for_each_cell(|i, j, k, c| {
+        let x = g.cell_centre(i, j, k);
+        gas.eps[c] = 0.6 + 0.3 * (20.0 * x[0]).sin().powi(2) * (10.0 * x[2] + 30.0 * x[1]).cos().abs();
+    });
+    gas.eps_next.copy_from_slice(&gas.eps);
+    for _ in 0..50 {
+        gas.step().map_err(e2s)?;
+    }
+    let mut dev: f64 = 0.0;
+    g.for_each_cell(|_, _, _, c| dev = dev.max((gas.species[0].w[c] - w0).abs()));
+    // Axial voidage only: the superficial velocity stays uniform.
+    let (g, bc) = column([4, 4, 24], [0.04, 0.04, 0.24], false, vec![w0], 0.5)?;
+    let mut gas = Gas::new(g.clone(), bc, params, vec![("a".into(), 1e-5, w0)]);
+    g.for_each_cell(|_, _, k, c| gas.eps[c] = 0.5 + 0.4 * (0.5 * k as f64).sin().powi(2));
+    gas.eps_next.copy_from_slice(&gas.eps);
+    for _ in 0..50 {
+        gas.step().map_err(e2s)?;
+    }
+    let mut sdev: f64 = 0.0;
+    let mut lateral: f64 = 0.0;
+    let e = &gas.eps;
+    // The superficial inflow: eps of the first cell times the interstitial inflow velocity.
+    let u_s = e[g.idx(0, 0, 0)] * 0.5;
+    g.for_each_cell(|_, _, k, c| {
+        if k > 0 {
+            let ef = 0.5 * (e[c - g.stride(2)] + e[c]);
+            sdev = sdev.max((ef * gas.u[2][c] - u_s).abs() / u_s);
+        }
+        lateral = lateral.max(gas.u[0][c].abs()).max(gas.u[1][c].abs());
+    });
+    Ok(CheckOutput {
+        measured: vec![
+            Measured::value("uniform_w_max_deviation", dev),
+            Measured::value("superficial_velocity_rel_deviation", sdev),
+            Measured::value("lateral_velocity_max", lateral),
+        ],
+        artifacts: vec![],
+    })
+}
+
+fn budgets(_ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let (g, bc) = column([8, 3, 40], [0.02, 0.0075, 0.1], true, vec![0.01, 1.0], 1.0)?;
+    let params = GasParams {
+        dt: 5e-5,
+        gravity: [0.0, 0.0, -9.81],
+        budgets: true,
+        pressure: tight(1e-14),
+        species: tight(1e-15),
+        momentum: tight(1e-12),
+        ..Default::default()
+    };
+    let mut gas = Gas::new(g.clone(), bc, params, vec![("reactant".into(), 2e-5, 0.0), ("tracer".into(), 2e-5, 1.0)]);
+    let field = |x: [f64; 3], t: f64| 0.7 + 0.2 * (100.0 * x[2] - 200.0 * t).sin() * (300.0 * x[0]).cos();
+    g.for_each_cell(|i, j, k, c| {
+        gas.eps[c] = field(g.cell_centre(i, j, k), 0.0);
+        gas.species[0].sink_coef[c] = 50.0;
+        gas.drag_coef[2][c] = 1e3;
+        gas.force[2][c] = 1e3 * 0.1;
+    });
+    let (mut gmax, mut smax): (f64, f64) = (0.0, 0.0);
+    for s in 0..20 {
+        let t1 = (s + 1) as f64 * 5e-5;
+        g.for_each_cell(|i, j, k, c| gas.eps_next[c] = field(g.cell_centre(i, j, k), t1));
+        let info = gas.step().map_err(e2s)?;
+        let b = info.budget.ok_or("no budget")?;
+        gmax = gmax.max(b.relative);
+        for sb in &b.species {
+            smax = smax.max(sb.relative);
+        }
+    }
+    Ok(CheckOutput {
+        measured: vec![Measured::value("gas_mass_rel_residual_max", gmax), Measured::value("species_mass_rel_residual_max", smax)],
+        artifacts: vec![],
+    })
+}
