@@ -22,13 +22,34 @@ pub fn riser_gas() -> Gas {
             side: Side::ZLo,
             lo: [0.0, 0.0],
             hi: [0.07, 0.0125],
-            kind: PatchKind::Inflow { velocity: 5.0, species: vec![0.01, 1.0] },
+            kind: PatchKind::Inflow {
+                velocity: 5.0,
+                species: vec![0.01, 1.0],
+            },
         },
-        Patch { name: "outlet".into(), side: Side::XLo, lo: [0.0, 1.5], hi: [0.0125, 1.57], kind: PatchKind::Outflow { pressure: 0.0 } },
+        Patch {
+            name: "outlet".into(),
+            side: Side::XLo,
+            lo: [0.0, 1.5],
+            hi: [0.0125, 1.57],
+            kind: PatchKind::Outflow { pressure: 0.0 },
+        },
     ];
     let bc = Boundaries::new(&g, [SideBc::Wall(Wall::NoSlip); 6], patches).unwrap();
-    let params = GasParams { rho: 1.2, mu: 1.8e-5, dt: 5e-5, gravity: [0.0, 0.0, -9.81], scheme: Scheme::Barton, ..Default::default() };
-    let mut gas = Gas::new(g.clone(), bc, params, vec![("reactant".into(), 2e-5, 0.0), ("tracer".into(), 2e-5, 0.0)]);
+    let params = GasParams {
+        rho: 1.2,
+        mu: 1.8e-5,
+        dt: 5e-5,
+        gravity: [0.0, 0.0, -9.81],
+        scheme: Scheme::Barton,
+        ..Default::default()
+    };
+    let mut gas = Gas::new(
+        g.clone(),
+        bc,
+        params,
+        vec![("reactant".into(), 2e-5, 0.0), ("tracer".into(), 2e-5, 0.0)],
+    );
     g.for_each_cell(|i, j, k, c| {
         let e = riser_eps(g.cell_centre(i, j, k));
         gas.eps[c] = e;
@@ -51,10 +72,18 @@ fn bench(c: &mut Criterion) {
         "riser gas step: pressure {} iterations (rel {:.1e}), momentum {:?}, species {:?}",
         info.pressure.iterations,
         info.pressure.rel_residual,
-        info.momentum.iter().map(|m| m.iterations).collect::<Vec<_>>(),
-        info.species.iter().map(|m| m.iterations).collect::<Vec<_>>()
+        info.momentum
+            .iter()
+            .map(|m| m.iterations)
+            .collect::<Vec<_>>(),
+        info.species
+            .iter()
+            .map(|m| m.iterations)
+            .collect::<Vec<_>>()
     );
-    c.bench_function("gas_step_riser_28x5x628", |b| b.iter(|| gas.step().unwrap()));
+    c.bench_function("gas_step_riser_28x5x628", |b| {
+        b.iter(|| gas.step().unwrap())
+    });
 
     // The pressure solve alone, with the coefficients of the riser voidage and drag.
     let g = gas.grid.clone();
@@ -83,11 +112,20 @@ fn bench(c: &mut Criterion) {
     let mut b0 = g.field();
     g.for_each_cell(|i, j, k, c| b0[c] = ((i * 31 + j * 17 + k * 7) % 13) as f64 - 6.0);
     let mut w = KrylovWork::new(&g);
-    let params = SolverParams { rel_tol: 1e-10, abs_tol: 1e-300, max_iter: 1000 };
+    let params = SolverParams {
+        rel_tol: 1e-10,
+        abs_tol: 1e-300,
+        max_iter: 1000,
+    };
     let mut x = g.field();
     let mut b = b0.clone();
     let info = pcg(&g, &op, &mut pre, &mut b, &mut x, &params, &mut w).unwrap();
-    eprintln!("riser pressure solve alone: {} iterations to {:.1e}, singular {}", info.iterations, info.rel_residual, op.singular());
+    eprintln!(
+        "riser pressure solve alone: {} iterations to {:.1e}, singular {}",
+        info.iterations,
+        info.rel_residual,
+        op.singular()
+    );
     c.bench_function("pressure_solve_riser_28x5x628", |bch| {
         bch.iter(|| {
             x.iter_mut().for_each(|v| *v = 0.0);

@@ -11,6 +11,11 @@
 //! | soft-sphere contact laws | [`closures::contact`] |
 //! | neighbour search and contact history | [`dem::neighbor`] |
 //! | walls | [`dem::walls`] |
+//! | gas continuity and momentum (G1, G2) | [`gas`] (`gas/momentum.rs`, projection in `gas/mod.rs`) |
+//! | species (G3) with Zehner–Schluender Dbed (G4) | [`gas::species`], [`gas::dbed_zehner_schluender`] |
+//! | convection schemes (upwind, Barton, van Leer) | [`gas::convection`] |
+//! | staggered grid, patches, ghost cells | [`grid`] |
+//! | pressure and implicit solves | [`linsolve`] |
 //!
 //! ## Units
 //! SI throughout: metres, kilograms, seconds, newtons, pascals. A quantity's

@@ -9,11 +9,18 @@ fn gas_verification_fast_tier() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("verification");
     let out = std::env::temp_dir().join("cfddem_gas_verify");
     if let Ok(name) = std::env::var("GAS_CHECK") {
-        let ctx = CheckContext { dir: &root, out: &out, full: std::env::var("GAS_FULL").is_ok() };
+        let ctx = CheckContext {
+            dir: &root,
+            out: &out,
+            full: std::env::var("GAS_FULL").is_ok(),
+        };
         let t0 = std::time::Instant::now();
         let o = registry::run(&name, &ctx).expect("check runs");
         for m in &o.measured {
-            println!("{name}: {} = {:.6e} (expected {:?})", m.quantity, m.value, m.expected);
+            println!(
+                "{name}: {} = {:.6e} (expected {:?})",
+                m.quantity, m.value, m.expected
+            );
         }
         println!("{name}: {:.2} s", t0.elapsed().as_secs_f64());
         return;
@@ -26,8 +33,15 @@ fn gas_verification_fast_tier() {
         for r in run_case(case, &out, false) {
             println!(
                 "{} {}: {:.4e} vs {:.4e} ({:?} {:?} tol {:e}) {} [{:.1} s]",
-                r.case, r.quantity, r.value, r.expected, r.kind, r.compare, r.tolerance,
-                if r.pass { "ok" } else { "FAIL" }, r.case_seconds
+                r.case,
+                r.quantity,
+                r.value,
+                r.expected,
+                r.kind,
+                r.compare,
+                r.tolerance,
+                if r.pass { "ok" } else { "FAIL" },
+                r.case_seconds
             );
             if !r.pass {
                 failed.push(format!("{} {}: {}", r.case, r.quantity, r.reason));

@@ -72,7 +72,11 @@ pub(super) fn close(gas: &Gas, before: &(f64, Vec<f64>)) -> GasBudget {
         }
     });
     let residual = mass_after - before.0 - (inflow - outflow);
-    let scale = mass_after.max(before.0).max(inflow.abs()).max(outflow.abs()).max(1e-300);
+    let scale = mass_after
+        .max(before.0)
+        .max(inflow.abs())
+        .max(outflow.abs())
+        .max(1e-300);
     let species = gas
         .species
         .iter()
@@ -83,7 +87,12 @@ pub(super) fn close(gas: &Gas, before: &(f64, Vec<f64>)) -> GasBudget {
             let ma = rv * t;
             let f = s.last_fluxes;
             let residual = ma - mb - (f.inflow - f.outflow - f.consumed + f.clipped);
-            let scale = ma.max(mb).max(f.inflow.abs()).max(f.outflow.abs()).max(f.consumed.abs()).max(1e-300);
+            let scale = ma
+                .max(mb)
+                .max(f.inflow.abs())
+                .max(f.outflow.abs())
+                .max(f.consumed.abs())
+                .max(1e-300);
             SpeciesBudget {
                 name: s.name.clone(),
                 mass_before: mb,
@@ -97,5 +106,13 @@ pub(super) fn close(gas: &Gas, before: &(f64, Vec<f64>)) -> GasBudget {
             }
         })
         .collect();
-    GasBudget { mass_before: before.0, mass_after, inflow, outflow, residual, relative: residual.abs() / scale, species }
+    GasBudget {
+        mass_before: before.0,
+        mass_after,
+        inflow,
+        outflow,
+        residual,
+        relative: residual.abs() / scale,
+        species,
+    }
 }

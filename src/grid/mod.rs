@@ -42,8 +42,18 @@ impl Grid {
     /// A grid of `n` cells spanning `extent` (m) from `origin` (m).
     pub fn new(n: [usize; 3], extent: [f64; 3], origin: [f64; 3]) -> Grid {
         let m = [n[0] + 2 * NG + 1, n[1] + 2 * NG + 1, n[2] + 2 * NG + 1];
-        let h = [extent[0] / n[0] as f64, extent[1] / n[1] as f64, extent[2] / n[2] as f64];
-        Grid { n, h, origin, m, stride: [1, m[0], m[0] * m[1]] }
+        let h = [
+            extent[0] / n[0] as f64,
+            extent[1] / n[1] as f64,
+            extent[2] / n[2] as f64,
+        ];
+        Grid {
+            n,
+            h,
+            origin,
+            m,
+            stride: [1, m[0], m[0] * m[1]],
+        }
     }
 
     /// Length of a padded field.
@@ -108,7 +118,11 @@ impl Grid {
 
     /// Domain extent per direction, m.
     pub fn extent(&self) -> [f64; 3] {
-        [self.h[0] * self.n[0] as f64, self.h[1] * self.n[1] as f64, self.h[2] * self.n[2] as f64]
+        [
+            self.h[0] * self.n[0] as f64,
+            self.h[1] * self.n[1] as f64,
+            self.h[2] * self.n[2] as f64,
+        ]
     }
 
     /// Centre of cell `(i, j, k)`, m.
@@ -152,7 +166,10 @@ impl Grid {
 
     /// The box of interior cells.
     pub fn cell_box(&self) -> IndexBox {
-        IndexBox { lo: [0; 3], hi: [self.n[0] as isize, self.n[1] as isize, self.n[2] as isize] }
+        IndexBox {
+            lo: [0; 3],
+            hi: [self.n[0] as isize, self.n[1] as isize, self.n[2] as isize],
+        }
     }
 
     /// Copy ghost entries across periodic directions (`x[i] = x[i mod n]`),
@@ -240,7 +257,9 @@ pub struct IndexBox {
 impl IndexBox {
     /// Number of entries.
     pub fn count(&self) -> usize {
-        (0..3).map(|d| (self.hi[d] - self.lo[d]).max(0) as usize).product()
+        (0..3)
+            .map(|d| (self.hi[d] - self.lo[d]).max(0) as usize)
+            .product()
     }
 }
 
@@ -256,7 +275,14 @@ pub enum Side {
 }
 
 impl Side {
-    pub const ALL: [Side; 6] = [Side::XLo, Side::XHi, Side::YLo, Side::YHi, Side::ZLo, Side::ZHi];
+    pub const ALL: [Side; 6] = [
+        Side::XLo,
+        Side::XHi,
+        Side::YLo,
+        Side::YHi,
+        Side::ZLo,
+        Side::ZHi,
+    ];
 
     /// Normal direction, 0..3.
     pub fn dir(self) -> usize {
@@ -366,7 +392,11 @@ impl Boundaries {
     /// a periodic side opposite a non-periodic one, a patch on a periodic side,
     /// a patch outside its side or covering no face, two overlapping patches,
     /// an inflow with nonzero velocity in a domain without an outflow.
-    pub fn new(grid: &Grid, sides: [SideBc; 6], patches: Vec<Patch>) -> Result<Boundaries, BoundaryError> {
+    pub fn new(
+        grid: &Grid,
+        sides: [SideBc; 6],
+        patches: Vec<Patch>,
+    ) -> Result<Boundaries, BoundaryError> {
         let mut periodic = [false; 3];
         for d in 0..3 {
             let lo = sides[2 * d] == SideBc::Periodic;
@@ -395,16 +425,23 @@ impl Boundaries {
         let ext = grid.extent();
         let tol = 1e-9 * ext.iter().cloned().fold(0.0, f64::max);
         for (pi, p) in patches.iter().enumerate() {
-            let err = |m: String| BoundaryError { item: p.name.clone(), message: m };
+            let err = |m: String| BoundaryError {
+                item: p.name.clone(),
+                message: m,
+            };
             let d = p.side.dir();
             if periodic[d] {
-                return Err(err(format!("side {} is periodic and cannot hold a patch", p.side.name())));
+                return Err(err(format!(
+                    "side {} is periodic and cannot hold a patch",
+                    p.side.name()
+                )));
             }
             let (a, b) = others(d);
             for (t, dir) in [(0, a), (1, b)] {
                 let lo_ok = p.lo[t] >= grid.origin[dir] - tol;
                 let hi_ok = p.hi[t] <= grid.origin[dir] + ext[dir] + tol;
-                if !(p.lo[t] < p.hi[t]) || !lo_ok || !hi_ok {
+                let ordered = p.lo[t] < p.hi[t];
+                if !ordered || !lo_ok || !hi_ok {
                     return Err(err(format!(
                         "rectangle {:?}..{:?} lies outside side {} (its extent is {:?}..{:?} m)",
                         p.lo,
@@ -438,16 +475,26 @@ impl Boundaries {
                 return Err(err("covers no boundary face (smaller than a cell?)".into()));
             }
         }
-        let has_out = patches.iter().any(|p| matches!(p.kind, PatchKind::Outflow { .. }));
+        let has_out = patches
+            .iter()
+            .any(|p| matches!(p.kind, PatchKind::Outflow { .. }));
         if !has_out {
-            if let Some(p) = patches.iter().find(|p| matches!(p.kind, PatchKind::Inflow { velocity, .. } if velocity != 0.0)) {
+            if let Some(p) = patches
+                .iter()
+                .find(|p| matches!(p.kind, PatchKind::Inflow { velocity, .. } if velocity != 0.0))
+            {
                 return Err(BoundaryError {
                     item: p.name.clone(),
                     message: "an inflow into a closed domain: add an outflow patch".into(),
                 });
             }
         }
-        Ok(Boundaries { sides, patches, face_bc, periodic })
+        Ok(Boundaries {
+            sides,
+            patches,
+            face_bc,
+            periodic,
+        })
     }
 
     /// The condition of the boundary face of side `s` at tangential cell `(a, b)`.
@@ -459,12 +506,18 @@ impl Boundaries {
 
     /// True if some face is an outflow (the pressure level is fixed).
     pub fn has_outflow(&self) -> bool {
-        self.patches.iter().any(|p| matches!(p.kind, PatchKind::Outflow { .. }))
+        self.patches
+            .iter()
+            .any(|p| matches!(p.kind, PatchKind::Outflow { .. }))
     }
 
     /// Visit every boundary face of the non-periodic sides:
     /// `f(side, face index, adjacent interior cell index, condition)`.
-    pub fn for_each_boundary_face(&self, grid: &Grid, mut f: impl FnMut(Side, usize, usize, FaceBc)) {
+    pub fn for_each_boundary_face(
+        &self,
+        grid: &Grid,
+        mut f: impl FnMut(Side, usize, usize, FaceBc),
+    ) {
         for s in Side::ALL {
             let d = s.dir();
             if self.periodic[d] {
@@ -478,7 +531,11 @@ impl Boundaries {
                     c[b] = q as isize;
                     c[d] = if s.is_hi() { grid.n[d] as isize - 1 } else { 0 };
                     let cell = grid.idx(c[0], c[1], c[2]);
-                    let face = if s.is_hi() { cell + grid.stride(d) } else { cell };
+                    let face = if s.is_hi() {
+                        cell + grid.stride(d)
+                    } else {
+                        cell
+                    };
                     f(s, face, cell, self.face_bc[s.index()][r + grid.n[a] * q]);
                 }
             }
@@ -529,7 +586,10 @@ mod tests {
             side: Side::ZLo,
             lo: [0.0, 0.0],
             hi: [0.07, 0.0125],
-            kind: PatchKind::Inflow { velocity: 5.0, species: vec![] },
+            kind: PatchKind::Inflow {
+                velocity: 5.0,
+                species: vec![],
+            },
         };
         let outlet = Patch {
             name: "outlet".into(),
@@ -540,7 +600,9 @@ mod tests {
         };
         let b = Boundaries::new(&g, walls, vec![inlet.clone(), outlet.clone()]).unwrap();
         let mut n_out = 0;
-        b.for_each_boundary_face(&g, |_, _, _, bc| n_out += matches!(bc, FaceBc::Outflow(_)) as usize);
+        b.for_each_boundary_face(&g, |_, _, _, bc| {
+            n_out += matches!(bc, FaceBc::Outflow(_)) as usize
+        });
         assert_eq!(n_out, 5 * 28);
         assert!(Boundaries::new(&g, walls, vec![inlet.clone()]).is_err());
         let mut far = outlet.clone();

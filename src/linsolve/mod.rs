@@ -32,7 +32,11 @@ pub struct SolverParams {
 
 impl Default for SolverParams {
     fn default() -> Self {
-        Self { rel_tol: 1e-10, abs_tol: 1e-300, max_iter: 500 }
+        Self {
+            rel_tol: 1e-10,
+            abs_tol: 1e-300,
+            max_iter: 500,
+        }
     }
 }
 
@@ -50,9 +54,16 @@ pub struct SolverInfo {
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum SolverError {
     #[error("not converged after {iterations} iterations: relative residual {rel_residual:.3e} > {rel_tol:.1e}")]
-    NotConverged { iterations: usize, rel_residual: f64, rel_tol: f64 },
+    NotConverged {
+        iterations: usize,
+        rel_residual: f64,
+        rel_tol: f64,
+    },
     #[error("breakdown ({what}) at iteration {iteration}")]
-    Breakdown { iteration: usize, what: &'static str },
+    Breakdown {
+        iteration: usize,
+        what: &'static str,
+    },
     #[error("non-finite residual at iteration {iteration}")]
     NonFinite { iteration: usize },
 }
@@ -90,14 +101,14 @@ impl Preconditioner for Identity {
 /// added in plane order (deterministic for any thread count).
 fn plane_sum(grid: &Grid, b: &IndexBox, f: impl Fn(usize) -> f64 + Sync) -> f64 {
     let plane = |k: isize| {
-            let mut s = 0.0;
-            for j in b.lo[1]..b.hi[1] {
-                let row = grid.idx(0, j, k) as isize;
-                for i in b.lo[0]..b.hi[0] {
-                    s += f((row + i) as usize);
-                }
+        let mut s = 0.0;
+        for j in b.lo[1]..b.hi[1] {
+            let row = grid.idx(0, j, k) as isize;
+            for i in b.lo[0]..b.hi[0] {
+                s += f((row + i) as usize);
             }
-            s
+        }
+        s
     };
     if b.count() < PAR_MIN {
         return (b.lo[2]..b.hi[2]).map(plane).fold(0.0, |a, x| a + x);
@@ -142,7 +153,16 @@ pub struct KrylovWork {
 impl KrylovWork {
     pub fn new(grid: &Grid) -> Self {
         let f = grid.field();
-        Self { r: f.clone(), z: f.clone(), p: f.clone(), q: f.clone(), s: f.clone(), t: f.clone(), r0: f.clone(), v: f }
+        Self {
+            r: f.clone(),
+            z: f.clone(),
+            p: f.clone(),
+            q: f.clone(),
+            s: f.clone(),
+            t: f.clone(),
+            r0: f.clone(),
+            v: f,
+        }
     }
 }
 
@@ -189,7 +209,10 @@ pub fn pcg(
         op.apply(grid, &w.p, &mut w.q);
         let pq = dot(grid, &bx, &w.p, &w.q);
         if pq <= 0.0 || !pq.is_finite() {
-            return Err(SolverError::Breakdown { iteration: it, what: "p.Ap <= 0" });
+            return Err(SolverError::Breakdown {
+                iteration: it,
+                what: "p.Ap <= 0",
+            });
         }
         let alpha = rz / pq;
         axpy(grid, &bx, alpha, &w.p, x);
@@ -214,7 +237,11 @@ pub fn pcg(
         let (z, p) = (&w.z, &mut w.p);
         grid.for_each_in(&bx, |_, _, _, c| p[c] = z[c] + beta * p[c]);
     }
-    Err(SolverError::NotConverged { iterations: params.max_iter, rel_residual: rnorm / bnorm, rel_tol: params.rel_tol })
+    Err(SolverError::NotConverged {
+        iterations: params.max_iter,
+        rel_residual: rnorm / bnorm,
+        rel_tol: params.rel_tol,
+    })
 }
 
 /// BiCGSTAB with a diagonal (Jacobi) preconditioner `1 / diag`.
@@ -250,7 +277,10 @@ pub fn bicgstab(
     for it in 1..=params.max_iter {
         let rho_new = dot(grid, &bx, &w.r0, &w.r);
         if rho_new == 0.0 || omega == 0.0 {
-            return Err(SolverError::Breakdown { iteration: it, what: "rho or omega = 0" });
+            return Err(SolverError::Breakdown {
+                iteration: it,
+                what: "rho or omega = 0",
+            });
         }
         let beta = (rho_new / rho) * (alpha / omega);
         rho = rho_new;
@@ -267,7 +297,10 @@ pub fn bicgstab(
         op.apply(grid, &w.z, &mut w.v);
         let r0v = dot(grid, &bx, &w.r0, &w.v);
         if r0v == 0.0 || !r0v.is_finite() {
-            return Err(SolverError::Breakdown { iteration: it, what: "r0.v = 0" });
+            return Err(SolverError::Breakdown {
+                iteration: it,
+                what: "r0.v = 0",
+            });
         }
         alpha = rho / r0v;
         axpy(grid, &bx, alpha, &w.z, x);
@@ -287,7 +320,10 @@ pub fn bicgstab(
         op.apply(grid, &w.z, &mut w.t);
         let tt = dot(grid, &bx, &w.t, &w.t);
         if tt == 0.0 {
-            return Err(SolverError::Breakdown { iteration: it, what: "t = 0" });
+            return Err(SolverError::Breakdown {
+                iteration: it,
+                what: "t = 0",
+            });
         }
         omega = dot(grid, &bx, &w.t, &w.s) / tt;
         axpy(grid, &bx, omega, &w.z, x);
@@ -303,7 +339,11 @@ pub fn bicgstab(
             return Ok(info(it, rnorm));
         }
     }
-    Err(SolverError::NotConverged { iterations: params.max_iter, rel_residual: rnorm / bnorm, rel_tol: params.rel_tol })
+    Err(SolverError::NotConverged {
+        iterations: params.max_iter,
+        rel_residual: rnorm / bnorm,
+        rel_tol: params.rel_tol,
+    })
 }
 
 /// A 7-point operator `(A x)_c = diag_c x_c - sum_d (lo_d,c x_{c-s_d} + hi_d,c x_{c+s_d})`
@@ -490,7 +530,10 @@ mod tests {
         let mut w = KrylovWork::new(&g);
         let mut pre = PlaneTransform::new(&g, [false; 3]);
         pre.update(&g, &op);
-        let params = SolverParams { rel_tol: 1e-12, ..Default::default() };
+        let params = SolverParams {
+            rel_tol: 1e-12,
+            ..Default::default()
+        };
         let info = pcg(&g, &op, &mut pre, &mut b.clone(), &mut x, &params, &mut w).unwrap();
         assert!(info.iterations <= 3, "{info:?}");
         let mut err: f64 = 0.0;

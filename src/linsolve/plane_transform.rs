@@ -117,7 +117,8 @@ impl PlaneTransform {
         let nm = n[0] * n[1];
         let mut full = [false; 6];
         for s in Side::ALL {
-            full[s.index()] = !self.periodic[s.dir()] && op.bface[s.index()].iter().all(|&v| v > 0.0);
+            full[s.index()] =
+                !self.periodic[s.dir()] && op.bface[s.index()].iter().all(|&v| v > 0.0);
         }
         if !self.initialised || full != self.full {
             self.full = full;
@@ -211,7 +212,8 @@ impl PlaneTransform {
             for c in 0..n[2] {
                 for b in 0..n[1] {
                     for a in 0..n[0] {
-                        let mu = ax * self.lam[0][a] + ay * self.lam[1][b] + az * self.lam[2][c] + sg;
+                        let mu =
+                            ax * self.lam[0][a] + ay * self.lam[1][b] + az * self.lam[2][c] + sg;
                         let m = a + n[0] * b;
                         let zero = op.is_singular && a == 0 && b == 0 && c == 0;
                         self.modal[c * nm + m] = if zero || mu <= 0.0 { 0.0 } else { 1.0 / mu };
@@ -225,14 +227,23 @@ impl PlaneTransform {
             for b in 0..n[1] {
                 for a in 0..n[0] {
                     let m = a + n[0] * b;
-                    let mu = self.ax[k] * self.lam[0][a] + self.ay[k] * self.lam[1][b] + self.sigma[k];
+                    let mu =
+                        self.ax[k] * self.lam[0][a] + self.ay[k] * self.lam[1][b] + self.sigma[k];
                     let diag = mu + self.az[k] + self.az[k + 1];
                     let lower = if k > 0 { -self.az[k] } else { 0.0 };
                     let upper = if k + 1 < n[2] { -self.az[k + 1] } else { 0.0 };
                     let pinned = self.zero_mode == Some(m) && k == 0;
                     let (diag, upper) = if pinned { (1.0, 0.0) } else { (diag, upper) };
-                    let lower = if self.zero_mode == Some(m) && k == 1 { 0.0 } else { lower };
-                    let prev = if k > 0 { self.cp[(k - 1) * nm + m] } else { 0.0 };
+                    let lower = if self.zero_mode == Some(m) && k == 1 {
+                        0.0
+                    } else {
+                        lower
+                    };
+                    let prev = if k > 0 {
+                        self.cp[(k - 1) * nm + m]
+                    } else {
+                        0.0
+                    };
                     let den = diag - lower * prev;
                     let den = if den.abs() > 0.0 { den } else { 1.0 };
                     self.inv[k * nm + m] = 1.0 / den;
@@ -249,30 +260,34 @@ impl Preconditioner for PlaneTransform {
         let nm = nx * ny;
         let (qx, qy) = (&self.q[0], &self.q[1]);
         // A: forward transforms per plane into t1 (mode-major within a plane).
-        self.t1.par_chunks_mut(nm).zip(self.t2.par_chunks_mut(nm)).enumerate().for_each(|(k, (out, tmp))| {
-            tmp.iter_mut().for_each(|v| *v = 0.0);
-            for j in 0..ny {
-                let row = grid.idx(0, j as isize, k as isize);
-                let t = &mut tmp[j * nx..(j + 1) * nx];
-                for i in 0..nx {
-                    let ri = r[row + i];
-                    let qrow = &qx[i * nx..(i + 1) * nx];
-                    for a in 0..nx {
-                        t[a] += qrow[a] * ri;
+        self.t1
+            .par_chunks_mut(nm)
+            .zip(self.t2.par_chunks_mut(nm))
+            .enumerate()
+            .for_each(|(k, (out, tmp))| {
+                tmp.iter_mut().for_each(|v| *v = 0.0);
+                for j in 0..ny {
+                    let row = grid.idx(0, j as isize, k as isize);
+                    let t = &mut tmp[j * nx..(j + 1) * nx];
+                    for i in 0..nx {
+                        let ri = r[row + i];
+                        let qrow = &qx[i * nx..(i + 1) * nx];
+                        for a in 0..nx {
+                            t[a] += qrow[a] * ri;
+                        }
                     }
                 }
-            }
-            out.iter_mut().for_each(|v| *v = 0.0);
-            for j in 0..ny {
-                for b in 0..ny {
-                    let w = qy[j * ny + b];
-                    let (o, t) = (&mut out[b * nx..(b + 1) * nx], &tmp[j * nx..(j + 1) * nx]);
-                    for a in 0..nx {
-                        o[a] += w * t[a];
+                out.iter_mut().for_each(|v| *v = 0.0);
+                for j in 0..ny {
+                    for b in 0..ny {
+                        let w = qy[j * ny + b];
+                        let (o, t) = (&mut out[b * nx..(b + 1) * nx], &tmp[j * nx..(j + 1) * nx]);
+                        for a in 0..nx {
+                            o[a] += w * t[a];
+                        }
                     }
                 }
-            }
-        });
+            });
         // B: along z.
         if self.periodic[2] {
             let qz = &self.q[2];
@@ -305,8 +320,8 @@ impl Preconditioner for PlaneTransform {
             if let Some(m) = zero {
                 t[m] = 0.0;
             }
-            for m in 0..nm {
-                t[m] *= self.inv[m];
+            for (v, inv) in t[..nm].iter_mut().zip(&self.inv[..nm]) {
+                *v *= inv;
             }
             for k in 1..nz {
                 let lower = -self.az[k];

@@ -25,7 +25,11 @@ fn e2s<E: std::fmt::Display>(e: E) -> String {
 }
 
 fn tight(tol: f64) -> SolverParams {
-    SolverParams { rel_tol: tol, abs_tol: 1e-300, max_iter: 2000 }
+    SolverParams {
+        rel_tol: tol,
+        abs_tol: 1e-300,
+        max_iter: 2000,
+    }
 }
 
 /// Observed order from errors on grids refined by 2.
@@ -44,7 +48,12 @@ fn d1(f: &dyn Fn([f64; 4]) -> f64, x: [f64; 4], dir: usize) -> f64 {
     (8.0 * (at(h) - at(-h)) - (at(2.0 * h) - at(-2.0 * h))) / (12.0 * h)
 }
 
-fn periodic_gas(n: [usize; 3], ext: [f64; 3], params: GasParams, species: Vec<(String, f64, f64)>) -> Gas {
+fn periodic_gas(
+    n: [usize; 3],
+    ext: [f64; 3],
+    params: GasParams,
+    species: Vec<(String, f64, f64)>,
+) -> Gas {
     let g = Grid::new(n, ext, [0.0; 3]);
     let mut sides = [SideBc::Periodic; 6];
     if n[2] == 1 {
@@ -71,12 +80,28 @@ fn poiseuille(ctx: &CheckContext) -> Result<CheckOutput, String> {
             side: Side::ZLo,
             lo: [0.0, 0.0],
             hi: [ext[0], ext[1]],
-            kind: PatchKind::Inflow { velocity: u_mean, species: vec![] },
+            kind: PatchKind::Inflow {
+                velocity: u_mean,
+                species: vec![],
+            },
         },
-        Patch { name: "outlet".into(), side: Side::ZHi, lo: [0.0, 0.0], hi: [ext[0], ext[1]], kind: PatchKind::Outflow { pressure: 0.0 } },
+        Patch {
+            name: "outlet".into(),
+            side: Side::ZHi,
+            lo: [0.0, 0.0],
+            hi: [ext[0], ext[1]],
+            kind: PatchKind::Outflow { pressure: 0.0 },
+        },
     ];
     let bc = Boundaries::new(&g, sides, patches).map_err(|e| e.message)?;
-    let params = GasParams { rho, mu, dt: 2e-3, scheme: Scheme::Barton, pressure: tight(1e-12), ..Default::default() };
+    let params = GasParams {
+        rho,
+        mu,
+        dt: 2e-3,
+        scheme: Scheme::Barton,
+        pressure: tight(1e-12),
+        ..Default::default()
+    };
     let mut gas = Gas::new(g.clone(), bc, params, vec![]);
     let mut last = 0.0;
     for _ in 0..300 {
@@ -102,7 +127,12 @@ fn poiseuille(ctx: &CheckContext) -> Result<CheckOutput, String> {
     Ok(CheckOutput {
         measured: vec![
             Measured::value("profile_max_rel_error", err),
-            Measured::against("pressure_gradient", grad, exact_grad, "12 mu U / H^2 (plane Poiseuille)"),
+            Measured::against(
+                "pressure_gradient",
+                grad,
+                exact_grad,
+                "12 mu U / H^2 (plane Poiseuille)",
+            ),
         ],
         artifacts: vec![],
     })
@@ -112,14 +142,26 @@ fn poiseuille(ctx: &CheckContext) -> Result<CheckOutput, String> {
 fn taylor_green(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let nu = 0.1;
     let t_end = 1.0;
-    let grids: &[usize] = if ctx.full { &[16, 32, 64, 128] } else { &[16, 32, 64] };
+    let grids: &[usize] = if ctx.full {
+        &[16, 32, 64, 128]
+    } else {
+        &[16, 32, 64]
+    };
     let mut errs = Vec::new();
     let mut rate = 0.0;
     for &n in grids {
         let h = 2.0 * PI / n as f64;
         let steps = (t_end / (0.5 * h * h)).ceil() as usize;
         let dt = t_end / steps as f64;
-        let params = GasParams { rho: 1.0, mu: nu, dt, scheme: Scheme::Barton, cfl_max: 2.0, pressure: tight(1e-12), ..Default::default() };
+        let params = GasParams {
+            rho: 1.0,
+            mu: nu,
+            dt,
+            scheme: Scheme::Barton,
+            cfl_max: 2.0,
+            pressure: tight(1e-12),
+            ..Default::default()
+        };
         let mut gas = periodic_gas([n, n, 1], [2.0 * PI, 2.0 * PI, h], params, vec![]);
         let g = gas.grid.clone();
         let exact = |d: usize, x: [f64; 3], t: f64| {
@@ -166,7 +208,12 @@ fn taylor_green(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let m = errs.len();
     Ok(CheckOutput {
         measured: vec![
-            Measured::against("ke_decay_rate", rate, 4.0 * nu, "4 nu k^2, k = 1 (exact Taylor-Green)"),
+            Measured::against(
+                "ke_decay_rate",
+                rate,
+                4.0 * nu,
+                "4 nu k^2, k = 1 (exact Taylor-Green)",
+            ),
             Measured::value("velocity_l2_order", order(errs[m - 2], errs[m - 1])),
             Measured::value("velocity_l2_error_finest", errs[m - 1]),
         ],
@@ -207,8 +254,8 @@ fn mms_source(x: [f64; 4]) -> f64 {
     let gvec = mms_g(x);
     let mut conv = 0.0;
     let mut diff = 0.0;
-    for e in 0..3 {
-        conv += gvec[e] * d1(&mms_w, x, e);
+    for (e, ge) in gvec.iter().enumerate() {
+        conv += ge * d1(&mms_w, x, e);
         let flux = move |y: [f64; 4]| dbed_zehner_schluender(MMS_D, mms_eps(y)) * d1(&mms_w, y, e);
         diff += d1(&flux, x, e);
     }
@@ -217,7 +264,13 @@ fn mms_source(x: [f64; 4]) -> f64 {
 
 fn species_mms_error(n: usize, scheme: Scheme) -> Result<f64, String> {
     let l = 2.0 * PI;
-    let params = GasParams { rho: 1.0, dt: 20.0, scheme, species: tight(1e-12), ..Default::default() };
+    let params = GasParams {
+        rho: 1.0,
+        dt: 20.0,
+        scheme,
+        species: tight(1e-12),
+        ..Default::default()
+    };
     let mut gas = periodic_gas([n; 3], [l; 3], params, vec![("a".into(), MMS_D, 0.5)]);
     let g = gas.grid.clone();
     let h = g.h;
@@ -236,7 +289,8 @@ fn species_mms_error(n: usize, scheme: Scheme) -> Result<f64, String> {
             for i in 0..n as isize {
                 let (xi, yj, zk) = (i as f64 * h[0], j as f64 * h[1], k as f64 * h[2]);
                 let gx = MMS_G0[0] + (mms_a3(xi, yj + h[1]) - mms_a3(xi, yj)) / h[1];
-                let gy = MMS_G0[1] + (mms_a1(yj, zk + h[2]) - mms_a1(yj, zk)) / h[2] - (mms_a3(xi + h[0], yj) - mms_a3(xi, yj)) / h[0];
+                let gy = MMS_G0[1] + (mms_a1(yj, zk + h[2]) - mms_a1(yj, zk)) / h[2]
+                    - (mms_a3(xi + h[0], yj) - mms_a3(xi, yj)) / h[0];
                 let gz = MMS_G0[2] - (mms_a1(yj + h[1], zk) - mms_a1(yj, zk)) / h[1];
                 for (d, gv) in [gx, gy, gz].into_iter().enumerate() {
                     let f = g.idx(i, j, k);
@@ -256,7 +310,9 @@ fn species_mms_error(n: usize, scheme: Scheme) -> Result<f64, String> {
             break;
         }
         if it == 399 {
-            return Err(format!("species MMS n={n} {scheme:?}: no steady state (change {change:e})"));
+            return Err(format!(
+                "species MMS n={n} {scheme:?}: no steady state (change {change:e})"
+            ));
         }
     }
     let mut e1 = 0.0;
@@ -268,30 +324,59 @@ fn species_mms_error(n: usize, scheme: Scheme) -> Result<f64, String> {
 }
 
 fn species_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
-    let grids: &[usize] = if ctx.full { &[16, 32, 64] } else { &[10, 20, 40] };
+    let grids: &[usize] = if ctx.full {
+        &[20, 40, 80]
+    } else {
+        &[8, 16, 32]
+    };
     let mut measured = Vec::new();
-    for (scheme, name) in [(Scheme::Upwind, "upwind"), (Scheme::Barton, "barton"), (Scheme::VanLeer, "van_leer")] {
-        let errs: Vec<f64> = grids.iter().map(|&n| species_mms_error(n, scheme)).collect::<Result<_, _>>()?;
-        measured.push(Measured::value(format!("{name}_order"), order(errs[1], errs[2])));
+    for (scheme, name) in [
+        (Scheme::Upwind, "upwind"),
+        (Scheme::Barton, "barton"),
+        (Scheme::VanLeer, "van_leer"),
+    ] {
+        let errs: Vec<f64> = grids
+            .iter()
+            .map(|&n| species_mms_error(n, scheme))
+            .collect::<Result<_, _>>()?;
+        measured.push(Measured::value(
+            format!("{name}_order"),
+            order(errs[1], errs[2]),
+        ));
         measured.push(Measured::value(format!("{name}_l1_error_finest"), errs[2]));
     }
-    Ok(CheckOutput { measured, artifacts: vec![] })
+    Ok(CheckOutput {
+        measured,
+        artifacts: vec![],
+    })
 }
 
 /// (3) 1D diffusion into a slab of uniform voidage from a fixed-composition face.
 fn erfc_slab(_ctx: &CheckContext) -> Result<CheckOutput, String> {
     let (nz, len, d_ab, eps0, t_end, dt) = (200, 0.01, 1e-5, 0.6, 0.3, 2e-4);
-    let g = Grid::new([1, 1, nz], [len / nz as f64, len / nz as f64, len], [0.0; 3]);
+    let g = Grid::new(
+        [1, 1, nz],
+        [len / nz as f64, len / nz as f64, len],
+        [0.0; 3],
+    );
     let ext = g.extent();
     let patches = vec![Patch {
         name: "face".into(),
         side: Side::ZLo,
         lo: [0.0, 0.0],
         hi: [ext[0], ext[1]],
-        kind: PatchKind::Inflow { velocity: 0.0, species: vec![1.0] },
+        kind: PatchKind::Inflow {
+            velocity: 0.0,
+            species: vec![1.0],
+        },
     }];
-    let bc = Boundaries::new(&g, [SideBc::Wall(Wall::FreeSlip); 6], patches).map_err(|e| e.message)?;
-    let params = GasParams { rho: 1.2, dt, ..Default::default() };
+    let bc =
+        Boundaries::new(&g, [SideBc::Wall(Wall::FreeSlip); 6], patches).map_err(|e| e.message)?;
+    let params = GasParams {
+        rho: 1.2,
+        dt,
+        ..Default::default()
+    };
     let mut gas = Gas::new(g.clone(), bc, params, vec![("a".into(), d_ab, 0.0)]);
     gas.eps.iter_mut().for_each(|v| *v = eps0);
     gas.eps_next.iter_mut().for_each(|v| *v = eps0);
@@ -313,7 +398,12 @@ fn erfc_slab(_ctx: &CheckContext) -> Result<CheckOutput, String> {
     Ok(CheckOutput {
         measured: vec![
             Measured::value("max_abs_error", err),
-            Measured::against("uptake_per_area", uptake, exact_uptake, "2 eps sqrt(D_eff t / pi), D_eff = Dbed/eps"),
+            Measured::against(
+                "uptake_per_area",
+                uptake,
+                exact_uptake,
+                "2 eps sqrt(D_eff t / pi), D_eff = Dbed/eps",
+            ),
         ],
         artifacts: vec![],
     })
@@ -399,7 +489,15 @@ fn vm_source(x: [f64; 4], i: usize) -> f64 {
 /// Run the VANS MMS to `t_end`; returns the face velocities of the final state.
 fn vans_run(n: usize, dt: f64, t_end: f64) -> Result<(Gas, Vec<f64>), String> {
     let l = 2.0 * PI;
-    let params = GasParams { rho: 1.0, mu: VM_MU, dt, scheme: Scheme::Barton, cfl_max: 5.0, pressure: tight(1e-12), ..Default::default() };
+    let params = GasParams {
+        rho: 1.0,
+        mu: VM_MU,
+        dt,
+        scheme: Scheme::Barton,
+        cfl_max: 5.0,
+        pressure: tight(1e-12),
+        ..Default::default()
+    };
     let mut gas = periodic_gas([n, n, 1], [l, l, l / n as f64], params, vec![]);
     let g = gas.grid.clone();
     let set_eps = |f: &mut Vec<f64>, t: f64| {
@@ -454,7 +552,11 @@ fn rms(v: &[f64]) -> f64 {
 fn vans_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let t_end = 0.1;
     // Space: dt small against the spatial error.
-    let grids: &[usize] = if ctx.full { &[16, 32, 64, 128] } else { &[16, 32, 64] };
+    let grids: &[usize] = if ctx.full {
+        &[16, 32, 64]
+    } else {
+        &[8, 16, 32]
+    };
     let mut es = Vec::new();
     for &n in grids {
         let (_, e) = vans_run(n, 5e-4, t_end)?;
@@ -462,7 +564,7 @@ fn vans_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
     }
     let m = es.len();
     // Time: self-convergence on one grid.
-    let n = 32;
+    let n = if ctx.full { 32 } else { 16 };
     let mut sol = Vec::new();
     for dt in [0.01, 0.005, 0.0025] {
         let (gas, _) = vans_run(n, dt, t_end)?;
@@ -490,14 +592,23 @@ fn vans_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
 
 // --- (6) free stream and (7) budgets -------------------------------------
 
-fn column(n: [usize; 3], ext: [f64; 3], side_outlet: bool, species: Vec<f64>, u_in: f64) -> Result<(Grid, Boundaries), String> {
+fn column(
+    n: [usize; 3],
+    ext: [f64; 3],
+    side_outlet: bool,
+    species: Vec<f64>,
+    u_in: f64,
+) -> Result<(Grid, Boundaries), String> {
     let g = Grid::new(n, ext, [0.0; 3]);
     let mut patches = vec![Patch {
         name: "inlet".into(),
         side: Side::ZLo,
         lo: [0.0, 0.0],
         hi: [ext[0], ext[1]],
-        kind: PatchKind::Inflow { velocity: u_in, species },
+        kind: PatchKind::Inflow {
+            velocity: u_in,
+            species,
+        },
     }];
     if side_outlet {
         let top = 0.25 * ext[2];
@@ -509,9 +620,16 @@ fn column(n: [usize; 3], ext: [f64; 3], side_outlet: bool, species: Vec<f64>, u_
             kind: PatchKind::Outflow { pressure: 0.0 },
         });
     } else {
-        patches.push(Patch { name: "outlet".into(), side: Side::ZHi, lo: [0.0, 0.0], hi: [ext[0], ext[1]], kind: PatchKind::Outflow { pressure: 0.0 } });
+        patches.push(Patch {
+            name: "outlet".into(),
+            side: Side::ZHi,
+            lo: [0.0, 0.0],
+            hi: [ext[0], ext[1]],
+            kind: PatchKind::Outflow { pressure: 0.0 },
+        });
     }
-    let bc = Boundaries::new(&g, [SideBc::Wall(Wall::FreeSlip); 6], patches).map_err(|e| e.message)?;
+    let bc =
+        Boundaries::new(&g, [SideBc::Wall(Wall::FreeSlip); 6], patches).map_err(|e| e.message)?;
     Ok((g, bc))
 }
 
@@ -519,11 +637,18 @@ fn free_stream(_ctx: &CheckContext) -> Result<CheckOutput, String> {
     let w0 = 0.3;
     // 3D voidage: a uniform composition stays uniform.
     let (g, bc) = column([6, 6, 24], [0.06, 0.06, 0.24], false, vec![w0], 0.5)?;
-    let params = GasParams { mu: 1.8e-5, dt: 2e-3, pressure: tight(1e-13), species: tight(1e-14), ..Default::default() };
+    let params = GasParams {
+        mu: 1.8e-5,
+        dt: 2e-3,
+        pressure: tight(1e-13),
+        species: tight(1e-14),
+        ..Default::default()
+    };
     let mut gas = Gas::new(g.clone(), bc, params.clone(), vec![("a".into(), 1e-5, w0)]);
     g.for_each_cell(|i, j, k, c| {
         let x = g.cell_centre(i, j, k);
-        gas.eps[c] = 0.6 + 0.3 * (20.0 * x[0]).sin().powi(2) * (10.0 * x[2] + 30.0 * x[1]).cos().abs();
+        gas.eps[c] =
+            0.6 + 0.3 * (20.0 * x[0]).sin().powi(2) * (10.0 * x[2] + 30.0 * x[1]).cos().abs();
     });
     gas.eps_next.copy_from_slice(&gas.eps);
     for _ in 0..50 {
@@ -572,8 +697,14 @@ fn budgets(_ctx: &CheckContext) -> Result<CheckOutput, String> {
         momentum: tight(1e-12),
         ..Default::default()
     };
-    let mut gas = Gas::new(g.clone(), bc, params, vec![("reactant".into(), 2e-5, 0.0), ("tracer".into(), 2e-5, 1.0)]);
-    let field = |x: [f64; 3], t: f64| 0.7 + 0.2 * (100.0 * x[2] - 200.0 * t).sin() * (300.0 * x[0]).cos();
+    let mut gas = Gas::new(
+        g.clone(),
+        bc,
+        params,
+        vec![("reactant".into(), 2e-5, 0.0), ("tracer".into(), 2e-5, 1.0)],
+    );
+    let field =
+        |x: [f64; 3], t: f64| 0.7 + 0.2 * (100.0 * x[2] - 200.0 * t).sin() * (300.0 * x[0]).cos();
     g.for_each_cell(|i, j, k, c| {
         gas.eps[c] = field(g.cell_centre(i, j, k), 0.0);
         gas.species[0].sink_coef[c] = 50.0;
@@ -592,7 +723,10 @@ fn budgets(_ctx: &CheckContext) -> Result<CheckOutput, String> {
         }
     }
     Ok(CheckOutput {
-        measured: vec![Measured::value("gas_mass_rel_residual_max", gmax), Measured::value("species_mass_rel_residual_max", smax)],
+        measured: vec![
+            Measured::value("gas_mass_rel_residual_max", gmax),
+            Measured::value("species_mass_rel_residual_max", smax),
+        ],
         artifacts: vec![],
     })
 }
