@@ -1,0 +1,95 @@
+//! Gas-phase unit tests: the CFL error, determinism across thread counts,
+//! boundedness of the species.
+
+use cfddem::gas::{Gas, GasErrorKind, GasParams};
+use cfddem::grid::{Boundaries, Grid, Patch, PatchKind, Side, SideBc, Wall};
+
+fn column(n: [usize; 3], ext: [f64; 3], u_in: f64, dt: f64) -> Gas {
+    let g = Grid::new(n, ext, [0.0; 3]);
+    let patches = vec![
+        Patch {
+            name: "inlet".into(),
+            side: Side::ZLo,
+            lo: [0.0, 0.0],
+            hi: [ext[0], ext[1]],
+            kind: PatchKind::Inflow {
+                velocity: u_in,
+                species: vec![1.0],
+            },
+        },
+        Patch {
+            name: "outlet".into(),
+            side: Side::XLo,
+            lo: [0.0, 0.8 * ext[2]],
+            hi: [ext[1], ext[2]],
+            kind: PatchKind::Outflow { pressure: 0.0 },
+        },
+    ];
+    let bc = Boundaries::new(&g, [SideBc::Wall(Wall::NoSlip); 6], patches).unwrap();
+    let params = GasParams {
+        dt,
+        gravity: [0.0, 0.0, -9.81],
+        ..Default::default()
+    };
+    let mut gas = Gas::new(g.clone(), bc, params, vec![("a".into(), 2e-5, 0.0)]);
+    g.for_each_cell(|i, j, k, c| {
+        let x = g.cell_centre(i, j, k);
+        gas.eps[c] = 0.8 + 0.15 * (60.0 * x[0]).sin() * (20.0 * x[2]).cos();
+        gas.drag_coef[2][c] = 1e4 * (1.0 - gas.eps[c]);
+    });
+    gas.eps_next.copy_from_slice(&gas.eps);
+    gas
+}
+
+#[test]
+fn cfl_limit_is_a_clear_error() {
+    // 5 m/s through 2.5 mm cells with dt = 1e-3 s: CFL 2.
+    let mut gas = column([4, 2, 20], [0.01, 0.005, 0.05], 5.0, 1e-3);
+    let e = gas.step().unwrap_err();
+    assert!(matches!(e.kind, GasErrorKind::Cfl { .. }), "{e}");
+    assert_eq!(e.stage, "cfl");
+    assert!(e.cell.is_some());
+    let msg = e.to_string();
+    assert!(
+        msg.contains("CFL number") && msg.contains("gas.dt"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn bit_identical_for_any_thread_count_and_bounded_species() {
+    // Large enough (33 600 cells) for the parallel paths of linsolve.
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut gas = column([28, 5, 240], [0.07, 0.0125, 0.6], 5.0, 5e-5);
+            for _ in 0..3 {
+                gas.step().unwrap();
+            }
+            gas
+        })
+    };
+    let a = run(1);
+    let b = run(2);
+    for d in 0..3 {
+        assert!(
+            a.u[d]
+                .iter()
+                .zip(&b.u[d])
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "u[{d}] differs"
+        );
+    }
+    assert!(
+        a.p.iter()
+            .zip(&b.p)
+            .all(|(x, y)| x.to_bits() == y.to_bits()),
+        "p differs"
+    );
+    let w = &a.species[0].w;
+    let g = &a.grid;
+    g.for_each_cell(|_, _, _, c| assert!((0.0..=1.0).contains(&w[c])));
+}
