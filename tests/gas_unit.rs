@@ -93,3 +93,37 @@ fn bit_identical_for_any_thread_count_and_bounded_species() {
     let g = &a.grid;
     g.for_each_cell(|_, _, _, c| assert!((0.0..=1.0).contains(&w[c])));
 }
+
+/// CPU seconds of this process (user + system), from /proc (Linux).
+fn cpu_seconds() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let after = s.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+/// CPU time per riser gas step (run with `--ignored --nocapture`,
+/// `RAYON_NUM_THREADS=1` for one core): wall time is meaningless on a shared machine.
+#[test]
+#[ignore]
+fn riser_step_cpu_time() {
+    let mut gas = column([28, 5, 628], [0.07, 0.0125, 1.57], 5.0, 5e-5);
+    for _ in 0..5 {
+        gas.step().unwrap();
+    }
+    let n = 20;
+    let (c0, t0) = (cpu_seconds(), std::time::Instant::now());
+    let mut its = 0;
+    for _ in 0..n {
+        its += gas.step().unwrap().pressure.iterations;
+    }
+    let cpu = (cpu_seconds() - c0) / n as f64;
+    let wall = t0.elapsed().as_secs_f64() / n as f64;
+    println!(
+        "riser gas step: {:.1} ms CPU, {:.1} ms wall, {:.1} pressure iterations per step",
+        1e3 * cpu,
+        1e3 * wall,
+        its as f64 / n as f64
+    );
+}

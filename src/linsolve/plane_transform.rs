@@ -34,6 +34,8 @@ pub struct PlaneTransform {
     q: [Vec<f64>; 3],
     /// Eigenvalues of the unit 1D matrices.
     lam: [Vec<f64>; 3],
+    /// The x eigenvectors transposed: `qxt[a * nx + i]`.
+    qxt: Vec<f64>,
     /// Per-plane coefficient means (x, y), per z-face (z), per-plane shift.
     ax: Vec<f64>,
     ay: Vec<f64>,
@@ -61,6 +63,7 @@ impl PlaneTransform {
             full: [false; 6],
             q: Default::default(),
             lam: Default::default(),
+            qxt: Vec::new(),
             ax: vec![0.0; n[2]],
             ay: vec![0.0; n[2]],
             az: vec![0.0; n[2] + 1],
@@ -107,6 +110,9 @@ impl PlaneTransform {
             for i in 0..n {
                 q[i * n + col] = e.eigenvectors[(i, a)];
             }
+        }
+        if d == 0 {
+            self.qxt = (0..n * n).map(|ai| q[(ai % n) * n + ai / n]).collect();
         }
         self.q[d] = q;
     }
@@ -341,44 +347,37 @@ impl Preconditioner for PlaneTransform {
                 }
             }
         }
-        // C: inverse transforms per plane.
+        // C: inverse transforms per plane (axpy form: contiguous inner loops).
         let plane = grid.stride(2);
         let t1 = &self.t1;
-        z.par_chunks_mut(plane).enumerate().for_each(|(kk, zp)| {
-            let k = kk as isize - NG as isize;
-            if k < 0 || k >= nz as isize {
-                return;
-            }
-            let k = k as usize;
-            let base = kk * plane;
-            let tk = &t1[k * nm..(k + 1) * nm];
-            let mut tmp = [0.0f64; 64];
-            for j in 0..ny {
-                // tmp[a] = sum_b qy[j, b] t[b, a]
-                let row = grid.idx(0, j as isize, k as isize) - base;
-                for a0 in (0..nx).step_by(64) {
-                    let a1 = (a0 + 64).min(nx);
-                    tmp[..a1 - a0].iter_mut().for_each(|v| *v = 0.0);
+        let qxt = &self.qxt;
+        z.par_chunks_mut(plane)
+            .skip(NG)
+            .zip(self.t2.par_chunks_mut(nm))
+            .enumerate()
+            .for_each(|(k, (zp, tmp))| {
+                let base = (k + NG) * plane;
+                let tk = &t1[k * nm..(k + 1) * nm];
+                let tmp = &mut tmp[..nx];
+                for j in 0..ny {
+                    // tmp[a] = sum_b qy[j, b] t[b, a]
+                    tmp.iter_mut().for_each(|v| *v = 0.0);
                     for b in 0..ny {
                         let w = qy[j * ny + b];
-                        for a in a0..a1 {
-                            tmp[a - a0] += w * tk[b * nx + a];
+                        for (t, v) in tmp.iter_mut().zip(&tk[b * nx..(b + 1) * nx]) {
+                            *t += w * v;
                         }
                     }
-                    for i in 0..nx {
-                        let qrow = &qx[i * nx + a0..i * nx + a1];
-                        let mut s = 0.0;
-                        for (q, t) in qrow.iter().zip(&tmp[..a1 - a0]) {
-                            s += q * t;
-                        }
-                        if a0 == 0 {
-                            zp[row + i] = s;
-                        } else {
-                            zp[row + i] += s;
+                    // out[i] = sum_a qx[i, a] tmp[a]
+                    let row = grid.idx(0, j as isize, k as isize) - base;
+                    let out = &mut zp[row..row + nx];
+                    out.iter_mut().for_each(|v| *v = 0.0);
+                    for (a, &w) in tmp.iter().enumerate() {
+                        for (o, q) in out.iter_mut().zip(&qxt[a * nx..(a + 1) * nx]) {
+                            *o += q * w;
                         }
                     }
                 }
-            }
-        });
+            });
     }
 }
