@@ -35,3 +35,8 @@ fn run_area(area: &str) {
 fn dem_fast_tier() {
     run_area("dem");
 }
+
+#[test]
+fn gas_fast_tier() {
+    run_area("gas");
+}
