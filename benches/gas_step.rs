@@ -72,18 +72,10 @@ fn bench(c: &mut Criterion) {
         "riser gas step: pressure {} iterations (rel {:.1e}), momentum {:?}, species {:?}",
         info.pressure.iterations,
         info.pressure.rel_residual,
-        info.momentum
-            .iter()
-            .map(|m| m.iterations)
-            .collect::<Vec<_>>(),
-        info.species
-            .iter()
-            .map(|m| m.iterations)
-            .collect::<Vec<_>>()
+        info.momentum.iter().map(|m| m.iterations).collect::<Vec<_>>(),
+        info.species.iter().map(|m| m.iterations).collect::<Vec<_>>()
     );
-    c.bench_function("gas_step_riser_28x5x628", |b| {
-        b.iter(|| gas.step().unwrap())
-    });
+    c.bench_function("gas_step_riser_28x5x628", |b| b.iter(|| gas.step().unwrap()));
 
     // The pressure solve alone, with the coefficients of the riser voidage and drag.
     let g = gas.grid.clone();

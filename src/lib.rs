@@ -38,15 +38,15 @@
 pub mod case;
 pub mod closures;
 pub mod dem;
-pub mod output;
-pub mod rng;
-pub mod simulation;
-pub mod timers;
-pub mod verify;
-pub mod grid;
-pub mod linsolve;
 pub mod gas;
 /// The `[gas]` case section, in `src/case/gas.rs`. Temporary home until
 /// `case/mod.rs` declares `pub mod gas;` (then delete these two lines).
 #[path = "case/gas.rs"]
 pub mod gas_case;
+pub mod grid;
+pub mod linsolve;
+pub mod output;
+pub mod rng;
+pub mod simulation;
+pub mod timers;
+pub mod verify;

@@ -50,20 +50,14 @@ fn cfl_limit_is_a_clear_error() {
     assert_eq!(e.stage, "cfl");
     assert!(e.cell.is_some());
     let msg = e.to_string();
-    assert!(
-        msg.contains("CFL number") && msg.contains("gas.dt"),
-        "{msg}"
-    );
+    assert!(msg.contains("CFL number") && msg.contains("gas.dt"), "{msg}");
 }
 
 #[test]
 fn bit_identical_for_any_thread_count_and_bounded_species() {
     // Large enough (33 600 cells) for the parallel paths of linsolve.
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             let mut gas = column([28, 5, 240], [0.07, 0.0125, 0.6], 5.0, 5e-5);
             for _ in 0..3 {
@@ -76,19 +70,11 @@ fn bit_identical_for_any_thread_count_and_bounded_species() {
     let b = run(2);
     for d in 0..3 {
         assert!(
-            a.u[d]
-                .iter()
-                .zip(&b.u[d])
-                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            a.u[d].iter().zip(&b.u[d]).all(|(x, y)| x.to_bits() == y.to_bits()),
             "u[{d}] differs"
         );
     }
-    assert!(
-        a.p.iter()
-            .zip(&b.p)
-            .all(|(x, y)| x.to_bits() == y.to_bits()),
-        "p differs"
-    );
+    assert!(a.p.iter().zip(&b.p).all(|(x, y)| x.to_bits() == y.to_bits()), "p differs");
     let w = &a.species[0].w;
     let g = &a.grid;
     g.for_each_cell(|_, _, _, c| assert!((0.0..=1.0).contains(&w[c])));

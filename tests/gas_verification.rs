@@ -17,10 +17,7 @@ fn gas_verification_fast_tier() {
         let t0 = std::time::Instant::now();
         let o = registry::run(&name, &ctx).expect("check runs");
         for m in &o.measured {
-            println!(
-                "{name}: {} = {:.6e} (expected {:?})",
-                m.quantity, m.value, m.expected
-            );
+            println!("{name}: {} = {:.6e} (expected {:?})", m.quantity, m.value, m.expected);
         }
         println!("{name}: {:.2} s", t0.elapsed().as_secs_f64());
         return;

@@ -219,10 +219,7 @@ impl GasSection {
     pub fn validate(&self, key: &str) -> Result<(), CaseError> {
         for d in 0..3 {
             if self.cells[d] == 0 || self.cells[d] > 100_000 {
-                return Err(CaseError::new(
-                    format!("{key}.cells"),
-                    "each count must be in 1..=100000",
-                ));
+                return Err(CaseError::new(format!("{key}.cells"), "each count must be in 1..=100000"));
             }
             check_positive(&format!("{key}.extent"), self.extent[d], "m")?;
         }
@@ -233,28 +230,13 @@ impl GasSection {
             return Err(CaseError::new(format!("{key}.dt"), "must be positive (s)"));
         }
         check_range(&format!("{key}.cfl_max"), self.cfl_max, 1e-6, 10.0, "")?;
-        check_range(
-            &format!("{key}.pressure_tolerance"),
-            self.pressure_tolerance,
-            1e-16,
-            1e-2,
-            "",
-        )?;
-        check_range(
-            &format!("{key}.voidage.initial"),
-            self.voidage.initial,
-            1e-3,
-            1.0,
-            "",
-        )?;
+        check_range(&format!("{key}.pressure_tolerance"), self.pressure_tolerance, 1e-16, 1e-2, "")?;
+        check_range(&format!("{key}.voidage.initial"), self.voidage.initial, 1e-3, 1.0, "")?;
         let mut names = std::collections::BTreeSet::new();
         for (i, s) in self.species.iter().enumerate() {
             let k = format!("{key}.species[{i}]");
             if !names.insert(s.name.as_str()) {
-                return Err(CaseError::new(
-                    format!("{k}.name"),
-                    format!("species `{}` is listed twice", s.name),
-                ));
+                return Err(CaseError::new(format!("{k}.name"), format!("species `{}` is listed twice", s.name)));
             }
             check_range(&format!("{k}.d_ab"), s.d_ab, 0.0, 1.0, "m^2/s")?;
             check_range(&format!("{k}.initial"), s.initial, 0.0, 1.0, "")?;
@@ -263,15 +245,9 @@ impl GasSection {
         for (i, p) in self.patches.iter().enumerate() {
             let k = format!("{key}.patches[{i}]");
             if !pnames.insert(p.name()) {
-                return Err(CaseError::new(
-                    format!("{k}.name"),
-                    format!("patch `{}` is listed twice", p.name()),
-                ));
+                return Err(CaseError::new(format!("{k}.name"), format!("patch `{}` is listed twice", p.name())));
             }
-            if let PatchSpec::Inflow {
-                velocity, species, ..
-            } = p
-            {
+            if let PatchSpec::Inflow { velocity, species, .. } = p {
                 if !velocity.is_finite() || *velocity < 0.0 {
                     return Err(CaseError::new(
                         format!("{k}.velocity"),
@@ -326,11 +302,7 @@ impl GasSection {
                     hi: *hi,
                     kind: PatchKind::Inflow {
                         velocity: *velocity,
-                        species: self
-                            .species
-                            .iter()
-                            .map(|s| species.get(&s.name).copied().unwrap_or(0.0))
-                            .collect(),
+                        species: self.species.iter().map(|s| species.get(&s.name).copied().unwrap_or(0.0)).collect(),
                     },
                 },
                 PatchSpec::Outflow {
@@ -344,9 +316,7 @@ impl GasSection {
                     side: side.side(),
                     lo: *lo,
                     hi: *hi,
-                    kind: PatchKind::Outflow {
-                        pressure: *pressure,
-                    },
+                    kind: PatchKind::Outflow { pressure: *pressure },
                 },
             })
             .collect();
@@ -384,11 +354,7 @@ impl Gas {
     pub fn from_section(s: &GasSection) -> Result<Gas, CaseError> {
         s.validate("gas")?;
         let bc = s.boundaries("gas")?;
-        let species = s
-            .species
-            .iter()
-            .map(|sp| (sp.name.clone(), sp.d_ab, sp.initial))
-            .collect();
+        let species = s.species.iter().map(|sp| (sp.name.clone(), sp.d_ab, sp.initial)).collect();
         let mut gas = Gas::new(s.grid(), bc, s.params(), species);
         gas.eps.iter_mut().for_each(|v| *v = s.voidage.initial);
         gas.eps_next.iter_mut().for_each(|v| *v = s.voidage.initial);
@@ -433,8 +399,7 @@ pressure = 0.0
 "#;
 
     fn parse(t: &str) -> Result<GasSection, CaseError> {
-        let s: GasSection =
-            toml::from_str(t).map_err(|e| CaseError::new("(parse)", e.to_string()))?;
+        let s: GasSection = toml::from_str(t).map_err(|e| CaseError::new("(parse)", e.to_string()))?;
         s.validate("gas")?;
         Ok(s)
     }
@@ -449,10 +414,7 @@ pressure = 0.0
 
     #[test]
     fn impossible_set_ups_are_refused_by_key() {
-        let no_outlet = RISER
-            .split("[[patches]]\nkind = \"outflow\"")
-            .next()
-            .unwrap();
+        let no_outlet = RISER.split("[[patches]]\nkind = \"outflow\"").next().unwrap();
         let e = parse(no_outlet).unwrap_err();
         assert_eq!(e.key, "gas.patches[0]");
         assert!(e.message.contains("closed domain"), "{e}");
@@ -463,10 +425,7 @@ pressure = 0.0
         assert_eq!(e.key, "gas.patches[2]");
         assert!(e.message.contains("overlaps"));
         let unknown = RISER.replace("tracer = 1.0", "argon = 1.0");
-        assert_eq!(
-            parse(&unknown).unwrap_err().key,
-            "gas.patches[0].species.argon"
-        );
+        assert_eq!(parse(&unknown).unwrap_err().key, "gas.patches[0].species.argon");
         let half_periodic = RISER.replace(
             "walls = { default = \"no_slip\" }",
             "walls = { default = \"no_slip\", x_lo = \"periodic\" }",

@@ -20,7 +20,8 @@
 //! at `t_k` (`psi < 0 < hi`) already feel the part of the contact that falls
 //! in their window.
 
-use super::neighbor::{PairList, B_SIDE};
+use super::integrate::kick_one;
+use super::neighbor::{PairList, PairOut, B_SIDE};
 use super::particles::Particles;
 use super::walls::Wall;
 use crate::closures::contact::{ContactInput, ContactLaw, TangentialRule, Vec3};
@@ -68,15 +69,14 @@ pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, d
     // lever arm R - delta/2.
     let rule = if windowed { TangentialRule::Spec } else { TangentialRule::Liggghts };
     let stats: Vec<ContactStats> = list
-        .force
+        .out
         .par_chunks_mut(PAIR_CHUNK)
-        .zip(list.torque_arm.par_chunks_mut(PAIR_CHUNK))
-        .zip(list.hist.par_chunks_mut(PAIR_CHUNK).zip(list.arm_cut.par_chunks_mut(PAIR_CHUNK)))
+        .zip(list.hist.par_chunks_mut(PAIR_CHUNK))
         .enumerate()
-        .map(|(c, ((force, arm), (hist, cut)))| {
+        .map(|(c, (out, hist))| {
             let mut st = ContactStats::default();
             let k0 = c * PAIR_CHUNK;
-            for k in 0..force.len() {
+            for k in 0..out.len() {
                 let ia = a[k0 + k] as usize;
                 let ib = b[k0 + k] as usize;
                 let d = p.x[ib] - p.x[ia];
@@ -97,13 +97,10 @@ pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, d
                     window(psi, u, dt, windowed).map(|(frac, delta)| (frac, delta, n, v_ab, u, h))
                 };
                 let Some((frac, delta, n, v_ab, u, h)) = contact else {
-                    force[k] = Vec3::zeros();
-                    arm[k] = Vec3::zeros();
+                    out[k] = PairOut::default();
                     hist[k] = Vec3::zeros();
-                    cut[k] = 0.0;
                     continue;
                 };
-                cut[k] = h;
                 let v_n = n * u;
                 let input = ContactInput {
                     delta,
@@ -115,9 +112,12 @@ pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, d
                     dt: dt * frac,
                     rule,
                 };
-                let out = law.force(&input, &mut hist[k]);
-                force[k] = frac * out.force;
-                arm[k] = frac * n.cross(&out.f_t);
+                let o = law.force(&input, &mut hist[k]);
+                out[k] = PairOut {
+                    force: frac * o.force,
+                    arm: frac * n.cross(&o.f_t),
+                    arm_cut: h,
+                };
                 st.contacts += 1;
                 let ratio = delta / ra.min(rb);
                 if ratio > st.max_overlap_ratio {
@@ -143,82 +143,109 @@ fn merge_stats(stats: Vec<ContactStats>) -> ContactStats {
     total
 }
 
-/// Add each particle's pair forces and torques (in partner-id order) to `f`, `t`.
-pub fn gather(p: &mut Particles, list: &PairList) {
-    let (force, arm, cut, start, adj) = (&list.force, &list.torque_arm, &list.arm_cut, &list.start, &list.adj);
-    let radius = &p.radius;
-    p.f.par_iter_mut().zip(p.t.par_iter_mut()).enumerate().for_each(|(i, (f, t))| {
-        let mut fs = Vec3::zeros();
-        let mut ts = Vec3::zeros();
-        for &e in &adj[start[i] as usize..start[i + 1] as usize] {
-            let k = (e & !B_SIDE) as usize;
-            if e & B_SIDE != 0 {
-                fs -= force[k];
-            } else {
-                fs += force[k];
-            }
-            ts += (radius[i] - cut[k]) * arm[k];
-        }
-        *f += fs;
-        *t += ts;
-    });
+/// What acts on every particle besides contacts.
+#[derive(Debug, Clone, Copy)]
+pub struct BodyForces<'a> {
+    /// Gravity, m/s^2.
+    pub gravity: Vec3,
+    /// Extra force per particle (fluid forces), N; empty for none.
+    pub external: &'a [Vec3],
 }
 
-/// Particle–wall forces, added to `f`, `t`. `hist` holds one spring per
-/// particle and wall (`i * walls.len() + w`).
-pub fn wall_forces<L: ContactLaw>(law: &L, p: &mut Particles, walls: &[Wall], hist: &mut [Vec3], dt: f64, windowed: bool) -> ContactStats {
+/// The per-particle pass: body forces, the gather of pair forces and torques
+/// (in partner-id order), particle–wall contacts, and, with `kick`, the
+/// second half kick, all in one pass over the particles. `wall_hist` holds
+/// one spring per particle and wall (`i * max(1, walls.len()) + w`). Returns the wall
+/// contact statistics.
+#[allow(clippy::too_many_arguments)]
+pub fn particle_forces<L: ContactLaw>(
+    law: &L,
+    p: &mut Particles,
+    list: &PairList,
+    walls: &[Wall],
+    wall_hist: &mut [Vec3],
+    body: BodyForces,
+    dt: f64,
+    windowed: bool,
+    kick: bool,
+) -> ContactStats {
     let nw = walls.len();
-    if nw == 0 {
-        return ContactStats::default();
-    }
-    let (x, v, w, radius, inv_mass, id) = (&p.x, &p.vp, &p.wp, &p.radius, &p.inv_mass, &p.id);
+    let (outs, start, adj) = (&list.out, &list.start, &list.adj);
+    let (x, vp, wp, radius, mass, inv_mass, inv_inertia, id) = (&p.x, &p.vp, &p.wp, &p.radius, &p.mass, &p.inv_mass, &p.inv_inertia, &p.id);
     let rule = if windowed { TangentialRule::Spec } else { TangentialRule::Liggghts };
+    // One slot per wall and particle, at least one (so the chunks line up).
+    let stride = nw.max(1);
+    debug_assert_eq!(wall_hist.len(), p.f.len() * stride);
     let stats: Vec<ContactStats> =
         p.f.par_chunks_mut(PAIR_CHUNK)
             .zip(p.t.par_chunks_mut(PAIR_CHUNK))
-            .zip(hist.par_chunks_mut(PAIR_CHUNK * nw))
+            .zip(p.v.par_chunks_mut(PAIR_CHUNK).zip(p.w.par_chunks_mut(PAIR_CHUNK)))
+            .zip(wall_hist.par_chunks_mut(PAIR_CHUNK * stride))
             .enumerate()
-            .map(|(c, ((fc, tc), hc))| {
+            .map(|(c, (((fc, tc), (vc, wc)), hc))| {
                 let mut st = ContactStats::default();
                 let i0 = c * PAIR_CHUNK;
                 for k in 0..fc.len() {
                     let i = i0 + k;
                     if inv_mass[i] == 0.0 {
+                        fc[k] = Vec3::zeros();
+                        tc[k] = Vec3::zeros();
                         continue;
                     }
-                    for (iw, wall) in walls.iter().enumerate() {
-                        let h = &mut hc[k * nw + iw];
-                        let r = radius[i];
-                        let psi = r - wall.distance(&x[i]);
-                        let n = -wall.normal;
-                        let arm = if windowed { r } else { r - 0.5 * psi };
-                        let v_ab = v[i] + (arm * w[i]).cross(&n);
-                        let u = v_ab.dot(&n);
-                        let contact = if wall.covers(&x[i]) { window(psi, u, dt, windowed) } else { None };
-                        let Some((frac, delta)) = contact else {
-                            *h = Vec3::zeros();
-                            continue;
-                        };
-                        let v_n = n * u;
-                        let input = ContactInput {
-                            delta,
-                            n,
-                            v_n,
-                            v_t: v_ab - v_n,
-                            m_eff: 1.0 / inv_mass[i],
-                            r_eff: r,
-                            dt: dt * frac,
-                            rule,
-                        };
-                        let out = law.force(&input, h);
-                        fc[k] += frac * out.force;
-                        tc[k] += frac * arm * n.cross(&out.f_t);
-                        st.contacts += 1;
-                        let ratio = delta / r;
-                        if ratio > st.max_overlap_ratio {
-                            st.max_overlap_ratio = ratio;
-                            st.worst = Some((id[i], u64::MAX));
+                    let r = radius[i];
+                    let mut f = mass[i] * body.gravity;
+                    if !body.external.is_empty() {
+                        f += body.external[i];
+                    }
+                    let mut t = Vec3::zeros();
+                    for &e in &adj[start[i] as usize..start[i + 1] as usize] {
+                        let o = &outs[(e & !B_SIDE) as usize];
+                        if e & B_SIDE != 0 {
+                            f -= o.force;
+                        } else {
+                            f += o.force;
                         }
+                        t += (r - o.arm_cut) * o.arm;
+                    }
+                    {
+                        for (iw, wall) in walls.iter().enumerate() {
+                            let h = &mut hc[k * stride + iw];
+                            let psi = r - wall.distance(&x[i]);
+                            let n = -wall.normal;
+                            let arm = if windowed { r } else { r - 0.5 * psi };
+                            let v_ab = vp[i] + (arm * wp[i]).cross(&n);
+                            let u = v_ab.dot(&n);
+                            let contact = if wall.covers(&x[i]) { window(psi, u, dt, windowed) } else { None };
+                            let Some((frac, delta)) = contact else {
+                                *h = Vec3::zeros();
+                                continue;
+                            };
+                            let v_n = n * u;
+                            let input = ContactInput {
+                                delta,
+                                n,
+                                v_n,
+                                v_t: v_ab - v_n,
+                                m_eff: 1.0 / inv_mass[i],
+                                r_eff: r,
+                                dt: dt * frac,
+                                rule,
+                            };
+                            let o = law.force(&input, h);
+                            f += frac * o.force;
+                            t += frac * arm * n.cross(&o.f_t);
+                            st.contacts += 1;
+                            let ratio = delta / r;
+                            if ratio > st.max_overlap_ratio {
+                                st.max_overlap_ratio = ratio;
+                                st.worst = Some((id[i], u64::MAX));
+                            }
+                        }
+                    }
+                    fc[k] = f;
+                    tc[k] = t;
+                    if kick {
+                        kick_one(&mut vc[k], &mut wc[k], &f, &t, inv_mass[i], inv_inertia[i], dt);
                     }
                 }
                 st

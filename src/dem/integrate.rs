@@ -25,46 +25,64 @@
 //! `I = (2/5) m R^2`; frozen particles (`inv_mass = 0`) do not move.
 
 use super::particles::Particles;
+use crate::closures::contact::Vec3;
 use rayon::prelude::*;
 
-/// First half kick and drift; fills the predicted velocities `vp`, `wp`
-/// (`predict`: full-step prediction; otherwise the half-step velocity).
-pub fn kick_drift(p: &mut Particles, dt: f64, predict: bool) {
-    let h = 0.5 * dt;
-    let (f, t, im, ii) = (&p.f, &p.t, &p.inv_mass, &p.inv_inertia);
-    p.x.par_iter_mut()
-        .zip(p.v.par_iter_mut())
-        .zip(p.w.par_iter_mut())
-        .zip(p.vp.par_iter_mut().zip(p.wp.par_iter_mut()))
-        .enumerate()
-        .for_each(|(i, (((x, v), w), (vp, wp)))| {
-            if im[i] == 0.0 {
-                return;
-            }
-            let dv = h * im[i] * f[i];
-            let dw = h * ii[i] * t[i];
-            *v += dv;
-            *w += dw;
-            *x += dt * *v;
-            if predict {
-                *vp = *v + dv;
-                *wp = *w + dw;
-            } else {
-                *vp = *v;
-                *wp = *w;
-            }
-        });
+/// What the drift pass measures on the way.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DriftInfo {
+    /// Largest squared displacement since the neighbour list was built, m^2
+    /// (infinite when the reference positions do not match).
+    pub max_disp2: f64,
+    /// Largest predicted speed, m/s.
+    pub max_speed: f64,
 }
 
-/// Second half kick.
-pub fn kick(p: &mut Particles, dt: f64) {
+/// First half kick and drift; fills the predicted velocities `vp`, `wp`
+/// (`predict`: full-step prediction; otherwise the half-step velocity), and
+/// measures the displacement from `x_ref` and the largest speed in the same
+/// pass (max reductions are exact, so the result is thread-independent).
+pub fn kick_drift(p: &mut Particles, dt: f64, predict: bool, x_ref: &[Vec3]) -> DriftInfo {
     let h = 0.5 * dt;
+    let have_ref = x_ref.len() == p.x.len();
     let (f, t, im, ii) = (&p.f, &p.t, &p.inv_mass, &p.inv_inertia);
-    p.v.par_iter_mut().zip(p.w.par_iter_mut()).enumerate().for_each(|(i, (v, w))| {
-        if im[i] == 0.0 {
-            return;
-        }
-        *v += h * im[i] * f[i];
-        *w += h * ii[i] * t[i];
-    });
+    let (d2, sp) =
+        p.x.par_iter_mut()
+            .zip(p.v.par_iter_mut())
+            .zip(p.w.par_iter_mut())
+            .zip(p.vp.par_iter_mut().zip(p.wp.par_iter_mut()))
+            .enumerate()
+            .map(|(i, (((x, v), w), (vp, wp)))| {
+                if im[i] == 0.0 {
+                    return (0.0, 0.0);
+                }
+                let dv = h * im[i] * f[i];
+                let dw = h * ii[i] * t[i];
+                *v += dv;
+                *w += dw;
+                *x += dt * *v;
+                if predict {
+                    *vp = *v + dv;
+                    *wp = *w + dw;
+                } else {
+                    *vp = *v;
+                    *wp = *w;
+                }
+                let d2 = if have_ref { (*x - x_ref[i]).norm_squared() } else { f64::INFINITY };
+                (d2, vp.norm_squared())
+            })
+            .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+    DriftInfo {
+        max_disp2: d2,
+        max_speed: sp.sqrt(),
+    }
+}
+
+/// Second half kick of one particle (fused into the force pass, see
+/// [`super::contacts::particle_forces`]).
+#[inline(always)]
+pub fn kick_one(v: &mut Vec3, w: &mut Vec3, f: &Vec3, t: &Vec3, inv_mass: f64, inv_inertia: f64, dt: f64) {
+    let h = 0.5 * dt;
+    *v += h * inv_mass * f;
+    *w += h * inv_inertia * t;
 }

@@ -106,7 +106,7 @@ pub struct DemStepInfo {
 pub struct Dem {
     pub particles: Particles,
     pub walls: Vec<Wall>,
-    /// Tangential springs of particle–wall contacts, `i * walls.len() + w`.
+    /// Tangential springs of particle–wall contacts, `i * wall_stride() + w`.
     pub wall_hist: Vec<Vec3>,
     pub list: PairList,
     pub pair_law: Law,
@@ -158,7 +158,7 @@ impl Dem {
         let pair_law = Law::from_spec(&s.contact);
         let wall_law = Law::from_spec(s.wall_contact.as_ref().unwrap_or(&s.contact));
         let mut dem = Dem {
-            wall_hist: vec![Vec3::zeros(); particles.len() * walls.len()],
+            wall_hist: vec![Vec3::zeros(); particles.len() * walls.len().max(1)],
             particles,
             walls,
             list: PairList::new(0.0),
@@ -227,13 +227,22 @@ impl Dem {
     /// Compute the forces of the initial state (the first half kick needs them).
     pub fn prime(&mut self) {
         self.list.build(&self.particles);
-        self.forces();
+        let p = &mut self.particles;
+        p.vp.clone_from(&p.v);
+        p.wp.clone_from(&p.w);
+        let vmax = p.v.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        self.forces(vmax, false);
+    }
+
+    /// Slots per particle in `wall_hist`: one per wall, at least one.
+    pub fn wall_stride(&self) -> usize {
+        self.walls.len().max(1)
     }
 
     /// Add a particle after construction (insertion); returns its index.
     pub fn add_particle(&mut self, np: particles::NewParticle) -> usize {
         let i = self.particles.push(np);
-        self.wall_hist.extend(std::iter::repeat_n(Vec3::zeros(), self.walls.len()));
+        self.wall_hist.extend(std::iter::repeat_n(Vec3::zeros(), self.wall_stride()));
         if self.skin_fraction > 0.0 {
             self.list.skin = self.list.skin.max(self.skin_fraction * 2.0 * np.radius);
         }
@@ -243,7 +252,7 @@ impl Dem {
 
     /// Remove particle `i` (swap-remove).
     pub fn remove_particle(&mut self, i: usize) {
-        let nw = self.walls.len();
+        let nw = self.wall_stride();
         let last = self.particles.len() - 1;
         for w in 0..nw {
             self.wall_hist[i * nw + w] = self.wall_hist[last * nw + w];
@@ -267,8 +276,8 @@ impl Dem {
         keys.sort_unstable();
         let order: Vec<usize> = keys.iter().map(|k| k.2).collect();
         self.particles.permute(&order);
-        let nw = self.walls.len();
-        if nw > 0 {
+        let nw = self.wall_stride();
+        {
             let old = std::mem::take(&mut self.wall_hist);
             self.wall_hist.reserve(old.len());
             for &i in &order {
@@ -282,39 +291,24 @@ impl Dem {
         self.list.stale = true;
     }
 
-    /// Largest particle speed, m/s.
-    fn max_speed(&self) -> f64 {
-        use rayon::prelude::*;
-        self.particles.vp.par_iter().map(|v| v.norm()).reduce(|| 0.0, f64::max)
-    }
-
-    /// All forces and torques of the current state.
-    fn forces(&mut self) -> (ContactStats, ContactStats) {
-        let reach = if self.windowed { self.max_speed() * self.dt } else { 0.0 };
+    /// All forces and torques of the current state; with `kick`, also the
+    /// second half kick. `max_speed` (m/s) bounds the window reach.
+    fn forces(&mut self, max_speed: f64, kick: bool) -> (ContactStats, ContactStats) {
+        let reach = if self.windowed { 2.0 * max_speed * self.dt } else { 0.0 };
         let windowed = self.windowed;
         let p = &mut self.particles;
-        let g = self.gravity;
         let dt = self.dt;
         let pair = match &self.pair_law {
             Law::Linear(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, reach),
             Law::Hertz(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, reach),
         };
-        {
-            use rayon::prelude::*;
-            let (mass, im) = (&p.mass, &p.inv_mass);
-            let ext = &self.external_force;
-            p.f.par_iter_mut().zip(p.t.par_iter_mut()).enumerate().for_each(|(i, (f, t))| {
-                *f = if im[i] == 0.0 { Vec3::zeros() } else { mass[i] * g };
-                if !ext.is_empty() {
-                    *f += ext[i];
-                }
-                *t = Vec3::zeros();
-            });
-        }
-        contacts::gather(p, &self.list);
+        let body = contacts::BodyForces {
+            gravity: self.gravity,
+            external: &self.external_force,
+        };
         let wall = match &self.wall_law {
-            Law::Linear(l) => contacts::wall_forces(l, p, &self.walls, &mut self.wall_hist, dt, windowed),
-            Law::Hertz(l) => contacts::wall_forces(l, p, &self.walls, &mut self.wall_hist, dt, windowed),
+            Law::Linear(l) => contacts::particle_forces(l, p, &self.list, &self.walls, &mut self.wall_hist, body, dt, windowed, kick),
+            Law::Hertz(l) => contacts::particle_forces(l, p, &self.list, &self.walls, &mut self.wall_hist, body, dt, windowed, kick),
         };
         (pair, wall)
     }
@@ -324,22 +318,25 @@ impl Dem {
         let dt = self.dt;
         let mut timers = std::mem::take(&mut self.timers);
         let windowed = self.windowed;
-        timers.time("integration", || integrate::kick_drift(&mut self.particles, dt, windowed));
+        let drift = timers.time("integration", || {
+            integrate::kick_drift(&mut self.particles, dt, windowed, &self.list.x_ref)
+        });
         let rebuilt = timers.time("neighbour", || {
+            let mut disp2 = drift.max_disp2;
             if self.sort_interval > 0 && self.steps > 0 && self.steps.is_multiple_of(self.sort_interval) {
                 self.sort_particles();
+                disp2 = f64::INFINITY;
             }
             // Keep a margin for contacts that start inside the impulse window.
-            let margin = if self.windowed { self.max_speed() * dt } else { 0.0 };
-            if self.list.needs_rebuild(&self.particles, margin) {
+            let margin = if windowed { drift.max_speed * dt } else { 0.0 };
+            if self.list.needs_rebuild(&self.particles, disp2, margin) {
                 self.list.build(&self.particles);
                 true
             } else {
                 false
             }
         });
-        let (pair, wall) = timers.time("contacts", || self.forces());
-        timers.time("integration", || integrate::kick(&mut self.particles, dt));
+        let (pair, wall) = timers.time("contacts", || self.forces(drift.max_speed, true));
         self.timers = timers;
         self.time += dt;
         self.steps += 1;

@@ -42,6 +42,20 @@ impl Hasher for PairHasher {
 
 type PairMap = HashMap<(u64, u64), Vec3, BuildHasherDefault<PairHasher>>;
 
+/// One pair's contact in the current step, packed so that the gather reads
+/// one cache line per pair.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PairOut {
+    /// Contact force on a, N.
+    pub force: Vec3,
+    /// `n x F_t`, N: the torque on a particle is its lever arm (radius less
+    /// `arm_cut`) times this.
+    pub arm: Vec3,
+    /// Shortening of the lever arm, m: 0 (cfddem), or half the overlap
+    /// (`classic`, as LIGGGHTS).
+    pub arm_cut: f64,
+}
+
 /// Bit set in an `adj` entry when the particle is the `b` side of the pair.
 pub const B_SIDE: u32 = 1 << 31;
 
@@ -54,14 +68,8 @@ pub struct PairList {
     pub b: Vec<u32>,
     /// Tangential spring of the pair, m (zero when not in contact).
     pub hist: Vec<Vec3>,
-    /// Contact force on a, N, of the current step (zero when not in contact).
-    pub force: Vec<Vec3>,
-    /// `n x F_t`, N, of the current step: the torque on a particle is its
-    /// lever arm (radius less `arm_cut`) times this.
-    pub torque_arm: Vec<Vec3>,
-    /// Shortening of the lever arm, m: 0 (cfddem), or half the overlap
-    /// (`classic`, as LIGGGHTS).
-    pub arm_cut: Vec<f64>,
+    /// What each pair's contact does this step (zero when not in contact).
+    pub out: Vec<PairOut>,
     /// Per particle, the range `start[i]..start[i+1]` of `adj`.
     pub start: Vec<u32>,
     /// Pair index, with [`B_SIDE`] set when the particle is side b.
@@ -69,7 +77,7 @@ pub struct PairList {
     /// Ids `(id_a, id_b)` of each pair, to carry history across rebuilds.
     ids_of: Vec<(u64, u64)>,
     /// Positions at the last build, m.
-    x_ref: Vec<Vec3>,
+    pub(crate) x_ref: Vec<Vec3>,
     /// Skin length, m.
     pub skin: f64,
     /// Number of builds so far.
@@ -153,17 +161,15 @@ impl PairList {
         self.a.is_empty()
     }
 
-    /// Whether a particle has moved more than half the skin, less `margin`
-    /// (m), since the last build.
-    pub fn needs_rebuild(&self, p: &Particles, margin: f64) -> bool {
+    /// Whether the list must be rebuilt, given the largest squared
+    /// displacement since the last build (m^2) and a `margin` (m): a particle
+    /// moved more than half the skin less the margin.
+    pub fn needs_rebuild(&self, p: &Particles, max_disp2: f64, margin: f64) -> bool {
         if self.stale || self.x_ref.len() != p.len() {
             return true;
         }
         let half = (0.5 * self.skin - margin).max(0.0);
-        let half2 = half * half;
-        p.x.par_iter()
-            .zip(self.x_ref.par_iter())
-            .any(|(x, r)| (x - r).norm_squared() > half2)
+        max_disp2 > half * half
     }
 
     /// Rebuild the list for the current positions, carrying the history over.
@@ -270,12 +276,8 @@ impl PairList {
         self.hist.clear();
         self.hist
             .extend(self.ids_of.iter().map(|k| carry.get(k).copied().unwrap_or_else(Vec3::zeros)));
-        self.force.clear();
-        self.force.resize(npairs, Vec3::zeros());
-        self.torque_arm.clear();
-        self.torque_arm.resize(npairs, Vec3::zeros());
-        self.arm_cut.clear();
-        self.arm_cut.resize(npairs, 0.0);
+        self.out.clear();
+        self.out.resize(npairs, PairOut::default());
         // Gather structure: per particle, pairs as side b (partners of lower
         // id) then as side a (higher id), each sorted by partner id.
         self.start.clear();

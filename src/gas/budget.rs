@@ -72,11 +72,7 @@ pub(super) fn close(gas: &Gas, before: &(f64, Vec<f64>)) -> GasBudget {
         }
     });
     let residual = mass_after - before.0 - (inflow - outflow);
-    let scale = mass_after
-        .max(before.0)
-        .max(inflow.abs())
-        .max(outflow.abs())
-        .max(1e-300);
+    let scale = mass_after.max(before.0).max(inflow.abs()).max(outflow.abs()).max(1e-300);
     let species = gas
         .species
         .iter()

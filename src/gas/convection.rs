@@ -68,18 +68,10 @@ mod tests {
         }
         assert_eq!(face_value(Scheme::Upwind, 0.0, 1.0, 2.0), 1.0);
         // Boundedness: the face value lies between C and D.
-        for &(u, c, d) in &[
-            (0.0, 0.2, 1.0),
-            (0.0, 0.9, 1.0),
-            (1.0, 0.1, 0.0),
-            (0.3, 0.31, 0.32),
-        ] {
+        for &(u, c, d) in &[(0.0, 0.2, 1.0), (0.0, 0.9, 1.0), (1.0, 0.1, 0.0), (0.3, 0.31, 0.32)] {
             for s in [Scheme::Barton, Scheme::VanLeer] {
                 let f = face_value(s, u, c, d);
-                assert!(
-                    f >= c.min(d) - 1e-15 && f <= c.max(d) + 1e-15,
-                    "{s:?} {u} {c} {d} -> {f}"
-                );
+                assert!(f >= c.min(d) - 1e-15 && f <= c.max(d) + 1e-15, "{s:?} {u} {c} {d} -> {f}");
             }
         }
     }

@@ -38,10 +38,7 @@
 //! space second order with Barton or van Leer in smooth regions.
 
 use crate::grid::{others, Boundaries, FaceBc, Field, Grid, IndexBox, PatchKind, Side, Wall, NG};
-use crate::linsolve::{
-    self, FaceLaplacian, KrylovWork, PlaneTransform, SolverError, SolverInfo, SolverParams,
-    Stencil7,
-};
+use crate::linsolve::{self, FaceLaplacian, KrylovWork, PlaneTransform, SolverError, SolverInfo, SolverParams, Stencil7};
 
 pub mod budget;
 pub mod convection;
@@ -159,17 +156,16 @@ pub struct GasError {
 
 impl std::fmt::Display for GasError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "gas step {} at t = {:.6e} s, stage `{}`",
-            self.step, self.time, self.stage
-        )?;
+        write!(f, "gas step {} at t = {:.6e} s, stage `{}`", self.step, self.time, self.stage)?;
         if let Some(c) = self.cell {
             write!(f, ", cell ({}, {}, {})", c[0], c[1], c[2])?;
         }
         match &self.kind {
             GasErrorKind::Cfl { cfl, limit } => {
-                write!(f, ": CFL number {cfl:.3} exceeds the limit {limit} (reduce gas.dt or check the inflow)")
+                write!(
+                    f,
+                    ": CFL number {cfl:.3} exceeds the limit {limit} (reduce gas.dt or check the inflow)"
+                )
             }
             GasErrorKind::Solver(e) => write!(f, ": {e}"),
             GasErrorKind::NonFinite { what } => write!(f, ": non-finite {what}"),
@@ -215,12 +211,7 @@ pub struct Gas {
 impl Gas {
     /// A gas at rest (`u = 0`, `p` at the outflow pressure or 0, `eps = 1`),
     /// with the species at the given uniform initial mass fractions.
-    pub fn new(
-        grid: Grid,
-        bc: Boundaries,
-        params: GasParams,
-        species: Vec<(String, f64, f64)>,
-    ) -> Gas {
+    pub fn new(grid: Grid, bc: Boundaries, params: GasParams, species: Vec<(String, f64, f64)>) -> Gas {
         let f = grid.field();
         let p0 = bc
             .patches
@@ -299,17 +290,10 @@ impl Gas {
         g.fill_ghosts_mirror(&mut self.eps, self.bc.periodic);
         g.fill_ghosts_mirror(&mut self.eps_next, self.bc.periodic);
         apply_velocity_bc(&g, &self.bc, &mut self.u);
-        flux_eps_u(
-            &g,
-            &self.eps_next,
-            &self.u,
-            &mut self.flux,
-            self.bc.periodic,
-        );
+        flux_eps_u(&g, &self.eps_next, &self.u, &mut self.flux, self.bc.periodic);
         let mut out = Vec::new();
         for s in 0..self.species.len() {
-            let i = species::solve(self, &g, s)
-                .map_err(|e| self.err("species", None, GasErrorKind::Solver(e)))?;
+            let i = species::solve(self, &g, s).map_err(|e| self.err("species", None, GasErrorKind::Solver(e)))?;
             out.push(i);
         }
         std::mem::swap(&mut self.eps, &mut self.eps_next);
@@ -361,11 +345,7 @@ impl Gas {
                 },
             ));
         }
-        let budget_before = if self.params.budgets {
-            Some(budget::masses(self))
-        } else {
-            None
-        };
+        let budget_before = if self.params.budgets { Some(budget::masses(self)) } else { None };
         // 2. Momentum predictor: u* into `ustar` (u^n stays for the explicit terms).
         flux_eps_u(&g, &self.eps, &self.u, &mut self.flux, self.bc.periodic);
         for d in 0..3 {
@@ -386,14 +366,7 @@ impl Gas {
                 force: &self.force[d],
             };
             momentum::assemble(&ctx, d, &mut self.op, &mut self.rhs, &mut self.corr);
-            let r = linsolve::bicgstab(
-                &g,
-                &self.op,
-                &self.rhs,
-                &mut self.ustar[d],
-                &self.params.momentum,
-                &mut self.work,
-            );
+            let r = linsolve::bicgstab(&g, &self.op, &self.rhs, &mut self.ustar[d], &self.params.momentum, &mut self.work);
             match r {
                 Ok(i) => info.momentum[d] = i,
                 Err(e) => return Err(self.err("momentum", None, GasErrorKind::Solver(e))),
@@ -406,13 +379,7 @@ impl Gas {
         let pinfo = self.project(&g)?;
         info.pressure = pinfo;
         // 4. Species.
-        flux_eps_u(
-            &g,
-            &self.eps_next,
-            &self.u,
-            &mut self.flux,
-            self.bc.periodic,
-        );
+        flux_eps_u(&g, &self.eps_next, &self.u, &mut self.flux, self.bc.periodic);
         for s in 0..self.species.len() {
             let r = species::solve(self, &g, s);
             match r {
@@ -431,11 +398,7 @@ impl Gas {
         info.time = self.time;
         for d in 0..3 {
             if let Some(c) = self.u[d].iter().position(|v| !v.is_finite()) {
-                return Err(self.err(
-                    "momentum",
-                    Some(g.ijk(c)),
-                    GasErrorKind::NonFinite { what: "velocity" },
-                ));
+                return Err(self.err("momentum", Some(g.ijk(c)), GasErrorKind::NonFinite { what: "velocity" }));
             }
         }
         Ok(info)
@@ -564,21 +527,13 @@ pub fn apply_velocity_bc(g: &Grid, bc: &Boundaries, u: &mut [Field; 3]) {
 
 /// Face fluxes `eps_f u` (m/s) of all components, `eps_f` the mean of the
 /// two cells; periodic ghosts copied.
-pub fn flux_eps_u(
-    g: &Grid,
-    eps: &[f64],
-    u: &[Field; 3],
-    flux: &mut [Field; 3],
-    periodic: [bool; 3],
-) {
+pub fn flux_eps_u(g: &Grid, eps: &[f64], u: &[Field; 3], flux: &mut [Field; 3], periodic: [bool; 3]) {
     for d in 0..3 {
         let s = g.stride(d);
         let mut b = g.cell_box();
         b.hi[d] += 1;
         let fd = &mut flux[d];
-        g.for_each_in(&b, |_, _, _, f| {
-            fd[f] = 0.5 * (eps[f - s] + eps[f]) * u[d][f]
-        });
+        g.for_each_in(&b, |_, _, _, f| fd[f] = 0.5 * (eps[f - s] + eps[f]) * u[d][f]);
         g.sync_periodic(fd, periodic);
     }
 }
@@ -588,11 +543,7 @@ fn outflow_extrapolate(g: &Grid, bc: &Boundaries, u: &mut [Field; 3]) {
     bc.for_each_boundary_face(g, |s, face, _cell, fbc| {
         if let FaceBc::Outflow(_) = fbc {
             let d = s.dir();
-            let inner = if s.is_hi() {
-                face - g.stride(d)
-            } else {
-                face + g.stride(d)
-            };
+            let inner = if s.is_hi() { face - g.stride(d) } else { face + g.stride(d) };
             u[d][face] = u[d][inner];
         }
     });
@@ -633,8 +584,7 @@ impl Gas {
                     let [i, j, k] = g.ijk(cell);
                     let ijk = [i, j, k];
                     let (a, b) = others(d);
-                    lap.bface[s.index()][ijk[a] as usize + g.n[a] * ijk[b] as usize] =
-                        2.0 * c / (g.h[d] * g.h[d]);
+                    lap.bface[s.index()][ijk[a] as usize + g.n[a] * ijk[b] as usize] = 2.0 * c / (g.h[d] * g.h[d]);
                 }
             });
         }

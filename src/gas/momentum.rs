@@ -63,16 +63,9 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
         let efo = 0.5 * (eo[cm] + eo[cp]);
         let efn = 0.5 * (en[cm] + en[cp]);
         op.diag[f] = rho * efn / dt + ctx.drag[f];
-        let div = |c: usize| -> f64 {
-            (0..3)
-                .map(|e| (u[e][c + g.stride(e)] - u[e][c]) / g.h[e])
-                .sum::<f64>()
-        };
+        let div = |c: usize| -> f64 { (0..3).map(|e| (u[e][c + g.stride(e)] - u[e][c]) / g.h[e]).sum::<f64>() };
         let tdd = |c: usize| mu * en[c] * ((ud[c + sd] - ud[c]) / hd - 2.0 / 3.0 * div(c));
-        rhs[f] = rho * efo * ud[f] / dt - efn * (ctx.p[cp] - ctx.p[cm]) / hd
-            + efn * rho * gd
-            + ctx.force[f]
-            + (tdd(cp) - tdd(cm)) / hd;
+        rhs[f] = rho * efo * ud[f] / dt - efn * (ctx.p[cp] - ctx.p[cm]) / hd + efn * rho * gd + ctx.force[f] + (tdd(cp) - tdd(cm)) / hd;
         for e in 0..3 {
             op.lo[e][f] = 0.0;
             op.hi[e][f] = 0.0;
@@ -94,9 +87,7 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
             } else {
                 (f + 2 * se, f + se, f, ie + 2, ie + 1, ie)
             };
-            let ok = inside(g, periodic, e, iu, is_d)
-                && inside(g, periodic, e, ic, is_d)
-                && inside(g, periodic, e, idn, is_d);
+            let ok = inside(g, periodic, e, iu, is_d) && inside(g, periodic, e, ic, is_d) && inside(g, periodic, e, idn, is_d);
             corr[f] = if ok {
                 fl * (face_value(scheme, ud[up], ud[c], ud[dn]) - ud[c])
             } else {
@@ -124,16 +115,8 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
             let mut b = -(corr[f] - corr[f - se]) / he;
             if !is_d {
                 // Transposed stress: d/de (eps mu du_e/dd) on the CV's e-edges.
-                let th = mu
-                    * 0.25
-                    * (en[cm] + en[cp] + en[cm + se] + en[cp + se])
-                    * (u[e][cp + se] - u[e][cm + se])
-                    / hd;
-                let tl = mu
-                    * 0.25
-                    * (en[cm] + en[cp] + en[cm - se] + en[cp - se])
-                    * (u[e][cp] - u[e][cm])
-                    / hd;
+                let th = mu * 0.25 * (en[cm] + en[cp] + en[cm + se] + en[cp + se]) * (u[e][cp + se] - u[e][cm + se]) / hd;
+                let tl = mu * 0.25 * (en[cm] + en[cp] + en[cm - se] + en[cp - se]) * (u[e][cp] - u[e][cm]) / hd;
                 b += (th - tl) / he;
             }
             if !periodic[e] {

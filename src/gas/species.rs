@@ -81,14 +81,12 @@ pub(super) fn solve(gas: &mut Gas, g: &Grid, s: usize) -> Result<SolverInfo, Sol
             let mut diag = 0.0;
             let b = -(corr[c + se] - corr[c]) / he;
             if periodic[e] || ie + 1 < ne {
-                let dd =
-                    rho * dbed_zehner_schluender(sp.d_ab, 0.5 * (en[c] + en[c + se])) / (he * he);
+                let dd = rho * dbed_zehner_schluender(sp.d_ab, 0.5 * (en[c] + en[c + se])) / (he * he);
                 op.hi[e][c] = (-fh).max(0.0) / he + dd;
                 diag += fh.max(0.0) / he + dd;
             }
             if periodic[e] || ie > 0 {
-                let dd =
-                    rho * dbed_zehner_schluender(sp.d_ab, 0.5 * (en[c] + en[c - se])) / (he * he);
+                let dd = rho * dbed_zehner_schluender(sp.d_ab, 0.5 * (en[c] + en[c - se])) / (he * he);
                 op.lo[e][c] = fl.max(0.0) / he + dd;
                 diag += (-fl).max(0.0) / he + dd;
             }

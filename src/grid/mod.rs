@@ -42,11 +42,7 @@ impl Grid {
     /// A grid of `n` cells spanning `extent` (m) from `origin` (m).
     pub fn new(n: [usize; 3], extent: [f64; 3], origin: [f64; 3]) -> Grid {
         let m = [n[0] + 2 * NG + 1, n[1] + 2 * NG + 1, n[2] + 2 * NG + 1];
-        let h = [
-            extent[0] / n[0] as f64,
-            extent[1] / n[1] as f64,
-            extent[2] / n[2] as f64,
-        ];
+        let h = [extent[0] / n[0] as f64, extent[1] / n[1] as f64, extent[2] / n[2] as f64];
         Grid {
             n,
             h,
@@ -257,9 +253,7 @@ pub struct IndexBox {
 impl IndexBox {
     /// Number of entries.
     pub fn count(&self) -> usize {
-        (0..3)
-            .map(|d| (self.hi[d] - self.lo[d]).max(0) as usize)
-            .product()
+        (0..3).map(|d| (self.hi[d] - self.lo[d]).max(0) as usize).product()
     }
 }
 
@@ -275,14 +269,7 @@ pub enum Side {
 }
 
 impl Side {
-    pub const ALL: [Side; 6] = [
-        Side::XLo,
-        Side::XHi,
-        Side::YLo,
-        Side::YHi,
-        Side::ZLo,
-        Side::ZHi,
-    ];
+    pub const ALL: [Side; 6] = [Side::XLo, Side::XHi, Side::YLo, Side::YHi, Side::ZLo, Side::ZHi];
 
     /// Normal direction, 0..3.
     pub fn dir(self) -> usize {
@@ -392,11 +379,7 @@ impl Boundaries {
     /// a periodic side opposite a non-periodic one, a patch on a periodic side,
     /// a patch outside its side or covering no face, two overlapping patches,
     /// an inflow with nonzero velocity in a domain without an outflow.
-    pub fn new(
-        grid: &Grid,
-        sides: [SideBc; 6],
-        patches: Vec<Patch>,
-    ) -> Result<Boundaries, BoundaryError> {
+    pub fn new(grid: &Grid, sides: [SideBc; 6], patches: Vec<Patch>) -> Result<Boundaries, BoundaryError> {
         let mut periodic = [false; 3];
         for d in 0..3 {
             let lo = sides[2 * d] == SideBc::Periodic;
@@ -431,10 +414,7 @@ impl Boundaries {
             };
             let d = p.side.dir();
             if periodic[d] {
-                return Err(err(format!(
-                    "side {} is periodic and cannot hold a patch",
-                    p.side.name()
-                )));
+                return Err(err(format!("side {} is periodic and cannot hold a patch", p.side.name())));
             }
             let (a, b) = others(d);
             for (t, dir) in [(0, a), (1, b)] {
@@ -475,9 +455,7 @@ impl Boundaries {
                 return Err(err("covers no boundary face (smaller than a cell?)".into()));
             }
         }
-        let has_out = patches
-            .iter()
-            .any(|p| matches!(p.kind, PatchKind::Outflow { .. }));
+        let has_out = patches.iter().any(|p| matches!(p.kind, PatchKind::Outflow { .. }));
         if !has_out {
             if let Some(p) = patches
                 .iter()
@@ -506,18 +484,12 @@ impl Boundaries {
 
     /// True if some face is an outflow (the pressure level is fixed).
     pub fn has_outflow(&self) -> bool {
-        self.patches
-            .iter()
-            .any(|p| matches!(p.kind, PatchKind::Outflow { .. }))
+        self.patches.iter().any(|p| matches!(p.kind, PatchKind::Outflow { .. }))
     }
 
     /// Visit every boundary face of the non-periodic sides:
     /// `f(side, face index, adjacent interior cell index, condition)`.
-    pub fn for_each_boundary_face(
-        &self,
-        grid: &Grid,
-        mut f: impl FnMut(Side, usize, usize, FaceBc),
-    ) {
+    pub fn for_each_boundary_face(&self, grid: &Grid, mut f: impl FnMut(Side, usize, usize, FaceBc)) {
         for s in Side::ALL {
             let d = s.dir();
             if self.periodic[d] {
@@ -531,11 +503,7 @@ impl Boundaries {
                     c[b] = q as isize;
                     c[d] = if s.is_hi() { grid.n[d] as isize - 1 } else { 0 };
                     let cell = grid.idx(c[0], c[1], c[2]);
-                    let face = if s.is_hi() {
-                        cell + grid.stride(d)
-                    } else {
-                        cell
-                    };
+                    let face = if s.is_hi() { cell + grid.stride(d) } else { cell };
                     f(s, face, cell, self.face_bc[s.index()][r + grid.n[a] * q]);
                 }
             }
@@ -600,9 +568,7 @@ mod tests {
         };
         let b = Boundaries::new(&g, walls, vec![inlet.clone(), outlet.clone()]).unwrap();
         let mut n_out = 0;
-        b.for_each_boundary_face(&g, |_, _, _, bc| {
-            n_out += matches!(bc, FaceBc::Outflow(_)) as usize
-        });
+        b.for_each_boundary_face(&g, |_, _, _, bc| n_out += matches!(bc, FaceBc::Outflow(_)) as usize);
         assert_eq!(n_out, 5 * 28);
         assert!(Boundaries::new(&g, walls, vec![inlet.clone()]).is_err());
         let mut far = outlet.clone();

@@ -60,10 +60,7 @@ pub enum SolverError {
         rel_tol: f64,
     },
     #[error("breakdown ({what}) at iteration {iteration}")]
-    Breakdown {
-        iteration: usize,
-        what: &'static str,
-    },
+    Breakdown { iteration: usize, what: &'static str },
     #[error("non-finite residual at iteration {iteration}")]
     NonFinite { iteration: usize },
 }

@@ -123,8 +123,7 @@ impl PlaneTransform {
         let nm = n[0] * n[1];
         let mut full = [false; 6];
         for s in Side::ALL {
-            full[s.index()] =
-                !self.periodic[s.dir()] && op.bface[s.index()].iter().all(|&v| v > 0.0);
+            full[s.index()] = !self.periodic[s.dir()] && op.bface[s.index()].iter().all(|&v| v > 0.0);
         }
         if !self.initialised || full != self.full {
             self.full = full;
@@ -218,8 +217,7 @@ impl PlaneTransform {
             for c in 0..n[2] {
                 for b in 0..n[1] {
                     for a in 0..n[0] {
-                        let mu =
-                            ax * self.lam[0][a] + ay * self.lam[1][b] + az * self.lam[2][c] + sg;
+                        let mu = ax * self.lam[0][a] + ay * self.lam[1][b] + az * self.lam[2][c] + sg;
                         let m = a + n[0] * b;
                         let zero = op.is_singular && a == 0 && b == 0 && c == 0;
                         self.modal[c * nm + m] = if zero || mu <= 0.0 { 0.0 } else { 1.0 / mu };
@@ -233,23 +231,14 @@ impl PlaneTransform {
             for b in 0..n[1] {
                 for a in 0..n[0] {
                     let m = a + n[0] * b;
-                    let mu =
-                        self.ax[k] * self.lam[0][a] + self.ay[k] * self.lam[1][b] + self.sigma[k];
+                    let mu = self.ax[k] * self.lam[0][a] + self.ay[k] * self.lam[1][b] + self.sigma[k];
                     let diag = mu + self.az[k] + self.az[k + 1];
                     let lower = if k > 0 { -self.az[k] } else { 0.0 };
                     let upper = if k + 1 < n[2] { -self.az[k + 1] } else { 0.0 };
                     let pinned = self.zero_mode == Some(m) && k == 0;
                     let (diag, upper) = if pinned { (1.0, 0.0) } else { (diag, upper) };
-                    let lower = if self.zero_mode == Some(m) && k == 1 {
-                        0.0
-                    } else {
-                        lower
-                    };
-                    let prev = if k > 0 {
-                        self.cp[(k - 1) * nm + m]
-                    } else {
-                        0.0
-                    };
+                    let lower = if self.zero_mode == Some(m) && k == 1 { 0.0 } else { lower };
+                    let prev = if k > 0 { self.cp[(k - 1) * nm + m] } else { 0.0 };
                     let den = diag - lower * prev;
                     let den = if den.abs() > 0.0 { den } else { 1.0 };
                     self.inv[k * nm + m] = 1.0 / den;

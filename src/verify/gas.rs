@@ -48,12 +48,7 @@ fn d1(f: &dyn Fn([f64; 4]) -> f64, x: [f64; 4], dir: usize) -> f64 {
     (8.0 * (at(h) - at(-h)) - (at(2.0 * h) - at(-2.0 * h))) / (12.0 * h)
 }
 
-fn periodic_gas(
-    n: [usize; 3],
-    ext: [f64; 3],
-    params: GasParams,
-    species: Vec<(String, f64, f64)>,
-) -> Gas {
+fn periodic_gas(n: [usize; 3], ext: [f64; 3], params: GasParams, species: Vec<(String, f64, f64)>) -> Gas {
     let g = Grid::new(n, ext, [0.0; 3]);
     let mut sides = [SideBc::Periodic; 6];
     if n[2] == 1 {
@@ -127,12 +122,7 @@ fn poiseuille(ctx: &CheckContext) -> Result<CheckOutput, String> {
     Ok(CheckOutput {
         measured: vec![
             Measured::value("profile_max_rel_error", err),
-            Measured::against(
-                "pressure_gradient",
-                grad,
-                exact_grad,
-                "12 mu U / H^2 (plane Poiseuille)",
-            ),
+            Measured::against("pressure_gradient", grad, exact_grad, "12 mu U / H^2 (plane Poiseuille)"),
         ],
         artifacts: vec![],
     })
@@ -142,11 +132,7 @@ fn poiseuille(ctx: &CheckContext) -> Result<CheckOutput, String> {
 fn taylor_green(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let nu = 0.1;
     let t_end = 1.0;
-    let grids: &[usize] = if ctx.full {
-        &[16, 32, 64, 128]
-    } else {
-        &[16, 32, 64]
-    };
+    let grids: &[usize] = if ctx.full { &[16, 32, 64, 128] } else { &[16, 32, 64] };
     let mut errs = Vec::new();
     let mut rate = 0.0;
     for &n in grids {
@@ -208,12 +194,7 @@ fn taylor_green(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let m = errs.len();
     Ok(CheckOutput {
         measured: vec![
-            Measured::against(
-                "ke_decay_rate",
-                rate,
-                4.0 * nu,
-                "4 nu k^2, k = 1 (exact Taylor-Green)",
-            ),
+            Measured::against("ke_decay_rate", rate, 4.0 * nu, "4 nu k^2, k = 1 (exact Taylor-Green)"),
             Measured::value("velocity_l2_order", order(errs[m - 2], errs[m - 1])),
             Measured::value("velocity_l2_error_finest", errs[m - 1]),
         ],
@@ -289,8 +270,7 @@ fn species_mms_error(n: usize, scheme: Scheme) -> Result<f64, String> {
             for i in 0..n as isize {
                 let (xi, yj, zk) = (i as f64 * h[0], j as f64 * h[1], k as f64 * h[2]);
                 let gx = MMS_G0[0] + (mms_a3(xi, yj + h[1]) - mms_a3(xi, yj)) / h[1];
-                let gy = MMS_G0[1] + (mms_a1(yj, zk + h[2]) - mms_a1(yj, zk)) / h[2]
-                    - (mms_a3(xi + h[0], yj) - mms_a3(xi, yj)) / h[0];
+                let gy = MMS_G0[1] + (mms_a1(yj, zk + h[2]) - mms_a1(yj, zk)) / h[2] - (mms_a3(xi + h[0], yj) - mms_a3(xi, yj)) / h[0];
                 let gz = MMS_G0[2] - (mms_a1(yj + h[1], zk) - mms_a1(yj, zk)) / h[1];
                 for (d, gv) in [gx, gy, gz].into_iter().enumerate() {
                     let f = g.idx(i, j, k);
@@ -310,9 +290,7 @@ fn species_mms_error(n: usize, scheme: Scheme) -> Result<f64, String> {
             break;
         }
         if it == 399 {
-            return Err(format!(
-                "species MMS n={n} {scheme:?}: no steady state (change {change:e})"
-            ));
+            return Err(format!("species MMS n={n} {scheme:?}: no steady state (change {change:e})"));
         }
     }
     let mut e1 = 0.0;
@@ -324,25 +302,15 @@ fn species_mms_error(n: usize, scheme: Scheme) -> Result<f64, String> {
 }
 
 fn species_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
-    let grids: &[usize] = if ctx.full {
-        &[20, 40, 80]
-    } else {
-        &[8, 16, 32]
-    };
+    let grids: &[usize] = if ctx.full { &[20, 40, 80] } else { &[8, 16, 32] };
     let mut measured = Vec::new();
     for (scheme, name) in [
         (Scheme::Upwind, "upwind"),
         (Scheme::Barton, "barton"),
         (Scheme::VanLeer, "van_leer"),
     ] {
-        let errs: Vec<f64> = grids
-            .iter()
-            .map(|&n| species_mms_error(n, scheme))
-            .collect::<Result<_, _>>()?;
-        measured.push(Measured::value(
-            format!("{name}_order"),
-            order(errs[1], errs[2]),
-        ));
+        let errs: Vec<f64> = grids.iter().map(|&n| species_mms_error(n, scheme)).collect::<Result<_, _>>()?;
+        measured.push(Measured::value(format!("{name}_order"), order(errs[1], errs[2])));
         measured.push(Measured::value(format!("{name}_l1_error_finest"), errs[2]));
     }
     Ok(CheckOutput {
@@ -354,11 +322,7 @@ fn species_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
 /// (3) 1D diffusion into a slab of uniform voidage from a fixed-composition face.
 fn erfc_slab(_ctx: &CheckContext) -> Result<CheckOutput, String> {
     let (nz, len, d_ab, eps0, t_end, dt) = (200, 0.01, 1e-5, 0.6, 0.3, 2e-4);
-    let g = Grid::new(
-        [1, 1, nz],
-        [len / nz as f64, len / nz as f64, len],
-        [0.0; 3],
-    );
+    let g = Grid::new([1, 1, nz], [len / nz as f64, len / nz as f64, len], [0.0; 3]);
     let ext = g.extent();
     let patches = vec![Patch {
         name: "face".into(),
@@ -370,8 +334,7 @@ fn erfc_slab(_ctx: &CheckContext) -> Result<CheckOutput, String> {
             species: vec![1.0],
         },
     }];
-    let bc =
-        Boundaries::new(&g, [SideBc::Wall(Wall::FreeSlip); 6], patches).map_err(|e| e.message)?;
+    let bc = Boundaries::new(&g, [SideBc::Wall(Wall::FreeSlip); 6], patches).map_err(|e| e.message)?;
     let params = GasParams {
         rho: 1.2,
         dt,
@@ -552,11 +515,7 @@ fn rms(v: &[f64]) -> f64 {
 fn vans_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let t_end = 0.1;
     // Space: dt small against the spatial error.
-    let grids: &[usize] = if ctx.full {
-        &[16, 32, 64]
-    } else {
-        &[8, 16, 32]
-    };
+    let grids: &[usize] = if ctx.full { &[16, 32, 64] } else { &[8, 16, 32] };
     let mut es = Vec::new();
     for &n in grids {
         let (_, e) = vans_run(n, 5e-4, t_end)?;
@@ -592,23 +551,14 @@ fn vans_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
 
 // --- (6) free stream and (7) budgets -------------------------------------
 
-fn column(
-    n: [usize; 3],
-    ext: [f64; 3],
-    side_outlet: bool,
-    species: Vec<f64>,
-    u_in: f64,
-) -> Result<(Grid, Boundaries), String> {
+fn column(n: [usize; 3], ext: [f64; 3], side_outlet: bool, species: Vec<f64>, u_in: f64) -> Result<(Grid, Boundaries), String> {
     let g = Grid::new(n, ext, [0.0; 3]);
     let mut patches = vec![Patch {
         name: "inlet".into(),
         side: Side::ZLo,
         lo: [0.0, 0.0],
         hi: [ext[0], ext[1]],
-        kind: PatchKind::Inflow {
-            velocity: u_in,
-            species,
-        },
+        kind: PatchKind::Inflow { velocity: u_in, species },
     }];
     if side_outlet {
         let top = 0.25 * ext[2];
@@ -628,8 +578,7 @@ fn column(
             kind: PatchKind::Outflow { pressure: 0.0 },
         });
     }
-    let bc =
-        Boundaries::new(&g, [SideBc::Wall(Wall::FreeSlip); 6], patches).map_err(|e| e.message)?;
+    let bc = Boundaries::new(&g, [SideBc::Wall(Wall::FreeSlip); 6], patches).map_err(|e| e.message)?;
     Ok((g, bc))
 }
 
@@ -647,8 +596,7 @@ fn free_stream(_ctx: &CheckContext) -> Result<CheckOutput, String> {
     let mut gas = Gas::new(g.clone(), bc, params.clone(), vec![("a".into(), 1e-5, w0)]);
     g.for_each_cell(|i, j, k, c| {
         let x = g.cell_centre(i, j, k);
-        gas.eps[c] =
-            0.6 + 0.3 * (20.0 * x[0]).sin().powi(2) * (10.0 * x[2] + 30.0 * x[1]).cos().abs();
+        gas.eps[c] = 0.6 + 0.3 * (20.0 * x[0]).sin().powi(2) * (10.0 * x[2] + 30.0 * x[1]).cos().abs();
     });
     gas.eps_next.copy_from_slice(&gas.eps);
     for _ in 0..50 {
@@ -703,8 +651,7 @@ fn budgets(_ctx: &CheckContext) -> Result<CheckOutput, String> {
         params,
         vec![("reactant".into(), 2e-5, 0.0), ("tracer".into(), 2e-5, 1.0)],
     );
-    let field =
-        |x: [f64; 3], t: f64| 0.7 + 0.2 * (100.0 * x[2] - 200.0 * t).sin() * (300.0 * x[0]).cos();
+    let field = |x: [f64; 3], t: f64| 0.7 + 0.2 * (100.0 * x[2] - 200.0 * t).sin() * (300.0 * x[0]).cos();
     g.for_each_cell(|i, j, k, c| {
         gas.eps[c] = field(g.cell_centre(i, j, k), 0.0);
         gas.species[0].sink_coef[c] = 50.0;
