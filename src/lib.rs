@@ -41,8 +41,6 @@ pub mod dem;
 pub mod gas;
 /// The `[gas]` case section, in `src/case/gas.rs`. Temporary home until
 /// `case/mod.rs` declares `pub mod gas;` (then delete these two lines).
-#[path = "case/gas.rs"]
-pub mod gas_case;
 pub mod grid;
 pub mod linsolve;
 pub mod output;

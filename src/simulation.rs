@@ -6,6 +6,7 @@
 
 use crate::case::{Case, CaseError};
 use crate::dem::{Dem, DemDerived, DemError};
+use crate::gas::{Gas, GasError};
 use crate::timers::StageTimers;
 use serde::Serialize;
 
@@ -14,6 +15,12 @@ pub struct Simulation {
     pub case: Case,
     /// The particles, if the case has any.
     pub dem: Option<Dem>,
+    /// The gas, if the case has any.
+    pub gas: Option<Gas>,
+    /// Gas steps done.
+    pub gas_steps: u64,
+    /// Pressure iterations summed over the gas steps.
+    pub pressure_iterations: u64,
     /// Simulated time, s.
     pub time: f64,
     pub timers: StageTimers,
@@ -38,12 +45,14 @@ pub struct SeriesRow {
 #[derive(Debug)]
 pub enum RunError {
     Dem(DemError),
+    Gas(GasError),
 }
 
 impl std::fmt::Display for RunError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             RunError::Dem(e) => write!(f, "{e}"),
+            RunError::Gas(e) => write!(f, "{e}"),
         }
     }
 }
@@ -73,6 +82,12 @@ pub struct Summary {
     /// Seconds per stage.
     pub stages: Vec<(String, f64)>,
     pub dem: Option<DemDerived>,
+    /// Gas steps done.
+    pub gas_steps: u64,
+    /// Wall time per gas step, s (0 without gas).
+    pub seconds_per_gas_step: f64,
+    /// Mean pressure-solver iterations per gas step.
+    pub pressure_iterations_per_step: f64,
     /// The error that stopped the run, if any.
     pub error: Option<String>,
 }
@@ -84,9 +99,16 @@ impl Simulation {
             Some(p) => Some(Dem::from_case(p, &case.base_dir, case.simulation.seed)?),
             None => None,
         };
+        let gas = match &case.gas {
+            Some(g) => Some(Gas::from_section(g)?),
+            None => None,
+        };
         Ok(Simulation {
             case,
             dem,
+            gas,
+            gas_steps: 0,
+            pressure_iterations: 0,
             time: 0.0,
             timers: StageTimers::default(),
             series: Vec::new(),
@@ -103,7 +125,11 @@ impl Simulation {
 
     /// The time step of the outer loop, s.
     pub fn dt(&self) -> f64 {
-        self.dem.as_ref().map(|d| d.dt).unwrap_or(1.0)
+        match (&self.dem, &self.case.gas) {
+            (Some(d), _) => d.dt,
+            (None, Some(g)) => g.dt,
+            _ => 1.0,
+        }
     }
 
     /// One step of every part.
@@ -111,6 +137,14 @@ impl Simulation {
         if let Some(dem) = &mut self.dem {
             dem.step().map_err(RunError::Dem)?;
             self.time = dem.time;
+        }
+        if let Some(gas) = &mut self.gas {
+            let t0 = std::time::Instant::now();
+            let info = gas.step().map_err(RunError::Gas)?;
+            self.timers.add("gas", t0.elapsed());
+            self.gas_steps += 1;
+            self.pressure_iterations += info.pressure.iterations as u64;
+            self.time = info.time;
         }
         Ok(())
     }
@@ -185,6 +219,23 @@ impl Simulation {
             final_kinetic_energy: ke,
             stages: timers.seconds().into_iter().map(|(a, b)| (a.to_string(), b)).collect(),
             dem: self.dem_derived(),
+            gas_steps: self.gas_steps,
+            seconds_per_gas_step: if self.gas_steps > 0 {
+                self.timers
+                    .seconds()
+                    .iter()
+                    .filter(|(n, _)| *n == "gas")
+                    .map(|(_, t)| t)
+                    .sum::<f64>()
+                    / self.gas_steps as f64
+            } else {
+                0.0
+            },
+            pressure_iterations_per_step: if self.gas_steps > 0 {
+                self.pressure_iterations as f64 / self.gas_steps as f64
+            } else {
+                0.0
+            },
             error: None,
         }
     }

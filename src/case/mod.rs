@@ -14,8 +14,10 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 pub mod dem;
+pub mod gas;
 
 pub use dem::*;
+pub use gas::GasSection;
 
 /// A case-file error: the key (a dotted path) and what is wrong with it.
 #[derive(Debug, Clone, PartialEq)]
@@ -108,6 +110,8 @@ pub struct Case {
     pub simulation: SimulationSection,
     /// The DEM part; absent for a scene without particles.
     pub particles: Option<ParticlesSection>,
+    /// The gas part; absent for a scene without gas.
+    pub gas: Option<GasSection>,
     #[serde(default)]
     pub output: OutputSection,
     /// The folder the case file is in: relative paths in the case resolve here.
@@ -154,11 +158,23 @@ impl Case {
                 "must be zero or a positive number of seconds",
             ));
         }
-        if self.particles.is_none() {
-            return Err(CaseError::new("(case)", "the case has no part to run: add a [particles] section"));
+        if self.particles.is_none() && self.gas.is_none() {
+            return Err(CaseError::new(
+                "(case)",
+                "the case has no part to run: add a [particles] or a [gas] section",
+            ));
+        }
+        if self.particles.is_some() && self.gas.is_some() {
+            return Err(CaseError::new(
+                "(case)",
+                "a case with both [particles] and [gas] needs the coupling stage, which is not built yet (issue 4): run them as separate scenes",
+            ));
         }
         if let Some(p) = &self.particles {
             p.validate("particles", &self.base_dir)?;
+        }
+        if let Some(g) = &self.gas {
+            g.validate("gas")?;
         }
         Ok(())
     }

@@ -150,6 +150,8 @@ pub struct BodyForces<'a> {
     pub gravity: Vec3,
     /// Extra force per particle (fluid forces), N; empty for none.
     pub external: &'a [Vec3],
+    /// Largest particle speed, m/s (bounds the impulse-window reach).
+    pub max_speed: f64,
 }
 
 /// The per-particle pass: body forces, the gather of pair forces and torques
@@ -173,6 +175,9 @@ pub fn particle_forces<L: ContactLaw>(
     let (outs, start, adj) = (&list.out, &list.start, &list.adj);
     let (x, vp, wp, radius, mass, inv_mass, inv_inertia, id) = (&p.x, &p.vp, &p.wp, &p.radius, &p.mass, &p.inv_mass, &p.inv_inertia, &p.id);
     let rule = if windowed { TangentialRule::Spec } else { TangentialRule::Liggghts };
+    // How far from a wall the impulse window can still reach: the largest
+    // speed times dt/2.
+    let wall_reach = if windowed { 0.5 * body.max_speed * dt } else { 0.0 };
     // One slot per wall and particle, at least one (so the chunks line up).
     let stride = nw.max(1);
     debug_assert_eq!(wall_hist.len(), p.f.len() * stride);
@@ -211,6 +216,11 @@ pub fn particle_forces<L: ContactLaw>(
                         for (iw, wall) in walls.iter().enumerate() {
                             let h = &mut hc[k * stride + iw];
                             let psi = r - wall.distance(&x[i]);
+                            // Beyond what the impulse window can reach: no contact.
+                            if psi < -wall_reach {
+                                *h = Vec3::zeros();
+                                continue;
+                            }
                             let n = -wall.normal;
                             let arm = if windowed { r } else { r - 0.5 * psi };
                             let v_ab = vp[i] + (arm * wp[i]).cross(&n);

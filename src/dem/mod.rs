@@ -305,6 +305,7 @@ impl Dem {
         let body = contacts::BodyForces {
             gravity: self.gravity,
             external: &self.external_force,
+            max_speed,
         };
         let wall = match &self.wall_law {
             Law::Linear(l) => contacts::particle_forces(l, p, &self.list, &self.walls, &mut self.wall_hist, body, dt, windowed, kick),
