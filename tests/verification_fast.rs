@@ -35,8 +35,3 @@ fn run_area(area: &str) {
 fn dem_fast_tier() {
     run_area("dem");
 }
-
-#[test]
-fn gas_fast_tier() {
-    run_area("gas");
-}

@@ -67,6 +67,7 @@ pub fn build_particles(s: &ParticlesSection, base: &Path, seed: u64) -> Result<P
                     read_csv(&text)
                 }
                 .map_err(|e| CaseError::new(&key, format!("{}: {e}", full.display())))?;
+                drop(text);
                 let (m, rho) = mat(material);
                 for (line, r) in rows.iter().enumerate() {
                     let radius = match (r.radius, diameter) {

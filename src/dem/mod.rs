@@ -252,6 +252,7 @@ impl Dem {
 
     /// Remove particle `i` (swap-remove).
     pub fn remove_particle(&mut self, i: usize) {
+        self.list.stash_history(&self.particles);
         let nw = self.wall_stride();
         let last = self.particles.len() - 1;
         for w in 0..nw {
@@ -275,6 +276,7 @@ impl Dem {
         let mut keys: Vec<(usize, u64, usize)> = (0..p.len()).map(|i| (grid.index(grid.coords(&p.x[i])), p.id[i], i)).collect();
         keys.sort_unstable();
         let order: Vec<usize> = keys.iter().map(|k| k.2).collect();
+        self.list.stash_history(&self.particles);
         self.particles.permute(&order);
         let nw = self.wall_stride();
         {

@@ -74,8 +74,9 @@ pub struct PairList {
     pub start: Vec<u32>,
     /// Pair index, with [`B_SIDE`] set when the particle is side b.
     pub adj: Vec<u32>,
-    /// Ids `(id_a, id_b)` of each pair, to carry history across rebuilds.
-    ids_of: Vec<(u64, u64)>,
+    /// Springs in use keyed by id pair, taken before the storage order
+    /// changes (removal, re-sort) and handed to the next build.
+    carry: Option<PairMap>,
     /// Positions at the last build, m.
     pub(crate) x_ref: Vec<Vec3>,
     /// Skin length, m.
@@ -84,6 +85,8 @@ pub struct PairList {
     pub builds: u64,
     /// Whether the list must be rebuilt before the next use (insertion, removal, re-sort).
     pub stale: bool,
+    /// Whether the storage indices of the list no longer match the particles.
+    stale_indices: bool,
     // Scratch buffers kept between builds (no allocation per step).
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
@@ -172,19 +175,37 @@ impl PairList {
         max_disp2 > half * half
     }
 
+    /// The springs in use, keyed by the pair's ids (the storage indices of the
+    /// list must still match `p`).
+    fn history_by_ids(&self, p: &Particles) -> PairMap {
+        let mut carry = PairMap::default();
+        for k in 0..self.a.len() {
+            let h = self.hist[k];
+            if h != Vec3::zeros() {
+                carry.insert((p.id[self.a[k] as usize], p.id[self.b[k] as usize]), h);
+            }
+        }
+        carry
+    }
+
+    /// Keep the history by ids before the storage order of `p` changes
+    /// (a removal or a re-sort); the next build picks it up.
+    pub fn stash_history(&mut self, p: &Particles) {
+        if self.carry.is_none() && !self.stale_indices {
+            self.carry = Some(self.history_by_ids(p));
+        }
+        self.stale_indices = true;
+        self.stale = true;
+    }
+
     /// Rebuild the list for the current positions, carrying the history over.
     pub fn build(&mut self, p: &Particles) {
         let n = p.len();
         // Carry-over map of the springs in use, keyed by id pair.
-        let mut carry: PairMap = PairMap::default();
-        for k in 0..self.a.len() {
-            let h = self.hist[k];
-            if h != Vec3::zeros() {
-                // Storage indices may be out of date after removals or a
-                // re-sort: the ids recorded at the last build are not.
-                carry.insert(self.ids_of[k], h);
-            }
-        }
+        let carry = match self.carry.take() {
+            Some(c) => c,
+            None => self.history_by_ids(p),
+        };
         let grid = CellGrid::covering(&p.x, 2.0 * p.max_radius() + self.skin);
         // Counting sort of particles into cells (ascending index inside a cell).
         self.cell_of.clear();
@@ -270,12 +291,11 @@ impl PairList {
                 self.b.push(b);
             }
         }
-        self.ids_of.clear();
-        self.ids_of
-            .extend(self.a.iter().zip(&self.b).map(|(&a, &b)| (p.id[a as usize], p.id[b as usize])));
         self.hist.clear();
-        self.hist
-            .extend(self.ids_of.iter().map(|k| carry.get(k).copied().unwrap_or_else(Vec3::zeros)));
+        let ids = &p.id;
+        self.hist.extend(
+            self.a.iter().zip(&self.b).map(|(&a, &b)| carry.get(&(ids[a as usize], ids[b as usize])).copied().unwrap_or_else(Vec3::zeros)),
+        );
         self.out.clear();
         self.out.resize(npairs, PairOut::default());
         // Gather structure: per particle, pairs as side b (partners of lower
@@ -322,5 +342,6 @@ impl PairList {
         self.x_ref.extend_from_slice(&p.x);
         self.builds += 1;
         self.stale = false;
+        self.stale_indices = false;
     }
 }

@@ -187,7 +187,8 @@ def main():
         for row in results:
             for tool in peers + ["cfddem"]:
                 if row.get(tool):
-                    w.writerow([row["case"], row["threads"], steps, row["n"], tool, "%.6g" % row[tool]["rate"]])
+                    w.writerow([row["case"], row["threads"], steps if tool != "cfddem" else "toml",
+                                row["n"], tool, "%.6g" % row[tool]["rate"]])
     for row in results:
         for peer in peers:
             c, p = row.get("cfddem"), row[peer]
