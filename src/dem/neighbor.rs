@@ -294,7 +294,10 @@ impl PairList {
         self.hist.clear();
         let ids = &p.id;
         self.hist.extend(
-            self.a.iter().zip(&self.b).map(|(&a, &b)| carry.get(&(ids[a as usize], ids[b as usize])).copied().unwrap_or_else(Vec3::zeros)),
+            self.a
+                .iter()
+                .zip(&self.b)
+                .map(|(&a, &b)| carry.get(&(ids[a as usize], ids[b as usize])).copied().unwrap_or_else(Vec3::zeros)),
         );
         self.out.clear();
         self.out.resize(npairs, PairOut::default());

@@ -66,3 +66,54 @@ impl ContactLaw for HertzMindlin {
         2.87 * (m_eff * m_eff / (r_eff * self.e_star * self.e_star * v_impact.max(1e-12))).powf(0.2)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::closures::contact::TangentialRule;
+
+    /// One normal impact integrated with a tiny step: an undamped Hertz
+    /// contact (e = 1) returns the impact speed and lasts Johnson's
+    /// 2.868 (m*^2 / (R* E*^2 v))^(1/5); a damped one loses energy.
+    fn impact(e: f64) -> (f64, f64, f64) {
+        let law = HertzMindlin::new(5e6, 0.45, e, 0.0);
+        let (m, r, v0) = (8e-7, 4.25e-4, 1.0);
+        let h = law.contact_time(m, r, v0) / 1e5;
+        let (mut delta, mut rate, mut t) = (0.0f64, v0, 0.0);
+        let mut hist = Vec3::zeros();
+        loop {
+            let n = Vec3::new(0.0, 0.0, -1.0);
+            let input = ContactInput {
+                delta,
+                n,
+                v_n: n * rate,
+                v_t: Vec3::zeros(),
+                m_eff: m,
+                r_eff: r,
+                dt: h,
+                rule: TangentialRule::Spec,
+            };
+            let f = law.force(&input, &mut hist).force;
+            rate -= f.z / m * h; // the force along +z decelerates the approach
+            delta += rate * h;
+            t += h;
+            if delta <= 0.0 && t > h * 10.0 {
+                break;
+            }
+        }
+        (-rate / v0, t, law.contact_time(m, r, v0))
+    }
+
+    #[test]
+    fn undamped_hertz_impact_matches_johnson() {
+        let (e, t, t_est) = impact(1.0);
+        assert!((e - 1.0).abs() < 1e-3, "e = {e}");
+        assert!((t - t_est).abs() < 0.005 * t_est, "t = {t}, estimate {t_est}");
+    }
+
+    #[test]
+    fn damped_hertz_impact_dissipates() {
+        let (e, _, _) = impact(0.7);
+        assert!(e > 0.5 && e < 0.85, "e = {e}");
+    }
+}
