@@ -343,33 +343,7 @@ fn oblique(ctx: &CheckContext) -> Result<CheckOutput, String> {
     for theta_deg in (5..=85).step_by(5) {
         let th = (theta_deg as f64).to_radians();
         let (vt0, vn0) = (speed * th.sin(), speed * th.cos());
-        let mut case = base.clone();
-        let sp = case.particles.as_mut().unwrap();
-        sp.dt = t_c / steps_per_tc;
-        sp.gravity = [0.0; 3];
-        sp.init = vec![InitSpec::List {
-            material: sp.materials[0].name.clone(),
-            frozen: false,
-            particles: vec![ParticleSpec {
-                x: [0.0, 0.0, r + 3e-6],
-                v: [vt0, 0.0, -vn0],
-                w: [0.0; 3],
-                d,
-            }],
-        }];
-        sp.walls = vec![crate::case::WallSpec::Plane {
-            point: [0.0; 3],
-            normal: [0.0, 0.0, 1.0],
-            extent_min: None,
-            extent_max: None,
-        }];
-        let mut dem = Dem::from_case(sp, &case.base_dir, 1).map_err(|e| e.to_string())?;
-        let c = run_collision(
-            &mut dem,
-            |d| d.particles.x[0].z - d.particles.radius[0],
-            |d| -d.particles.v[0].z,
-            t_c,
-        )?;
+        let (c, _) = impact(&base, true, e, t_c / steps_per_tc, 3e-6, [vt0, vn0], ContactIntegration::Windowed)?;
         let (vt_ref, vn_ref, w_ref) = oblique_reference(&law, m, r, vt0, vn0);
         let (vt_sl, w_sl, sliding) = gross_sliding(&law, m, r, vt0, vn0, e);
         let (vt1, vn1, w1) = (c.v_after.x, c.v_after.z, c.w_after.y);
@@ -403,33 +377,7 @@ fn oblique(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let (_, _, w_ref) = oblique_reference(&law, m, r, vt0, vn0);
     let mut errs = Vec::new();
     for n in [50.0, 100.0, 200.0] {
-        let mut case = base.clone();
-        let sp = case.particles.as_mut().unwrap();
-        sp.dt = t_c / n;
-        sp.gravity = [0.0; 3];
-        sp.init = vec![InitSpec::List {
-            material: sp.materials[0].name.clone(),
-            frozen: false,
-            particles: vec![ParticleSpec {
-                x: [0.0, 0.0, r + 3e-6],
-                v: [vt0, 0.0, -vn0],
-                w: [0.0; 3],
-                d,
-            }],
-        }];
-        sp.walls = vec![crate::case::WallSpec::Plane {
-            point: [0.0; 3],
-            normal: [0.0, 0.0, 1.0],
-            extent_min: None,
-            extent_max: None,
-        }];
-        let mut dem = Dem::from_case(sp, &case.base_dir, 1).map_err(|e| e.to_string())?;
-        let c = run_collision(
-            &mut dem,
-            |d| d.particles.x[0].z - d.particles.radius[0],
-            |d| -d.particles.v[0].z,
-            t_c,
-        )?;
+        let (c, _) = impact(&base, true, e, t_c / n, 3e-6, [vt0, vn0], ContactIntegration::Windowed)?;
         errs.push((c.w_after.y - w_ref).abs());
     }
     out.measured.push(Measured::against(
