@@ -107,6 +107,25 @@ pub fn binary_collision(
 
 /// As [`binary_collision`], with a tangential velocity: `v = [v_t, v_n]`
 /// (along x and towards the other body / the wall), m/s.
+/// The analytic contact time of a setting: the case's (first) particle
+/// against its twin, or against a wall, with normal restitution `e_n`, s.
+pub fn setting_contact_time(base: &Case, wall: bool, e_n: f64) -> Result<f64, String> {
+    let s = base.particles.as_ref().ok_or("the case has no [particles]")?;
+    let d = match s.init.first() {
+        Some(InitSpec::List { particles, .. }) if !particles.is_empty() => particles[0].d,
+        _ => return Err("the case must list its particle(s) under particles.init".into()),
+    };
+    let spec = if wall {
+        s.wall_contact.as_ref().unwrap_or(&s.contact)
+    } else {
+        &s.contact
+    };
+    let (k_n, _, e_t, mu) = linear_params(spec)?;
+    let m = mass(d, s.materials[0].density);
+    use crate::closures::contact::ContactLaw;
+    Ok(LinearSpringDashpot::new(k_n, e_n, e_t, mu).contact_time(if wall { m } else { 0.5 * m }, 0.0, 0.0))
+}
+
 pub fn impact(
     base: &Case,
     wall: bool,
@@ -117,13 +136,13 @@ pub fn impact(
     integration: ContactIntegration,
 ) -> Result<(Collision, f64), String> {
     let speed = v[1];
+    let t_c = setting_contact_time(base, wall, e_n)?;
     let mut case = base.clone();
     let s = case.particles.as_mut().ok_or("the case has no [particles]")?;
     let d = match s.init.first() {
         Some(InitSpec::List { particles, .. }) if !particles.is_empty() => particles[0].d,
         _ => return Err("the case must list its particle(s) under particles.init".into()),
     };
-    let rho = s.materials[0].density;
     let r = 0.5 * d;
     s.dt = dt;
     s.contact_integration = integration;
@@ -134,10 +153,6 @@ pub fn impact(
     };
     let (k_n, _, e_t, mu) = linear_params(spec)?;
     *spec = ContactSpec::LinearSpringDashpot { k_n, e_n, e_t, mu };
-    let m = mass(d, rho);
-    let law = LinearSpringDashpot::new(k_n, e_n, e_t, mu);
-    use crate::closures::contact::ContactLaw;
-    let t_c = law.contact_time(if wall { m } else { 0.5 * m }, 0.0, 0.0);
     let list = if wall {
         vec![ParticleSpec {
             x: [0.0, 0.0, r + gap0],
@@ -208,10 +223,8 @@ fn collision_check(ctx: &CheckContext, wall: bool) -> Result<CheckOutput, String
         for frac in [0.1, 0.02] {
             let mut worst_e: f64 = e;
             let mut worst_t: Option<(f64, f64)> = None;
+            let dt = frac * setting_contact_time(&base, wall, e)?;
             for k in 0..PHASES {
-                // t_c of this setting first, to choose dt.
-                let (_, t_c) = binary_collision(&base, wall, e, 1e-7, 1e-6, 1.0, ContactIntegration::Windowed)?;
-                let dt = frac * t_c;
                 let gap0 = 2e-6 + (k as f64 / PHASES as f64) * 1.0 * dt;
                 let (c, t_c) = binary_collision(&base, wall, e, dt, gap0, 1.0, ContactIntegration::Windowed)?;
                 let _ = writeln!(csv, "{e},{frac},{},{},{},{}", k as f64 / PHASES as f64, c.e, c.duration, t_c);
@@ -392,7 +405,7 @@ fn oblique(ctx: &CheckContext) -> Result<CheckOutput, String> {
 fn bounce(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let base = load(ctx)?;
     let s = base.particles.as_ref().ok_or("no [particles]")?;
-    let (k_n, e, _, _) = linear_params(s.wall_contact.as_ref().unwrap_or(&s.contact))?;
+    let (_, e, _, _) = linear_params(s.wall_contact.as_ref().unwrap_or(&s.contact))?;
     let (h0, d) = match s.init.first() {
         Some(InitSpec::List { particles, .. }) if !particles.is_empty() => (particles[0].x[2], particles[0].d),
         _ => return Err("the case must list its particle under particles.init".into()),
@@ -461,9 +474,8 @@ fn bounce(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let mut errs = Vec::new();
     for frac in [0.1, 0.05, 0.025] {
         let mut worst: f64 = 0.0;
+        let dt = frac * setting_contact_time(&base, true, e)?;
         for k in 0..PHASES {
-            let (_, t_c) = binary_collision(&base, true, e, 1e-7, 1e-6, 1.0, ContactIntegration::Windowed)?;
-            let dt = frac * t_c;
             let (c, _) = binary_collision(
                 &base,
                 true,
@@ -477,7 +489,6 @@ fn bounce(ctx: &CheckContext) -> Result<CheckOutput, String> {
         }
         errs.push(worst);
     }
-    let _ = k_n;
     let order = (errs[0] / errs[2]).log2() / 2.0;
     out.measured.push(Measured::against(
         "restitution_error_order",
@@ -676,8 +687,6 @@ fn liggghts_collisions(ctx: &CheckContext) -> Result<CheckOutput, String> {
         let _ = worst_w; // in the CSV: the windowed scheme differs by LIGGGHTS's phase error
     }
     let rows = read_reference(&refdir.join("oblique/oblique.csv"))?;
-    let lig_params = read_reference(&refdir.join("wall_normal/wall_normal.csv"))?;
-    let _ = lig_params;
     let s = base.particles.as_ref().ok_or("no [particles]")?;
     let (k_n, e, e_t, mu) = linear_params(s.wall_contact.as_ref().unwrap_or(&s.contact))?;
     let law = LinearSpringDashpot::new(k_n, e, e_t, mu);
