@@ -21,6 +21,8 @@ pub struct Simulation {
     pub gas_steps: u64,
     /// Pressure iterations summed over the gas steps.
     pub pressure_iterations: u64,
+    /// Momentum-predictor iterations summed over the gas steps and components.
+    pub momentum_iterations: u64,
     /// Simulated time, s.
     pub time: f64,
     pub timers: StageTimers,
@@ -88,6 +90,10 @@ pub struct Summary {
     pub seconds_per_gas_step: f64,
     /// Mean pressure-solver iterations per gas step.
     pub pressure_iterations_per_step: f64,
+    /// Mean momentum-predictor iterations per gas step (all components).
+    pub momentum_iterations_per_step: f64,
+    /// Seconds per gas sub-stage (momentum, pressure, species, ...).
+    pub gas_stages: Vec<(String, f64)>,
     /// The error that stopped the run, if any.
     pub error: Option<String>,
 }
@@ -109,6 +115,7 @@ impl Simulation {
             gas,
             gas_steps: 0,
             pressure_iterations: 0,
+            momentum_iterations: 0,
             time: 0.0,
             timers: StageTimers::default(),
             series: Vec::new(),
@@ -144,6 +151,7 @@ impl Simulation {
             self.timers.add("gas", t0.elapsed());
             self.gas_steps += 1;
             self.pressure_iterations += info.pressure.iterations as u64;
+            self.momentum_iterations += info.momentum.iter().map(|m| m.iterations as u64).sum::<u64>();
             self.time = info.time;
         }
         Ok(())
@@ -236,6 +244,16 @@ impl Simulation {
             } else {
                 0.0
             },
+            momentum_iterations_per_step: if self.gas_steps > 0 {
+                self.momentum_iterations as f64 / self.gas_steps as f64
+            } else {
+                0.0
+            },
+            gas_stages: self
+                .gas
+                .as_ref()
+                .map(|g| g.timers.seconds().into_iter().map(|(a, b)| (a.to_string(), b)).collect())
+                .unwrap_or_default(),
             error: None,
         }
     }

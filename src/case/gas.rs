@@ -9,6 +9,7 @@
 //! dt = 5e-5                          # s
 //! gravity = [0.0, 0.0, -9.81]        # m/s^2
 //! scheme = "barton"                  # "upwind" | "barton" | "van_leer"
+//! pressure_preconditioner = "multigrid"   # or "plane_transform"
 //! walls = { default = "no_slip", y_lo = "free_slip" }
 //! voidage = { initial = 1.0, frozen = true }
 //!
@@ -38,7 +39,7 @@
 use crate::case::{check_positive, check_range, CaseError};
 use crate::gas::{Gas, GasParams, Scheme};
 use crate::grid::{Boundaries, Grid, Patch, PatchKind, Side, SideBc, Wall};
-use crate::linsolve::SolverParams;
+use crate::linsolve::{PressurePreconditioner, SolverParams};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
@@ -74,6 +75,14 @@ pub struct GasSection {
     /// Iteration limit of the pressure solve.
     #[serde(default = "default_pmax")]
     pub pressure_max_iter: usize,
+    /// Relative residual of the momentum-predictor solves (BiCGSTAB). The
+    /// predictor only needs to be accurate well below the time-discretisation
+    /// error; continuity is enforced by the pressure solve.
+    #[serde(default = "default_mtol")]
+    pub momentum_tolerance: f64,
+    /// Preconditioner of the pressure CG: "multigrid" (default) or "plane_transform".
+    #[serde(default)]
+    pub pressure_preconditioner: PressurePreconditioner,
     /// Compute gas and species budgets every step.
     #[serde(default)]
     pub budgets: bool,
@@ -95,6 +104,9 @@ fn default_cfl() -> f64 {
 }
 fn default_ptol() -> f64 {
     1e-10
+}
+fn default_mtol() -> f64 {
+    1e-8
 }
 fn default_pmax() -> usize {
     500
@@ -231,6 +243,7 @@ impl GasSection {
         }
         check_range(&format!("{key}.cfl_max"), self.cfl_max, 1e-6, 10.0, "")?;
         check_range(&format!("{key}.pressure_tolerance"), self.pressure_tolerance, 1e-16, 1e-2, "")?;
+        check_range(&format!("{key}.momentum_tolerance"), self.momentum_tolerance, 1e-16, 1e-2, "")?;
         check_range(&format!("{key}.voidage.initial"), self.voidage.initial, 1e-3, 1.0, "")?;
         let mut names = std::collections::BTreeSet::new();
         for (i, s) in self.species.iter().enumerate() {
@@ -342,6 +355,12 @@ impl GasSection {
                 rel_tol: self.pressure_tolerance,
                 abs_tol: 1e-300,
                 max_iter: self.pressure_max_iter,
+            },
+            pressure_preconditioner: self.pressure_preconditioner,
+            momentum: SolverParams {
+                rel_tol: self.momentum_tolerance,
+                abs_tol: 1e-300,
+                max_iter: 200,
             },
             budgets: self.budgets,
             ..Default::default()

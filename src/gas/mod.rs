@@ -27,8 +27,10 @@
 //!    dilatational viscous parts, the pressure gradient `p^n` and the
 //!    higher-order convection correction (deferred correction) explicit.
 //! 3. Pressure correction: `-div(c grad p') = -(div(eps^{n+1} u*) + (eps^{n+1} - eps^n)/dt)`,
-//!    `c = eps_f^2 / (rho eps_f / dt + K)`, solved by PCG with the
-//!    plane-transform preconditioner; `u = u* - (c/eps_f) grad p'`, `p += p'`.
+//!    `c = eps_f^2 / (rho eps_f / dt + K)`, solved by PCG preconditioned
+//!    with a line-smoothed semi-coarsening multigrid V-cycle
+//!    ([`crate::linsolve::Multigrid`]; the plane transform on periodic
+//!    grids); `u = u* - (c/eps_f) grad p'`, `p += p'`.
 //! 4. Species with the new mass fluxes: backward Euler, implicit upwind
 //!    convection, diffusion and sink, deferred correction; clipped to [0, 1]
 //!    (the clipped mass is reported in the budget).
@@ -38,7 +40,9 @@
 //! space second order with Barton or van Leer in smooth regions.
 
 use crate::grid::{others, Boundaries, FaceBc, Field, Grid, IndexBox, PatchKind, Side, Wall, NG};
-use crate::linsolve::{self, FaceLaplacian, KrylovWork, PlaneTransform, SolverError, SolverInfo, SolverParams, Stencil7};
+use crate::linsolve::{
+    self, FaceLaplacian, KrylovWork, PressurePre, PressurePreconditioner, SolverError, SolverInfo, SolverParams, Stencil7,
+};
 
 pub mod budget;
 pub mod convection;
@@ -69,6 +73,8 @@ pub struct GasParams {
     /// Largest allowed `dt sum_d |u_d| / h_d` per cell.
     pub cfl_max: f64,
     pub pressure: SolverParams,
+    /// Preconditioner of the pressure CG.
+    pub pressure_preconditioner: PressurePreconditioner,
     pub momentum: SolverParams,
     pub species: SolverParams,
     /// Compute the budgets every step.
@@ -89,6 +95,7 @@ impl Default for GasParams {
                 abs_tol: 1e-300,
                 max_iter: 500,
             },
+            pressure_preconditioner: PressurePreconditioner::Multigrid,
             momentum: SolverParams {
                 rel_tol: 1e-10,
                 abs_tol: 1e-300,
@@ -196,13 +203,18 @@ pub struct Gas {
     /// Time, s.
     pub time: f64,
     pub steps: u64,
+    /// Wall time per sub-stage (`gas.momentum`, `gas.pressure`, ...).
+    pub timers: crate::timers::StageTimers,
     // Work space (allocated once).
+    vbc: VelocityBc,
+    div_u: Field,
+    cvf: Field,
     op: Stencil7,
     rhs: Field,
     flux: [Field; 3],
     corr: Field,
     lap: FaceLaplacian,
-    pre: PlaneTransform,
+    pre: PressurePre,
     dp: Field,
     work: KrylovWork,
     ustar: [Field; 3],
@@ -243,12 +255,16 @@ impl Gas {
             species,
             time: 0.0,
             steps: 0,
+            timers: Default::default(),
+            vbc: VelocityBc::new(&grid, &bc),
+            div_u: f.clone(),
+            cvf: f.clone(),
             op: Stencil7::new(&grid),
             rhs: f.clone(),
             flux: [f.clone(), f.clone(), f.clone()],
             corr: f.clone(),
             lap: FaceLaplacian::new(&grid, periodic),
-            pre: PlaneTransform::new(&grid, periodic),
+            pre: PressurePre::new(params.pressure_preconditioner, &grid, periodic),
             dp: f.clone(),
             work: KrylovWork::new(&grid),
             ustar: [f.clone(), f.clone(), f],
@@ -261,7 +277,7 @@ impl Gas {
     /// Set the boundary-face velocities (walls 0, inflow values) and fill
     /// the velocity ghosts. Call after setting [`Gas::u`] by hand.
     pub fn apply_velocity_bc(&mut self) {
-        apply_velocity_bc(&self.grid, &self.bc, &mut self.u);
+        self.vbc.apply(&self.grid, &mut self.u);
     }
 
     /// The CFL number `max_cells dt sum_d max(|u_d|) / h_d` and its cell.
@@ -289,7 +305,7 @@ impl Gas {
         let g = self.grid.clone();
         g.fill_ghosts_mirror(&mut self.eps, self.bc.periodic);
         g.fill_ghosts_mirror(&mut self.eps_next, self.bc.periodic);
-        apply_velocity_bc(&g, &self.bc, &mut self.u);
+        self.vbc.apply(&g, &mut self.u);
         flux_eps_u(&g, &self.eps_next, &self.u, &mut self.flux, self.bc.periodic);
         let mut out = Vec::new();
         for s in 0..self.species.len() {
@@ -317,6 +333,7 @@ impl Gas {
     pub fn step(&mut self) -> Result<GasStepInfo, GasError> {
         let mut info = GasStepInfo::default();
         let g = self.grid.clone();
+        let t0 = std::time::Instant::now();
         // 0. Voidage checks and ghosts.
         let mut bad = None;
         g.for_each_cell(|i, j, k, c| {
@@ -331,7 +348,7 @@ impl Gas {
         g.fill_ghosts_mirror(&mut self.eps, self.bc.periodic);
         g.fill_ghosts_mirror(&mut self.eps_next, self.bc.periodic);
         // 1. CFL.
-        apply_velocity_bc(&g, &self.bc, &mut self.u);
+        self.vbc.apply(&g, &mut self.u);
         let (cfl, cell) = self.cfl();
         info.cfl = cfl;
         let within = cfl <= self.params.cfl_max;
@@ -346,8 +363,11 @@ impl Gas {
             ));
         }
         let budget_before = if self.params.budgets { Some(budget::masses(self)) } else { None };
+        let t1 = std::time::Instant::now();
+        self.timers.add("gas.checks", t1 - t0);
         // 2. Momentum predictor: u* into `ustar` (u^n stays for the explicit terms).
         flux_eps_u(&g, &self.eps, &self.u, &mut self.flux, self.bc.periodic);
+        momentum::divergence(&g, &self.u, &mut self.div_u);
         for d in 0..3 {
             self.ustar[d].copy_from_slice(&self.u[d]);
             if g.n[d] == 1 && !self.bc.periodic[d] {
@@ -364,8 +384,11 @@ impl Gas {
                 flux: &self.flux,
                 drag: &self.drag_coef[d],
                 force: &self.force[d],
+                div: &self.div_u,
             };
-            momentum::assemble(&ctx, d, &mut self.op, &mut self.rhs, &mut self.corr);
+            let ta = std::time::Instant::now();
+            momentum::assemble(&ctx, d, &mut self.op, &mut self.rhs, &mut self.corr, &mut self.cvf);
+            self.timers.add("gas.assemble", ta.elapsed());
             let r = linsolve::bicgstab(&g, &self.op, &self.rhs, &mut self.ustar[d], &self.params.momentum, &mut self.work);
             match r {
                 Ok(i) => info.momentum[d] = i,
@@ -374,10 +397,14 @@ impl Gas {
         }
         std::mem::swap(&mut self.u, &mut self.ustar);
         outflow_extrapolate(&g, &self.bc, &mut self.u);
-        apply_velocity_bc(&g, &self.bc, &mut self.u);
+        self.vbc.apply(&g, &mut self.u);
+        let t2 = std::time::Instant::now();
+        self.timers.add("gas.momentum", t2 - t1);
         // 3. Pressure correction.
         let pinfo = self.project(&g)?;
         info.pressure = pinfo;
+        let t3 = std::time::Instant::now();
+        self.timers.add("gas.pressure", t3 - t2);
         // 4. Species.
         flux_eps_u(&g, &self.eps_next, &self.u, &mut self.flux, self.bc.periodic);
         for s in 0..self.species.len() {
@@ -387,6 +414,8 @@ impl Gas {
                 Err(e) => return Err(self.err("species", None, GasErrorKind::Solver(e))),
             }
         }
+        let t4 = std::time::Instant::now();
+        self.timers.add("gas.species", t4 - t3);
         // 5. Budgets, advance.
         if let Some(before) = budget_before {
             info.budget = Some(budget::close(self, &before));
@@ -455,71 +484,102 @@ fn tangential_sign(g: &Grid, bc: &Boundaries, d: usize, s: Side, f: [isize; 3]) 
 }
 
 /// Boundary-face normal velocities (walls 0, inflow values), periodic
-/// copies and tangential ghosts of all components.
-pub fn apply_velocity_bc(g: &Grid, bc: &Boundaries, u: &mut [Field; 3]) {
-    bc.for_each_boundary_face(g, |s, face, _cell, fbc| {
-        let d = s.dir();
-        match fbc {
-            FaceBc::Wall(_) => u[d][face] = 0.0,
-            FaceBc::Inflow(pi) => {
-                if let PatchKind::Inflow { velocity, .. } = bc.patches[pi].kind {
-                    u[d][face] = -s.outward() * velocity;
-                }
-            }
-            FaceBc::Outflow(_) | FaceBc::Periodic => {}
-        }
-    });
-    let gi = NG as isize;
-    for (d, ud) in u.iter_mut().enumerate() {
-        g.sync_periodic(ud, bc.periodic);
-        // Beyond the boundary faces along d: constant extrapolation.
-        if !bc.periodic[d] {
-            let n = g.n[d] as isize;
-            let (a, b) = others(d);
-            for q in -gi..g.n[b] as isize + gi + 1 {
-                for r in -gi..g.n[a] as isize + gi + 1 {
-                    for l in 1..=gi {
-                        let mut lo = [0isize; 3];
-                        lo[a] = r;
-                        lo[b] = q;
-                        let mut src = lo;
-                        lo[d] = -l;
-                        src[d] = 0;
-                        ud[g.idx(lo[0], lo[1], lo[2])] = ud[g.idx(src[0], src[1], src[2])];
-                        lo[d] = n + l;
-                        src[d] = n;
-                        ud[g.idx(lo[0], lo[1], lo[2])] = ud[g.idx(src[0], src[1], src[2])];
+/// copies and tangential ghosts of all components, as a fixed list of
+/// assignments worked out once from the boundary conditions: per component,
+/// the boundary-face values, then the periodic copies, then the ghost copies
+/// `u[dst] = sign u[src]` in the order they must run.
+#[derive(Debug, Clone)]
+pub struct VelocityBc {
+    periodic: [bool; 3],
+    sets: [Vec<(usize, f64)>; 3],
+    copies: [Vec<(usize, usize, f64)>; 3],
+}
+
+impl VelocityBc {
+    pub fn new(g: &Grid, bc: &Boundaries) -> VelocityBc {
+        let mut sets: [Vec<(usize, f64)>; 3] = Default::default();
+        let mut copies: [Vec<(usize, usize, f64)>; 3] = Default::default();
+        bc.for_each_boundary_face(g, |s, face, _cell, fbc| {
+            let d = s.dir();
+            match fbc {
+                FaceBc::Wall(_) => sets[d].push((face, 0.0)),
+                FaceBc::Inflow(pi) => {
+                    if let PatchKind::Inflow { velocity, .. } = bc.patches[pi].kind {
+                        sets[d].push((face, -s.outward() * velocity));
                     }
                 }
+                FaceBc::Outflow(_) | FaceBc::Periodic => {}
             }
-        }
-        for e in 0..3 {
-            if e == d || bc.periodic[e] {
-                continue;
-            }
-            let n = g.n[e] as isize;
-            let b = 3 - d - e;
-            for s in [Side::ALL[2 * e], Side::ALL[2 * e + 1]] {
+        });
+        let gi = NG as isize;
+        for (d, cd) in copies.iter_mut().enumerate() {
+            // Beyond the boundary faces along d: constant extrapolation.
+            if !bc.periodic[d] {
+                let n = g.n[d] as isize;
+                let (a, b) = others(d);
                 for q in -gi..g.n[b] as isize + gi + 1 {
-                    for r in -gi..g.n[d] as isize + gi + 1 {
-                        let mut f = [0isize; 3];
-                        f[d] = r;
-                        f[b] = q;
-                        let sign = tangential_sign(g, bc, d, s, f);
-                        for l in 0..gi {
-                            let (dst, src) = if s.is_hi() {
-                                (n + l, (n - 1 - l).max(0))
-                            } else {
-                                (-1 - l, l.min(n - 1))
-                            };
-                            let mut fd = f;
-                            fd[e] = dst;
-                            let mut fs = f;
-                            fs[e] = src;
-                            ud[g.idx(fd[0], fd[1], fd[2])] = sign * ud[g.idx(fs[0], fs[1], fs[2])];
+                    for r in -gi..g.n[a] as isize + gi + 1 {
+                        for l in 1..=gi {
+                            let mut lo = [0isize; 3];
+                            lo[a] = r;
+                            lo[b] = q;
+                            let mut src = lo;
+                            lo[d] = -l;
+                            src[d] = 0;
+                            cd.push((g.idx(lo[0], lo[1], lo[2]), g.idx(src[0], src[1], src[2]), 1.0));
+                            lo[d] = n + l;
+                            src[d] = n;
+                            cd.push((g.idx(lo[0], lo[1], lo[2]), g.idx(src[0], src[1], src[2]), 1.0));
                         }
                     }
                 }
+            }
+            for e in 0..3 {
+                if e == d || bc.periodic[e] {
+                    continue;
+                }
+                let n = g.n[e] as isize;
+                let b = 3 - d - e;
+                for s in [Side::ALL[2 * e], Side::ALL[2 * e + 1]] {
+                    for q in -gi..g.n[b] as isize + gi + 1 {
+                        for r in -gi..g.n[d] as isize + gi + 1 {
+                            let mut f = [0isize; 3];
+                            f[d] = r;
+                            f[b] = q;
+                            let sign = tangential_sign(g, bc, d, s, f);
+                            for l in 0..gi {
+                                let (dst, src) = if s.is_hi() {
+                                    (n + l, (n - 1 - l).max(0))
+                                } else {
+                                    (-1 - l, l.min(n - 1))
+                                };
+                                let mut fd = f;
+                                fd[e] = dst;
+                                let mut fs = f;
+                                fs[e] = src;
+                                cd.push((g.idx(fd[0], fd[1], fd[2]), g.idx(fs[0], fs[1], fs[2]), sign));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        VelocityBc {
+            periodic: bc.periodic,
+            sets,
+            copies,
+        }
+    }
+
+    /// Apply to all components.
+    pub fn apply(&self, g: &Grid, u: &mut [Field; 3]) {
+        for (d, ud) in u.iter_mut().enumerate() {
+            for &(f, v) in &self.sets[d] {
+                ud[f] = v;
+            }
+            g.sync_periodic(ud, self.periodic);
+            for &(dst, src, sign) in &self.copies[d] {
+                ud[dst] = sign * ud[src];
             }
         }
     }
@@ -643,7 +703,7 @@ impl Gas {
         let p = &mut self.p;
         g.for_each_cell(|_, _, _, c| p[c] += dp[c]);
         g.sync_periodic(p, periodic);
-        apply_velocity_bc(g, &self.bc, &mut self.u);
+        self.vbc.apply(g, &mut self.u);
         Ok(info)
     }
 }

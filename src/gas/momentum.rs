@@ -25,6 +25,23 @@ pub(super) struct Ctx<'a> {
     pub flux: &'a [Field; 3],
     pub drag: &'a Field,
     pub force: &'a Field,
+    /// `div u^n` per cell, ghost cells included (see [`divergence`]).
+    pub div: &'a Field,
+}
+
+/// `div u` per cell over the cell box grown by one layer (the momentum
+/// control volumes of periodic directions reach one ghost cell), 1/s.
+pub(super) fn divergence(g: &Grid, u: &[Field; 3], div: &mut Field) {
+    let mut b = g.cell_box();
+    for d in 0..3 {
+        b.lo[d] -= 1;
+        b.hi[d] += 1;
+    }
+    let (sx, sy, sz) = (g.stride(0), g.stride(1), g.stride(2));
+    let [hx, hy, hz] = g.h;
+    g.for_each_in(&b, |_, _, _, c| {
+        div[c] = (u[0][c + sx] - u[0][c]) / hx + (u[1][c + sy] - u[1][c]) / hy + (u[2][c + sz] - u[2][c]) / hz;
+    });
 }
 
 /// Mass flux (kg m^-2 s^-1) through the high face (direction `e`) of the
@@ -44,7 +61,7 @@ fn cv_flux(ctx: &Ctx, d: usize, e: usize, f: usize) -> f64 {
 
 /// Assemble the system of component `d` into `op` and `rhs`; `corr` is
 /// scratch for the deferred-correction fluxes.
-pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, corr: &mut Field) {
+pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, corr: &mut Field, cvf: &mut Field) {
     let g = ctx.g;
     let prm = ctx.params;
     let periodic = ctx.bc.periodic;
@@ -57,14 +74,14 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
     let (eo, en, ud) = (ctx.eps_old, ctx.eps_new, &ctx.u_old[d]);
     let u = ctx.u_old;
     let gd = prm.gravity[d];
+    let div = ctx.div;
     // Time, drag, pressure, body forces and the dilatational stress.
     g.for_each_in(&bx, |_, _, _, f| {
         let (cm, cp) = (f - sd, f);
         let efo = 0.5 * (eo[cm] + eo[cp]);
         let efn = 0.5 * (en[cm] + en[cp]);
         op.diag[f] = rho * efn / dt + ctx.drag[f];
-        let div = |c: usize| -> f64 { (0..3).map(|e| (u[e][c + g.stride(e)] - u[e][c]) / g.h[e]).sum::<f64>() };
-        let tdd = |c: usize| mu * en[c] * ((ud[c + sd] - ud[c]) / hd - 2.0 / 3.0 * div(c));
+        let tdd = |c: usize| mu * en[c] * ((ud[c + sd] - ud[c]) / hd - 2.0 / 3.0 * div[c]);
         rhs[f] = rho * efo * ud[f] / dt - efn * (ctx.p[cp] - ctx.p[cm]) / hd + efn * rho * gd + ctx.force[f] + (tdd(cp) - tdd(cm)) / hd;
         for e in 0..3 {
             op.lo[e][f] = 0.0;
@@ -82,6 +99,7 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
         g.for_each_in(&cb, |i, j, k, f| {
             let ie = [i, j, k][e];
             let fl = cv_flux(ctx, d, e, f);
+            cvf[f] = fl;
             let (up, c, dn, iu, ic, idn) = if fl > 0.0 {
                 (f.wrapping_sub(se), f, f + se, ie - 1, ie, ie + 1)
             } else {
@@ -99,8 +117,7 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
         g.for_each_in(&bx, |i, j, k, f| {
             let ie = [i, j, k][e];
             let (cm, cp) = (f - sd, f);
-            let fh = cv_flux(ctx, d, e, f);
-            let fl = cv_flux(ctx, d, e, f - se);
+            let (fh, fl) = (cvf[f], cvf[f - se]);
             let (dh, dl) = if is_d {
                 (inv_h2 * en[cp], inv_h2 * en[cm])
             } else {

@@ -15,8 +15,10 @@
 use crate::grid::{Field, Grid, IndexBox};
 use rayon::prelude::*;
 
+pub mod multigrid;
 pub mod plane_transform;
 
+pub use multigrid::Multigrid;
 pub use plane_transform::PlaneTransform;
 
 /// Tolerances and limits of an iterative solve.
@@ -82,6 +84,53 @@ pub trait Operator: Sync {
 /// A preconditioner `z = M^-1 r` over the operator's box.
 pub trait Preconditioner {
     fn apply(&mut self, grid: &Grid, r: &[f64], z: &mut [f64]);
+}
+
+/// The pressure preconditioner (`gas.pressure_preconditioner` in case files).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PressurePreconditioner {
+    /// Line-smoothed semi-coarsening multigrid ([`Multigrid`]), the default.
+    /// Grids with a periodic direction fall back to the plane transform.
+    #[default]
+    Multigrid,
+    /// The cross-section transform with z-tridiagonal solves ([`PlaneTransform`]).
+    PlaneTransform,
+}
+
+/// The pressure preconditioner a gas solver holds.
+#[derive(Debug, Clone)]
+pub enum PressurePre {
+    Multigrid(Box<Multigrid>),
+    PlaneTransform(Box<PlaneTransform>),
+}
+
+impl PressurePre {
+    /// The preconditioner `kind` for `grid`; multigrid needs a grid without
+    /// periodic directions and falls back to the plane transform otherwise.
+    pub fn new(kind: PressurePreconditioner, grid: &Grid, periodic: [bool; 3]) -> PressurePre {
+        match kind {
+            PressurePreconditioner::Multigrid if !periodic.iter().any(|&p| p) => PressurePre::Multigrid(Box::new(Multigrid::new(grid))),
+            _ => PressurePre::PlaneTransform(Box::new(PlaneTransform::new(grid, periodic))),
+        }
+    }
+
+    /// Refresh from the operator's coefficients.
+    pub fn update(&mut self, grid: &Grid, op: &FaceLaplacian) {
+        match self {
+            PressurePre::Multigrid(m) => m.update(grid, op),
+            PressurePre::PlaneTransform(p) => p.update(grid, op),
+        }
+    }
+}
+
+impl Preconditioner for PressurePre {
+    fn apply(&mut self, grid: &Grid, r: &[f64], z: &mut [f64]) {
+        match self {
+            PressurePre::Multigrid(m) => m.apply(grid, r, z),
+            PressurePre::PlaneTransform(p) => p.apply(grid, r, z),
+        }
+    }
 }
 
 /// The identity.

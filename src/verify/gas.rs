@@ -17,6 +17,7 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
         ("gas_vans_mms", vans_mms as CheckFn),
         ("gas_free_stream", free_stream as CheckFn),
         ("gas_budgets", budgets as CheckFn),
+        ("gas_openfoam_empty_riser", openfoam_empty_riser as CheckFn),
     ]
 }
 
@@ -675,5 +676,110 @@ fn budgets(_ctx: &CheckContext) -> Result<CheckOutput, String> {
             Measured::value("species_mass_rel_residual_max", smax),
         ],
         artifacts: vec![],
+    })
+}
+
+/// One row of `reference/openfoam/empty_riser/profiles.csv`.
+#[derive(Debug, serde::Deserialize)]
+struct FoamProfileRow {
+    x_m: f64,
+    uz_m_s: f64,
+    target_height_m: f64,
+    y_m: f64,
+}
+
+/// The empty riser against OpenFOAM's icoFoam on the identical grid
+/// (`reference/openfoam/empty_riser`): u_z across the width at mid-depth at
+/// z = 0.5 and 1.0 m, and p(z = 0.1) - p(z = 1.4), at t = 0.1 s.
+fn openfoam_empty_riser(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let refdir = ctx.dir.join("../../../reference/openfoam/empty_riser");
+    let missing =
+        |f: &str, e: &dyn std::fmt::Display| format!("{}: {e} (rerun reference/openfoam/run.sh empty_riser)", refdir.join(f).display());
+    let mut rows: Vec<FoamProfileRow> = Vec::new();
+    let mut rdr = csv::Reader::from_path(refdir.join("profiles.csv")).map_err(|e| missing("profiles.csv", &e))?;
+    for r in rdr.deserialize() {
+        rows.push(r.map_err(|e| missing("profiles.csv", &e))?);
+    }
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(refdir.join("stats.json")).map_err(|e| missing("stats.json", &e))?)
+            .map_err(|e| missing("stats.json", &e))?;
+    let dp_ref = stats["p_z0.1_minus_z1.4_Pa"]
+        .as_f64()
+        .ok_or("stats.json: no p_z0.1_minus_z1.4_Pa")?;
+    let case = crate::case::Case::from_file(&ctx.dir.join("case.toml")).map_err(e2s)?;
+    let section = case.gas.as_ref().ok_or("case.toml has no [gas]")?;
+    let mut gas = Gas::from_section(section).map_err(e2s)?;
+    let n_steps = (case.simulation.duration / section.dt).round() as usize;
+    let t0 = std::time::Instant::now();
+    for _ in 0..n_steps {
+        gas.step().map_err(e2s)?;
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let g = gas.grid.clone();
+    let sz = g.stride(2);
+    // Cell-centre u_z (mean of the two z-faces) and the row-pair mean at a
+    // face height, as the reference extraction does.
+    let uz_cell = |i: isize, j: isize, k: isize| {
+        let c = g.idx(i, j, k);
+        0.5 * (gas.u[2][c] + gas.u[2][c + sz])
+    };
+    let mut measured = Vec::new();
+    let mut csv_out = String::from("target_height_m,x_m,uz_openfoam_m_s,uz_cfddem_m_s\n");
+    for (name, target) in [("uz_profile_z0.5_max_rel_diff", 0.5), ("uz_profile_z1.0_max_rel_diff", 1.0)] {
+        let sel: Vec<&FoamProfileRow> = rows
+            .iter()
+            .filter(|r| (r.target_height_m - target).abs() < 1e-9 && (r.y_m - 0.003).abs() < 1e-6)
+            .collect();
+        if sel.is_empty() {
+            return Err(format!("profiles.csv has no rows at z = {target} m, y = 0.003 m"));
+        }
+        let j = ((0.003 / g.h[1]) - 0.5).round() as isize;
+        let k_face = (target / g.h[2]).round() as isize;
+        let mut peak: f64 = 0.0;
+        let mut worst: f64 = 0.0;
+        for i in 0..g.n[0] as isize {
+            let x = (i as f64 + 0.5) * g.h[0];
+            let of: Vec<f64> = sel.iter().filter(|r| (r.x_m - x).abs() < 1e-6).map(|r| r.uz_m_s).collect();
+            if of.len() != 2 {
+                return Err(format!(
+                    "profiles.csv: expected two rows at x = {x} m, z = {target} m, found {}",
+                    of.len()
+                ));
+            }
+            let u_of = 0.5 * (of[0] + of[1]);
+            let u_cf = 0.5 * (uz_cell(i, j, k_face - 1) + uz_cell(i, j, k_face));
+            peak = peak.max(u_of.abs());
+            worst = worst.max((u_cf - u_of).abs());
+            csv_out += &format!("{target},{x},{u_of},{u_cf}\n");
+        }
+        measured.push(Measured::value(name, worst / peak));
+    }
+    // Cross-section mean pressure at a face height: the two rows either side.
+    let section_p = |z: f64| {
+        let kf = (z / g.h[2]).round() as isize;
+        let mut s = 0.0;
+        for k in [kf - 1, kf] {
+            for j in 0..g.n[1] as isize {
+                for i in 0..g.n[0] as isize {
+                    s += gas.p[g.idx(i, j, k)];
+                }
+            }
+        }
+        s / (2 * g.n[0] * g.n[1]) as f64
+    };
+    let dp = section_p(0.1) - section_p(1.4);
+    measured.push(Measured {
+        quantity: "pressure_drop_z0.1_z1.4".into(),
+        value: dp,
+        expected: Some(dp_ref),
+        source: Some("OpenFOAM v1912 icoFoam, reference/openfoam/empty_riser/stats.json".into()),
+    });
+    eprintln!("openfoam_empty_riser: {n_steps} gas steps, {:.3} s per step", wall / n_steps as f64);
+    std::fs::create_dir_all(ctx.out).map_err(e2s)?;
+    let path = ctx.out.join("openfoam_empty_riser_profiles.csv");
+    crate::output::write_atomic(&path, csv_out.as_bytes()).map_err(e2s)?;
+    Ok(CheckOutput {
+        measured,
+        artifacts: vec![path],
     })
 }

@@ -1,0 +1,546 @@
+//! A geometric multigrid V-cycle as the preconditioner of the pressure CG.
+//!
+//! ## Why this design
+//! The riser grid (28 x 5 x 628 cells of 2.5 x 1.2 x 2.5 mm) is tall, thin
+//! and anisotropic: the coupling across the 5-cell depth (y) is four times
+//! the coupling in x and z. Point smoothers cannot damp the errors that are
+//! smooth in x and z but rough in y, so the smoother here solves exactly
+//! along *lines* in the direction of strongest coupling (the smallest cell
+//! size: y on the riser), and the grid is coarsened only in the two other
+//! directions (semi-coarsening). Lines of one colour in a red-black pattern
+//! do not touch each other, so a sweep is a fixed sequence of tridiagonal
+//! solves: deterministic for any thread count.
+//!
+//! - **Levels:** cells are paired along each coarsened direction (an odd
+//!   count leaves the last cell single) until those directions have one
+//!   cell; 28 x 5 x 628 gives 11 levels down to 1 x 5 x 1.
+//! - **Coarse operators:** the face coefficients of a coarse face are the sum
+//!   of the fine face coefficients on it, halved when the grid was coarsened
+//!   along the face normal (twice the distance between centres). This is the
+//!   rediscretised operator for uniform coefficients, and it keeps the
+//!   pressure level set by a Dirichlet (outlet) face: boundary faces are
+//!   coarsened the same way. Plain Galerkin with piecewise-constant
+//!   transfers would double the coefficients per level and stall.
+//! - **Transfers:** restriction sums the fine residuals of a coarse cell
+//!   (the transpose of piecewise-constant prolongation), so the cycle is
+//!   symmetric: pre-smoothing red then black, post-smoothing black then red,
+//!   the coarsest level solved by symmetric sweeps (exactly when it is a
+//!   single line).
+//! - **Singular operators** (all-Neumann, no outlet): the last pivot of a
+//!   line that has no other coupling is regularised (a fixed symmetric
+//!   change), and PCG removes the mean.
+//!
+//! Cost per V-cycle: about five fine-grid matrix-vector products.
+
+use super::{FaceLaplacian, Preconditioner};
+use crate::grid::{Grid, Side};
+
+/// One level: cells `n`, compact indexing `i + n0 (j + n1 k)`.
+#[derive(Debug, Clone)]
+struct Level {
+    n: [usize; 3],
+    stride: [usize; 3],
+    /// Coefficient of the low / high face of each cell per direction (the
+    /// Dirichlet coefficient on a boundary face, 0 on a Neumann one).
+    clo: [Vec<f64>; 3],
+    chi: [Vec<f64>; 3],
+    /// Thomas factors along the line direction: `1 / pivot` and `c'`.
+    inv: Vec<f64>,
+    cp: Vec<f64>,
+    x: Vec<f64>,
+    b: Vec<f64>,
+    r: Vec<f64>,
+    /// Line right-hand side scratch.
+    d: Vec<f64>,
+    /// Forward-elimination scratch of [`Level::sweep_y`].
+    t: Vec<f64>,
+}
+
+impl Level {
+    fn new(n: [usize; 3]) -> Level {
+        let len = n[0] * n[1] * n[2];
+        let z = vec![0.0; len];
+        Level {
+            n,
+            stride: [1, n[0], n[0] * n[1]],
+            clo: [z.clone(), z.clone(), z.clone()],
+            chi: [z.clone(), z.clone(), z.clone()],
+            inv: z.clone(),
+            cp: z.clone(),
+            x: z.clone(),
+            b: z.clone(),
+            r: z.clone(),
+            t: z,
+            d: vec![0.0; n[0].max(n[1]).max(n[2])],
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.n[0] * self.n[1] * self.n[2]
+    }
+
+    #[inline]
+    fn coord(&self, c: usize) -> [usize; 3] {
+        [c % self.n[0], (c / self.n[0]) % self.n[1], c / self.stride[2]]
+    }
+
+    fn diag(&self, c: usize) -> f64 {
+        (0..3).map(|d| self.clo[d][c] + self.chi[d][c]).sum()
+    }
+
+    /// Factor the tridiagonal matrices along `line`.
+    fn factor(&mut self, line: usize) {
+        let sl = self.stride[line];
+        let nl = self.n[line];
+        for c0 in 0..self.len() {
+            if self.coord(c0)[line] != 0 {
+                continue;
+            }
+            let mut prev = 0.0;
+            for j in 0..nl {
+                let c = c0 + j * sl;
+                let diag = self.diag(c);
+                let lower = if j > 0 { -self.clo[line][c] } else { 0.0 };
+                let upper = if j + 1 < nl { -self.chi[line][c] } else { 0.0 };
+                let mut den = diag - lower * prev;
+                if den <= 1e-12 * diag || den <= 0.0 {
+                    // A line with no other coupling (singular operator): pin it.
+                    den = if diag > 0.0 { diag } else { 1.0 };
+                }
+                self.inv[c] = 1.0 / den;
+                self.cp[c] = upper / den;
+                prev = self.cp[c];
+            }
+        }
+    }
+
+    /// Lines along y (the riser's case): all lines of one colour in a
+    /// z-plane are eliminated together, row by row, so the inner loops run
+    /// along x in memory order. The same arithmetic as [`Level::sweep_general`].
+    fn sweep_y(&mut self, colour: usize) {
+        let [n0, n1, n2] = self.n;
+        let [_, s1, s2] = self.stride;
+        let x = &mut self.x;
+        let t = &mut self.t;
+        let (b, inv, cp) = (&self.b, &self.inv, &self.cp);
+        let [cl0, cl1, cl2] = &self.clo;
+        let [ch0, _, ch2] = &self.chi;
+        for k in 0..n2 {
+            let i0 = (colour + k) % 2;
+            let base = k * s2;
+            for j in 0..n1 {
+                let row = base + j * s1;
+                for i in (i0..n0).step_by(2) {
+                    let c = row + i;
+                    let mut s = b[c];
+                    if i > 0 {
+                        s += cl0[c] * x[c - 1];
+                    }
+                    if i + 1 < n0 {
+                        s += ch0[c] * x[c + 1];
+                    }
+                    if k > 0 {
+                        s += cl2[c] * x[c - s2];
+                    }
+                    if k + 1 < n2 {
+                        s += ch2[c] * x[c + s2];
+                    }
+                    let lower = if j > 0 { -cl1[c] } else { 0.0 };
+                    let prev = if j > 0 { t[c - s1] } else { 0.0 };
+                    t[c] = (s - lower * prev) * inv[c];
+                }
+            }
+            for j in (0..n1).rev() {
+                let row = base + j * s1;
+                for i in (i0..n0).step_by(2) {
+                    let c = row + i;
+                    let next = if j + 1 < n1 { x[c + s1] } else { 0.0 };
+                    x[c] = t[c] - cp[c] * next;
+                }
+            }
+        }
+    }
+
+    /// Solve every line of colour `colour`.
+    fn sweep(&mut self, line: usize, colour: usize) {
+        if line == 1 {
+            self.sweep_y(colour)
+        } else {
+            self.sweep_general(line, colour)
+        }
+    }
+
+    /// Solve every line of colour `colour` ((sum of the two other
+    /// coordinates) mod 2) with the current neighbour values.
+    #[allow(clippy::needless_range_loop)] // j indexes the line and the scratch together
+    fn sweep_general(&mut self, line: usize, colour: usize) {
+        let (a, b) = crate::grid::others(line);
+        let (sa, sb, sl) = (self.stride[a], self.stride[b], self.stride[line]);
+        let (na, nb, nl) = (self.n[a], self.n[b], self.n[line]);
+        let x = &mut self.x;
+        let d = &mut self.d;
+        for q in 0..nb {
+            for p in 0..na {
+                if (p + q) % 2 != colour {
+                    continue;
+                }
+                let c0 = p * sa + q * sb;
+                for j in 0..nl {
+                    let c = c0 + j * sl;
+                    let mut s = self.b[c];
+                    if p > 0 {
+                        s += self.clo[a][c] * x[c - sa];
+                    }
+                    if p + 1 < na {
+                        s += self.chi[a][c] * x[c + sa];
+                    }
+                    if q > 0 {
+                        s += self.clo[b][c] * x[c - sb];
+                    }
+                    if q + 1 < nb {
+                        s += self.chi[b][c] * x[c + sb];
+                    }
+                    d[j] = s;
+                }
+                // Thomas: forward with the stored factors, then back.
+                let mut prev = 0.0;
+                for j in 0..nl {
+                    let c = c0 + j * sl;
+                    let lower = if j > 0 { -self.clo[line][c] } else { 0.0 };
+                    prev = (d[j] - lower * prev) * self.inv[c];
+                    d[j] = prev;
+                }
+                let mut next = 0.0;
+                for j in (0..nl).rev() {
+                    let c = c0 + j * sl;
+                    next = d[j] - self.cp[c] * next;
+                    x[c] = next;
+                }
+            }
+        }
+    }
+
+    /// `r = b - A x`.
+    fn residual(&mut self) {
+        let [n0, n1, n2] = self.n;
+        let [_, s1, s2] = self.stride;
+        let (x, b, r) = (&self.x, &self.b, &mut self.r);
+        let [cl0, cl1, cl2] = &self.clo;
+        let [ch0, ch1, ch2] = &self.chi;
+        for k in 0..n2 {
+            for j in 0..n1 {
+                let row = j * s1 + k * s2;
+                for i in 0..n0 {
+                    let c = row + i;
+                    let xc = x[c];
+                    let mut ax = (cl0[c] + ch0[c] + cl1[c] + ch1[c] + cl2[c] + ch2[c]) * xc;
+                    if i > 0 {
+                        ax -= cl0[c] * x[c - 1];
+                    }
+                    if i + 1 < n0 {
+                        ax -= ch0[c] * x[c + 1];
+                    }
+                    if j > 0 {
+                        ax -= cl1[c] * x[c - s1];
+                    }
+                    if j + 1 < n1 {
+                        ax -= ch1[c] * x[c + s1];
+                    }
+                    if k > 0 {
+                        ax -= cl2[c] * x[c - s2];
+                    }
+                    if k + 1 < n2 {
+                        ax -= ch2[c] * x[c + s2];
+                    }
+                    r[c] = b[c] - ax;
+                }
+            }
+        }
+    }
+
+    /// Visit every cell with its coordinates and the index of its coarse
+    /// cell on the level of `cn` cells (coarsened along `coarsen`).
+    #[inline]
+    fn for_each_with_coarse(&self, coarsen: [bool; 3], cn: [usize; 3], mut f: impl FnMut(usize, [usize; 3], usize)) {
+        let [n0, n1, n2] = self.n;
+        let m = |d: usize, i: usize| if coarsen[d] { i / 2 } else { i };
+        for k in 0..n2 {
+            for j in 0..n1 {
+                let row = n0 * (j + n1 * k);
+                let crow = cn[0] * (m(1, j) + cn[1] * m(2, k));
+                for i in 0..n0 {
+                    f(row + i, [i, j, k], crow + m(0, i));
+                }
+            }
+        }
+    }
+}
+
+/// The multigrid preconditioner; see the module docs.
+#[derive(Debug, Clone)]
+pub struct Multigrid {
+    line: usize,
+    coarsen: [bool; 3],
+    levels: Vec<Level>,
+    /// Symmetric sweeps on the coarsest level.
+    coarse_sweeps: usize,
+}
+
+impl Multigrid {
+    /// Levels for `grid`; lines along the direction of the smallest cell size.
+    pub fn new(grid: &Grid) -> Multigrid {
+        let mut line = 0;
+        for d in 1..3 {
+            if grid.h[d] < grid.h[line] || (grid.h[d] == grid.h[line] && grid.n[d] < grid.n[line]) {
+                line = d;
+            }
+        }
+        let coarsen = [line != 0, line != 1, line != 2];
+        let mut levels = vec![Level::new(grid.n)];
+        loop {
+            let n = levels.last().unwrap().n;
+            if (0..3).all(|d| !coarsen[d] || n[d] == 1) {
+                break;
+            }
+            let nc = std::array::from_fn(|d| if coarsen[d] { n[d].div_ceil(2) } else { n[d] });
+            levels.push(Level::new(nc));
+        }
+        Multigrid {
+            line,
+            coarsen,
+            levels,
+            coarse_sweeps: 2,
+        }
+    }
+
+    /// Number of levels (for reports).
+    pub fn depth(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Copy the operator's coefficients and build the coarse levels.
+    pub fn update(&mut self, grid: &Grid, op: &FaceLaplacian) {
+        {
+            let l0 = &mut self.levels[0];
+            let n = grid.n;
+            for k in 0..n[2] {
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        let c = i + n[0] * (j + n[1] * k);
+                        let f = grid.idx(i as isize, j as isize, k as isize);
+                        let ijk = [i, j, k];
+                        for d in 0..3 {
+                            let s = grid.stride(d);
+                            l0.clo[d][c] = if ijk[d] > 0 { op.coef[d][f] } else { 0.0 };
+                            l0.chi[d][c] = if ijk[d] + 1 < n[d] { op.coef[d][f + s] } else { 0.0 };
+                        }
+                    }
+                }
+            }
+            // Dirichlet boundary faces.
+            for s in Side::ALL {
+                let d = s.dir();
+                let (a, b) = crate::grid::others(d);
+                for q in 0..n[b] {
+                    for r in 0..n[a] {
+                        let v = op.bface[s.index()][r + n[a] * q];
+                        if v == 0.0 {
+                            continue;
+                        }
+                        let mut ijk = [0usize; 3];
+                        ijk[a] = r;
+                        ijk[b] = q;
+                        ijk[d] = if s.is_hi() { n[d] - 1 } else { 0 };
+                        let c = ijk[0] + n[0] * (ijk[1] + n[1] * ijk[2]);
+                        if s.is_hi() {
+                            l0.chi[d][c] += v;
+                        } else {
+                            l0.clo[d][c] += v;
+                        }
+                    }
+                }
+            }
+        }
+        for l in 1..self.levels.len() {
+            let (fine, coarse) = self.levels.split_at_mut(l);
+            let (f, c) = (&fine[l - 1], &mut coarse[0]);
+            for d in 0..3 {
+                c.clo[d].iter_mut().for_each(|v| *v = 0.0);
+                c.chi[d].iter_mut().for_each(|v| *v = 0.0);
+            }
+            let coarsen = self.coarsen;
+            let (cclo, cchi) = (&mut c.clo, &mut c.chi);
+            f.for_each_with_coarse(coarsen, c.n, |cf, ijk, cc| {
+                for d in 0..3 {
+                    let (w, lo_on, hi_on) = if self.coarsen[d] {
+                        (0.5, ijk[d] % 2 == 0, ijk[d] % 2 == 1 || ijk[d] + 1 == f.n[d])
+                    } else {
+                        (1.0, true, true)
+                    };
+                    if lo_on {
+                        cclo[d][cc] += w * f.clo[d][cf];
+                    }
+                    if hi_on {
+                        cchi[d][cc] += w * f.chi[d][cf];
+                    }
+                }
+            });
+        }
+        let line = self.line;
+        for l in &mut self.levels {
+            l.factor(line);
+        }
+    }
+
+    fn vcycle(&mut self, l: usize) {
+        let line = self.line;
+        let last = self.levels.len() - 1;
+        self.levels[l].x.iter_mut().for_each(|v| *v = 0.0);
+        if l == last {
+            let lv = &mut self.levels[l];
+            for _ in 0..self.coarse_sweeps {
+                lv.sweep(line, 0);
+                lv.sweep(line, 1);
+                lv.sweep(line, 1);
+                lv.sweep(line, 0);
+            }
+            return;
+        }
+        {
+            let lv = &mut self.levels[l];
+            lv.sweep(line, 0);
+            lv.sweep(line, 1);
+            lv.residual();
+        }
+        {
+            let (fine, coarse) = self.levels.split_at_mut(l + 1);
+            let (f, c) = (&fine[l], &mut coarse[0]);
+            let mut b = std::mem::take(&mut c.b);
+            b.iter_mut().for_each(|v| *v = 0.0);
+            f.for_each_with_coarse(self.coarsen, c.n, |cf, _, cc| b[cc] += f.r[cf]);
+            c.b = b;
+        }
+        self.vcycle(l + 1);
+        {
+            let (fine, coarse) = self.levels.split_at_mut(l + 1);
+            let (f, c) = (&mut fine[l], &coarse[0]);
+            let mut x = std::mem::take(&mut f.x);
+            f.for_each_with_coarse(self.coarsen, c.n, |cf, _, cc| x[cf] += c.x[cc]);
+            f.x = x;
+        }
+        let lv = &mut self.levels[l];
+        lv.sweep(line, 1);
+        lv.sweep(line, 0);
+    }
+}
+
+impl Preconditioner for Multigrid {
+    fn apply(&mut self, grid: &Grid, r: &[f64], z: &mut [f64]) {
+        let n = grid.n;
+        {
+            let b = &mut self.levels[0].b;
+            for k in 0..n[2] {
+                for j in 0..n[1] {
+                    let row = grid.idx(0, j as isize, k as isize);
+                    let c0 = n[0] * (j + n[1] * k);
+                    b[c0..c0 + n[0]].copy_from_slice(&r[row..row + n[0]]);
+                }
+            }
+        }
+        self.vcycle(0);
+        let x = &self.levels[0].x;
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                let row = grid.idx(0, j as isize, k as isize);
+                let c0 = n[0] * (j + n[1] * k);
+                z[row..row + n[0]].copy_from_slice(&x[c0..c0 + n[0]]);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linsolve::{pcg, KrylovWork, Operator, PlaneTransform, SolverParams};
+
+    /// The riser pressure operator with a part-side outlet and a lateral
+    /// coefficient variation: MG-PCG converges in far fewer iterations than
+    /// the plane transform, to the same solution.
+    #[test]
+    fn riser_operator_with_side_outlet() {
+        let g = Grid::new([28, 5, 160], [0.07, 0.006, 0.4], [0.0; 3]);
+        let mut op = FaceLaplacian::new(&g, [false; 3]);
+        for d in 0..3 {
+            let s = g.stride(d);
+            let mut bx = g.cell_box();
+            bx.lo[d] = 1;
+            g.for_each_in(&bx, |i, _, k, f| {
+                let e = 0.7 + 0.3 * ((i as f64 * 0.4).sin() * (k as f64 * 0.1).cos()).abs();
+                let _ = s;
+                op.coef[d][f] = e * e / (g.h[d] * g.h[d]);
+            });
+        }
+        for k in 140..160 {
+            for j in 0..5 {
+                op.bface[0][j + 5 * k] = 2.0 / (g.h[0] * g.h[0]);
+            }
+        }
+        op.finish(&g);
+        assert!(!op.singular());
+        let mut b = g.field();
+        g.for_each_cell(|i, j, k, c| b[c] = ((i * 31 + j * 17 + k * 7) % 13) as f64 - 6.0);
+        let params = SolverParams {
+            rel_tol: 1e-10,
+            abs_tol: 1e-300,
+            max_iter: 2000,
+        };
+        let mut w = KrylovWork::new(&g);
+        let mut mg = Multigrid::new(&g);
+        assert_eq!(mg.line, 1);
+        mg.update(&g, &op);
+        let mut x1 = g.field();
+        let i1 = pcg(&g, &op, &mut mg, &mut b.clone(), &mut x1, &params, &mut w).unwrap();
+        let mut pt = PlaneTransform::new(&g, [false; 3]);
+        pt.update(&g, &op);
+        let mut x2 = g.field();
+        let i2 = pcg(&g, &op, &mut pt, &mut b.clone(), &mut x2, &params, &mut w).unwrap();
+        let mut diff: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        g.for_each_cell(|_, _, _, c| {
+            diff = diff.max((x1[c] - x2[c]).abs());
+            scale = scale.max(x2[c].abs());
+        });
+        assert!(diff <= 1e-7 * scale, "solutions differ: {diff} of {scale}");
+        eprintln!("multigrid {} iterations, plane transform {}", i1.iterations, i2.iterations);
+        assert!(i1.iterations < i2.iterations, "multigrid {i1:?} plane transform {i2:?}");
+        assert!(i1.iterations <= 25, "{i1:?}");
+    }
+
+    /// All-Neumann (singular) operator: PCG with MG converges.
+    #[test]
+    fn singular_operator() {
+        let g = Grid::new([12, 4, 30], [0.03, 0.004, 0.075], [0.0; 3]);
+        let mut op = FaceLaplacian::new(&g, [false; 3]);
+        for d in 0..3 {
+            let mut bx = g.cell_box();
+            bx.lo[d] = 1;
+            g.for_each_in(&bx, |_, _, _, f| op.coef[d][f] = 1.0 / (g.h[d] * g.h[d]));
+        }
+        op.finish(&g);
+        assert!(op.singular());
+        let mut b = g.field();
+        g.for_each_cell(|i, j, k, c| b[c] = ((i * 7 + j * 3 + k) % 5) as f64);
+        let mut mg = Multigrid::new(&g);
+        mg.update(&g, &op);
+        let mut x = g.field();
+        let mut w = KrylovWork::new(&g);
+        let params = SolverParams {
+            rel_tol: 1e-10,
+            ..Default::default()
+        };
+        let info = pcg(&g, &op, &mut mg, &mut b, &mut x, &params, &mut w).unwrap();
+        eprintln!("singular: multigrid {} iterations", info.iterations);
+        assert!(info.iterations <= 30, "{info:?}");
+    }
+}
