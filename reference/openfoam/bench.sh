@@ -88,7 +88,9 @@ if [ $cfd_ok -eq 1 ]; then
     for n in "${CORES[@]}"; do
         out="$TMP/cfddem_t$n"
         mkdir -p "$out"
-        if ( cd "$ROOT" && "$BIN" run reference/openfoam/bench/empty_riser.toml --threads "$n" --out "$out" \
+        # The same number of steps as OpenFOAM: the duration set to NSTEPS dt.
+        sed "s/^duration = .*/duration = $(python3 -c "print($NSTEPS*$DT)")/" "$TOML" > "$TMP/empty_riser.toml"
+        if ( cd "$ROOT" && "$BIN" run "$TMP/empty_riser.toml" --threads "$n" --out "$out" \
                 > "$TMP/cfddem_t$n.log" 2>&1 ); then
             v=$(python3 - "$out/summary.json" <<'PY'
 import json, sys
@@ -115,7 +117,8 @@ PY
 )
             if [ -n "$v" ]; then
                 CF_S[$n]=$v
-                echo "cfddem threads=$n seconds_per_gas_step=$v"
+                its=$(python3 -c "import json; s=json.load(open('$out/summary.json')); print(s.get('pressure_iterations_per_step'), s.get('momentum_iterations_per_step'))")
+                echo "cfddem threads=$n seconds_per_gas_step=$v pressure_iters_per_step/momentum_iters_per_step=${its// //}"
             else
                 echo "cfddem threads=$n: no seconds_per_gas_step in $out/summary.json, skipped"
             fi

@@ -143,6 +143,7 @@ fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
         }
     };
     let final_particles = case.output.final_particles;
+    let vtk_interval = case.output.vtk_interval;
     let mut sim = match Simulation::new(case) {
         Ok(s) => s,
         Err(e) => {
@@ -163,9 +164,26 @@ fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
             d.contact_time_pw
         );
     }
+    let mut snapshots = cfddem::output::vtk::Snapshots::new(out.join("vtk"));
+    let mut vtk_error: Option<String> = None;
+    let mut snap = |s: &Simulation, snapshots: &mut cfddem::output::vtk::Snapshots| {
+        if vtk_error.is_none() {
+            if let Err(e) = snapshots.write(s) {
+                vtk_error = Some(format!("cannot write ParaView snapshot in {}: {e}", out.join("vtk").display()));
+            }
+        }
+    };
+    snap(&sim, &mut snapshots);
+    let mut next_vtk = vtk_interval;
     let t0 = std::time::Instant::now();
     let mut last_print = 0.0;
     let (mut summary, result) = sim.run(|s, frac| {
+        if vtk_interval > 0.0 && s.time >= next_vtk * (1.0 - 1e-12) && frac < 1.0 {
+            snap(s, &mut snapshots);
+            while next_vtk <= s.time * (1.0 + 1e-12) {
+                next_vtk += vtk_interval;
+            }
+        }
         if quiet {
             return;
         }
@@ -184,7 +202,13 @@ fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
     if let Err(e) = &result {
         summary.error = Some(e.to_string());
     }
+    // The final state (also after an error: what stood before it is kept).
+    snap(&sim, &mut snapshots);
     let mut ok = true;
+    if let Some(e) = &vtk_error {
+        eprintln!("{e}");
+        ok = false;
+    }
     let mut write = |name: &str, r: std::io::Result<()>| {
         if let Err(e) = r {
             eprintln!("cannot write {}: {e}", out.join(name).display());

@@ -101,6 +101,12 @@ pub struct OutputSection {
     /// Write the final particles as CSV (`particles_final.csv`).
     #[serde(default)]
     pub final_particles: bool,
+    /// Interval of the ParaView snapshots in `OUT/vtk/` (gas `.vti`,
+    /// particles `.vtp`, one `.pvd` collection each), s. Snapshots are taken
+    /// at the first series sample at or after each multiple. Zero or absent:
+    /// only the initial and final state.
+    #[serde(default)]
+    pub vtk_interval: f64,
 }
 
 /// A whole case file.
@@ -155,6 +161,12 @@ impl Case {
         if self.output.series_interval < 0.0 || !self.output.series_interval.is_finite() {
             return Err(CaseError::new(
                 "output.series_interval",
+                "must be zero or a positive number of seconds",
+            ));
+        }
+        if self.output.vtk_interval < 0.0 || !self.output.vtk_interval.is_finite() {
+            return Err(CaseError::new(
+                "output.vtk_interval",
                 "must be zero or a positive number of seconds",
             ));
         }
