@@ -1,6 +1,8 @@
 //! Output files: every file is written atomically (a temporary file in the
 //! same folder, then a rename), so a killed run never leaves a torn file.
 
+pub mod plot;
+pub mod report;
 pub mod vtk;
 
 use std::io::Write;

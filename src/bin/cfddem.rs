@@ -55,6 +55,22 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// Make the release validation report: run the verification tree and
+    /// write OUT/report.html (tables, open shortfalls, plots) and OUT/records.json.
+    Validate {
+        /// Include the long cases (the release report).
+        #[arg(long)]
+        full: bool,
+        /// Report folder.
+        #[arg(long, default_value = "out/validation")]
+        out: PathBuf,
+        /// The verification folder.
+        #[arg(long, default_value = "verification")]
+        root: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// List the built-in cases.
     Cases,
 }
@@ -124,6 +140,32 @@ fn main() -> ExitCode {
         } => {
             set_threads(threads);
             verify_cmd(&root, filter.as_deref(), full, json.as_deref(), &out)
+        }
+        Command::Validate { full, out, root, threads } => {
+            set_threads(threads);
+            let t0 = std::time::Instant::now();
+            let cases_out = out.join("cases");
+            let (cases, records, code) = match run_verification(&root, None, full, &cases_out) {
+                Ok(x) => x,
+                Err(code) => return code,
+            };
+            let prov = cfddem::output::report::Provenance::detect(
+                if full { "full" } else { "fast" },
+                rayon::current_num_threads(),
+                t0.elapsed().as_secs_f64(),
+            );
+            let written = cfddem::output::write_json(&out.join("records.json"), &records)
+                .and_then(|_| cfddem::output::report::write_report(&out, &prov, &cases, &records, |c| verify::case_out_dir(&cases_out, c)));
+            match written {
+                Ok(p) => {
+                    println!("validation report: {}", p.display());
+                    code
+                }
+                Err(e) => {
+                    eprintln!("cannot write the report in {}: {e}", out.display());
+                    ExitCode::from(1)
+                }
+            }
         }
         Command::Cases => {
             for (n, d, _) in BUILTIN {
@@ -248,17 +290,24 @@ fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
     }
 }
 
-fn verify_cmd(root: &Path, filter: Option<&str>, full: bool, json: Option<&Path>, out: &Path) -> ExitCode {
+/// Run the selected cases, printing the table; the cases, their records and
+/// the exit code (1 if any check failed that is not a known open shortfall).
+fn run_verification(
+    root: &Path,
+    filter: Option<&str>,
+    full: bool,
+    out: &Path,
+) -> Result<(Vec<verify::CaseEntry>, Vec<verify::Record>, ExitCode), ExitCode> {
     let cases = match verify::discover(root, filter, full) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("{e}");
-            return ExitCode::from(2);
+            return Err(ExitCode::from(2));
         }
     };
     if cases.is_empty() {
         eprintln!("no verification case matches {filter:?} under {}", root.display());
-        return ExitCode::from(2);
+        return Err(ExitCode::from(2));
     }
     let mut all = Vec::new();
     println!(
@@ -295,15 +344,20 @@ fn verify_cmd(root: &Path, filter: Option<&str>, full: bool, json: Option<&Path>
     let open = all.iter().filter(|r| !r.pass && r.open.is_some()).count();
     let passed = all.iter().filter(|r| r.pass).count();
     println!("verify: {passed} passed, {failed} failed, {open} open");
+    let code = if failed > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS };
+    Ok((cases, all, code))
+}
+
+fn verify_cmd(root: &Path, filter: Option<&str>, full: bool, json: Option<&Path>, out: &Path) -> ExitCode {
+    let (_, all, code) = match run_verification(root, filter, full, out) {
+        Ok(x) => x,
+        Err(code) => return code,
+    };
     if let Some(j) = json {
         if let Err(e) = cfddem::output::write_json(j, &all) {
             eprintln!("cannot write {}: {e}", j.display());
             return ExitCode::from(1);
         }
     }
-    if failed > 0 {
-        ExitCode::from(1)
-    } else {
-        ExitCode::SUCCESS
-    }
+    code
 }

@@ -353,6 +353,7 @@ fn oblique(ctx: &CheckContext) -> Result<CheckOutput, String> {
         "theta_deg,vt_before,vn_before,vt_after,vn_after,omega_after,vt_ref,vn_ref,omega_ref,vt_sliding,omega_sliding,gross_sliding\n",
     );
     let (mut err_vt, mut err_w, mut err_vn, mut err_slide): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
+    let mut curves: [Vec<(f64, f64)>; 4] = Default::default();
     for theta_deg in (5..=85).step_by(5) {
         let th = (theta_deg as f64).to_radians();
         let (vt0, vn0) = (speed * th.sin(), speed * th.cos());
@@ -371,10 +372,29 @@ fn oblique(ctx: &CheckContext) -> Result<CheckOutput, String> {
             "{theta_deg},{vt0},{},{vt1},{vn1},{w1},{vt_ref},{vn_ref},{w_ref},{vt_sl},{w_sl},{sliding}",
             -vn0
         );
+        let th = theta_deg as f64;
+        curves[0].push((th, vt1 / vt0));
+        curves[1].push((th, vt_ref / vt0));
+        curves[2].push((th, w1 * r / vt0));
+        curves[3].push((th, w_ref * r / vt0));
     }
     let path = ctx.out.join("oblique.csv");
     crate::output::write_atomic(&path, csv.as_bytes()).map_err(|e| e.to_string())?;
     out.artifacts.push(path);
+    use crate::output::plot::{Plot, Series, Style};
+    let [a, b, c, d] = curves;
+    let plot = Plot::new(
+        "Oblique wall impact: rebound against impact angle (1 m/s, dt = t_c/200)",
+        "impact angle from the normal [deg]",
+        "rebound / incoming tangential speed",
+    )
+    .with(Series::new("v_t' / v_t (cfddem)", a, Style::Markers))
+    .with(Series::new("v_t' / v_t (exact)", b, Style::Dashed))
+    .with(Series::new("R w' / v_t (cfddem)", c, Style::Markers))
+    .with(Series::new("R w' / v_t (exact)", d, Style::Dashed));
+    let svg = ctx.out.join("oblique_rebound.svg");
+    plot.write(&svg).map_err(|e| e.to_string())?;
+    out.artifacts.push(svg);
     let src = "converged solution of the same model (symplectic Euler, t_c/20000)";
     out.measured.push(Measured::against("max_error_vt_over_v0", err_vt, 0.0, src));
     out.measured.push(Measured::against("max_error_vn_over_v0", err_vn, 0.0, src));

@@ -303,8 +303,16 @@ fn species_mms_error(n: usize, scheme: Scheme) -> Result<f64, String> {
 }
 
 fn species_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    use crate::output::plot::{Plot, Series, Style};
     let grids: &[usize] = if ctx.full { &[20, 40, 80] } else { &[8, 16, 32] };
     let mut measured = Vec::new();
+    let mut plot = Plot::new(
+        "Species MMS: L1 error against cell size",
+        "cell size h [m] (domain 2 pi m)",
+        "L1 error of w",
+    )
+    .log_log();
+    let hs: Vec<f64> = grids.iter().map(|&n| 2.0 * PI / n as f64).collect();
     for (scheme, name) in [
         (Scheme::Upwind, "upwind"),
         (Scheme::Barton, "barton"),
@@ -313,10 +321,25 @@ fn species_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
         let errs: Vec<f64> = grids.iter().map(|&n| species_mms_error(n, scheme)).collect::<Result<_, _>>()?;
         measured.push(Measured::value(format!("{name}_order"), order(errs[1], errs[2])));
         measured.push(Measured::value(format!("{name}_l1_error_finest"), errs[2]));
+        plot = plot.with(Series::new(
+            name,
+            hs.iter().copied().zip(errs.iter().copied()).collect(),
+            Style::LineMarkers,
+        ));
+        if name == "barton" {
+            // Guide lines through the coarsest Barton error.
+            for (p, label) in [(1, "slope 1"), (2, "slope 2")] {
+                let pts = hs.iter().map(|&h| (h, errs[0] * (h / hs[0]).powi(p))).collect();
+                plot = plot.with(Series::new(label, pts, Style::Dashed));
+            }
+        }
     }
+    std::fs::create_dir_all(ctx.out).map_err(e2s)?;
+    let svg = ctx.out.join("species_mms_error.svg");
+    plot.write(&svg).map_err(e2s)?;
     Ok(CheckOutput {
         measured,
-        artifacts: vec![],
+        artifacts: vec![svg],
     })
 }
 
@@ -778,8 +801,27 @@ fn openfoam_empty_riser(ctx: &CheckContext) -> Result<CheckOutput, String> {
     std::fs::create_dir_all(ctx.out).map_err(e2s)?;
     let path = ctx.out.join("openfoam_empty_riser_profiles.csv");
     crate::output::write_atomic(&path, csv_out.as_bytes()).map_err(e2s)?;
+    let mut plot = crate::output::plot::Plot::new("Empty riser at t = 0.1 s: u_z across the width at mid-depth", "x [m]", "u_z [m/s]");
+    for z in [0.5, 1.0] {
+        for (col, who, style) in [
+            (2, "OpenFOAM", crate::output::plot::Style::Dashed),
+            (3, "cfddem", crate::output::plot::Style::Markers),
+        ] {
+            let pts = csv_out
+                .lines()
+                .skip(1)
+                .filter_map(|l| {
+                    let v: Vec<f64> = l.split(',').filter_map(|x| x.parse().ok()).collect();
+                    (v.len() == 4 && v[0] == z).then(|| (v[1], v[col]))
+                })
+                .collect();
+            plot = plot.with(crate::output::plot::Series::new(format!("{who}, z = {z} m"), pts, style));
+        }
+    }
+    let svg = ctx.out.join("openfoam_empty_riser_profiles.svg");
+    plot.write(&svg).map_err(e2s)?;
     Ok(CheckOutput {
         measured,
-        artifacts: vec![path],
+        artifacts: vec![path, svg],
     })
 }

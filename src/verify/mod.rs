@@ -226,10 +226,15 @@ pub fn discover(root: &Path, filter: Option<&str>, full: bool) -> Result<Vec<Cas
     Ok(cases)
 }
 
+/// The folder under `out` where a case writes its artifacts.
+pub fn case_out_dir(out: &Path, case: &CaseEntry) -> PathBuf {
+    out.join(case.name.replace('/', "__"))
+}
+
 /// Run one case and join its measurements with the expectations.
 pub fn run_case(case: &CaseEntry, out: &Path, full: bool) -> Vec<Record> {
     let t0 = std::time::Instant::now();
-    let case_out = out.join(case.name.replace('/', "__"));
+    let case_out = case_out_dir(out, case);
     let _ = std::fs::create_dir_all(&case_out);
     let ctx = CheckContext {
         dir: &case.dir,
