@@ -16,6 +16,10 @@
 //! | convection schemes (upwind, Barton, van Leer) | [`gas::convection`] |
 //! | staggered grid, patches, ghost cells | [`grid`] |
 //! | pressure and implicit solves | [`linsolve`] |
+//! | drag laws (MODEL.md 3) | [`closures::drag`] |
+//! | Sherwood correlations (MODEL.md 4) | [`closures::mass_transfer`] |
+//! | coupling kernel (MODEL.md 5) | [`coupling::kernel`] |
+//! | interphase momentum and species exchange (P1, S_p, S_e) | [`coupling`] |
 //!
 //! ## Units
 //! SI throughout: metres, kilograms, seconds, newtons, pascals. A quantity's
@@ -24,7 +28,9 @@
 //! ## Module map
 //! - [`case`]: case files (TOML) -> validated, typed parameters. The only module
 //!   that knows key names and strings.
-//! - [`closures`]: pure correlations (contact laws, later drag and mass transfer).
+//! - [`closures`]: pure correlations (contact laws, drag, mass transfer).
+//! - [`coupling`]: the only module that sees both particles and gas: kernel
+//!   weights, voidage, interpolation, deposition, exchange budgets.
 //! - [`dem`]: particles (struct of arrays), neighbour search, contacts, walls,
 //!   integration, insertion.
 //! - [`simulation`]: a simulation composed of optional parts, its ordered step
@@ -37,6 +43,7 @@
 
 pub mod case;
 pub mod closures;
+pub mod coupling;
 pub mod dem;
 pub mod gas;
 /// The `[gas]` case section, in `src/case/gas.rs`. Temporary home until

@@ -2,9 +2,14 @@
 //! loop with time series, stage timers and a summary.
 //!
 //! Only the parts a case names are built: a collision test has no grid, a
-//! diffusion test no particles, and neither pays for the other.
+//! diffusion test no particles, and neither pays for the other. A case with
+//! particles, gas and `[coupling]` steps by gas steps: the coupling stage
+//! ([`crate::coupling`]) maps the particles, runs the gas step, hands the
+//! fluid forces to the particles and runs the DEM sub-steps, each with a
+//! timer (`coupling_map`, `gas`, `coupling_forces`, then the DEM stages).
 
 use crate::case::{Case, CaseError};
+use crate::coupling::{Coupling, CouplingError, CouplingParams};
 use crate::dem::{Dem, DemDerived, DemError};
 use crate::gas::{Gas, GasError};
 use crate::timers::StageTimers;
@@ -17,6 +22,8 @@ pub struct Simulation {
     pub dem: Option<Dem>,
     /// The gas, if the case has any.
     pub gas: Option<Gas>,
+    /// The particle–gas coupling, when the case has both parts.
+    pub coupling: Option<Coupling>,
     /// Gas steps done.
     pub gas_steps: u64,
     /// Pressure iterations summed over the gas steps.
@@ -46,6 +53,7 @@ pub struct SeriesRow {
 pub enum RunError {
     Dem(DemError),
     Gas(GasError),
+    Coupling(CouplingError),
 }
 
 impl std::fmt::Display for RunError {
@@ -53,6 +61,7 @@ impl std::fmt::Display for RunError {
         match self {
             RunError::Dem(e) => write!(f, "{e}"),
             RunError::Gas(e) => write!(f, "{e}"),
+            RunError::Coupling(e) => write!(f, "{e}"),
         }
     }
 }
@@ -95,18 +104,29 @@ pub struct Summary {
 impl Simulation {
     /// Build the parts the case names.
     pub fn new(case: Case) -> Result<Simulation, CaseError> {
-        let dem = match &case.particles {
+        let mut dem = match &case.particles {
             Some(p) => Some(Dem::from_case(p, &case.base_dir, case.simulation.seed)?),
             None => None,
         };
-        let gas = match &case.gas {
+        let mut gas = match &case.gas {
             Some(g) => Some(Gas::from_section(g)?),
             None => None,
+        };
+        let coupling = match (&case.coupling, &case.gas, &mut dem, &mut gas) {
+            (Some(c), Some(gs), Some(d), Some(g)) => Some(Coupling::new(
+                CouplingParams::from_section(c, gs),
+                c.active_fraction,
+                case.simulation.seed,
+                g,
+                d,
+            )?),
+            _ => None,
         };
         Ok(Simulation {
             case,
             dem,
             gas,
+            coupling,
             gas_steps: 0,
             pressure_iterations: 0,
             time: 0.0,
@@ -125,6 +145,11 @@ impl Simulation {
 
     /// The time step of the outer loop, s.
     pub fn dt(&self) -> f64 {
+        if self.coupling.is_some() {
+            if let Some(g) = &self.case.gas {
+                return g.dt;
+            }
+        }
         match (&self.dem, &self.case.gas) {
             (Some(d), _) => d.dt,
             (None, Some(g)) => g.dt,
@@ -134,6 +159,13 @@ impl Simulation {
 
     /// One step of every part.
     pub fn step(&mut self) -> Result<(), RunError> {
+        if let (Some(c), Some(gas), Some(dem)) = (&mut self.coupling, &mut self.gas, &mut self.dem) {
+            let info = c.step(gas, dem, &mut self.timers)?;
+            self.gas_steps += 1;
+            self.pressure_iterations += info.pressure.iterations as u64;
+            self.time = info.time;
+            return Ok(());
+        }
         if let Some(dem) = &mut self.dem {
             dem.step().map_err(RunError::Dem)?;
             self.time = dem.time;

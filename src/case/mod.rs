@@ -13,9 +13,11 @@ use serde::Deserialize;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+pub mod coupling;
 pub mod dem;
 pub mod gas;
 
+pub use coupling::CouplingSection;
 pub use dem::*;
 pub use gas::GasSection;
 
@@ -112,6 +114,8 @@ pub struct Case {
     pub particles: Option<ParticlesSection>,
     /// The gas part; absent for a scene without gas.
     pub gas: Option<GasSection>,
+    /// The particle–gas coupling; required when both parts are present.
+    pub coupling: Option<CouplingSection>,
     #[serde(default)]
     pub output: OutputSection,
     /// The folder the case file is in: relative paths in the case resolve here.
@@ -164,17 +168,26 @@ impl Case {
                 "the case has no part to run: add a [particles] or a [gas] section",
             ));
         }
-        if self.particles.is_some() && self.gas.is_some() {
-            return Err(CaseError::new(
-                "(case)",
-                "a case with both [particles] and [gas] needs the coupling stage, which is not built yet (issue 4): run them as separate scenes",
-            ));
+        match (&self.particles, &self.gas, &self.coupling) {
+            (Some(_), Some(_), None) => {
+                return Err(CaseError::new(
+                    "coupling",
+                    "a case with both [particles] and [gas] needs a [coupling] section (drag, sub_steps, ...)",
+                ))
+            }
+            (p, g, Some(_)) if p.is_none() || g.is_none() => {
+                return Err(CaseError::new("coupling", "a [coupling] section needs both [particles] and [gas]"))
+            }
+            _ => {}
         }
         if let Some(p) = &self.particles {
             p.validate("particles", &self.base_dir)?;
         }
         if let Some(g) = &self.gas {
             g.validate("gas")?;
+        }
+        if let (Some(c), Some(p), Some(g)) = (&self.coupling, &self.particles, &self.gas) {
+            c.validate("coupling", p, g)?;
         }
         Ok(())
     }

@@ -1,0 +1,382 @@
+//! Particle–grid weights: the regularised Dirac delta of Deen, van Sint
+//! Annaland & Kuipers (2004) integrated exactly over control volumes, and the
+//! particle-centroid method (MODEL.md section 5).
+//!
+//! ## The kernel
+//! A tensor product of the 1D clipped polynomial of half-width `a` (m):
+//! ```text
+//! delta(x) = 15/(16 a) [ (x/a)^4 - 2 (x/a)^2 + 1 ]   for |x| <= a, else 0     (1/m)
+//! P(s)     = (3/16) s^5 - (5/8) s^3 + (15/16) s,    P(+-1) = +-1/2
+//! w        = P(s_hi) - P(s_lo),   s = clamp((x_bound - x_p) / a, -1, 1)
+//! ```
+//! A control volume gets the exact integral of the kernel over its extent, so
+//! the weights of a particle sum to one by construction (the integrals
+//! telescope: neighbouring volumes share the very same floating-point bound).
+//!
+//! ## Control volumes
+//! - Cell quantities (voidage, pressure gradient, species): the cells.
+//! - Velocity component `d`: its own staggered control volumes, the cells
+//!   shifted by `h_d / 2` along `d` (unchanged across). Only interior faces
+//!   carry gas unknowns (faces `1..n_d-1` on a non-periodic axis), so the two
+//!   half volumes at the ends of the axis are merged into their neighbours:
+//!   face 1 owns `[x0, x0 + 1.5 h]`, face `n-1` owns `[x1 - 1.5 h, x1]`.
+//!   Deposition onto a face and interpolation from it use the same weights,
+//!   which is what makes the exchange exactly conservative. An axis with a
+//!   single cell has no velocity unknown along it: the weights are empty.
+//!
+//! ## Walls and open boundaries (choice, documented)
+//! The part of the kernel that lies beyond a non-periodic side is mirrored
+//! back inside (the image of `[x_p - a, x0]` is `[x0, 2 x0 - x_p + a]`). The
+//! same treatment at walls, inflow and outflow patches: nothing is lost, so
+//! deposited volume, momentum and species sink sum to the particle totals
+//! also next to walls and in the outlet region. On periodic axes the kernel
+//! wraps. Either needs `a <= L` (mirror) or `2 a <= L` (wrap), checked by
+//! [`check_width`]; the support must also fit [`MAX_W`] volumes (`a <= 3 h`).
+//!
+//! ## Centroid method
+//! Weight one on the (staggered) volume that holds the particle centre.
+
+/// Largest number of control volumes along one axis that a particle touches.
+pub const MAX_W: usize = 8;
+
+/// The 1D weights of one particle along one axis: `len` volumes with axis
+/// indices `idx` (wrapped into `0..n` on periodic axes) and weights `w`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weights1 {
+    pub len: usize,
+    pub idx: [u32; MAX_W],
+    pub w: [f64; MAX_W],
+}
+
+impl Default for Weights1 {
+    fn default() -> Self {
+        Self {
+            len: 0,
+            idx: [0; MAX_W],
+            w: [0.0; MAX_W],
+        }
+    }
+}
+
+impl Weights1 {
+    /// Sum of the weights (1 up to round-off, 0 for an axis without unknowns).
+    pub fn sum(&self) -> f64 {
+        self.w[..self.len].iter().sum()
+    }
+    #[inline]
+    fn push(&mut self, i: isize, w: f64) {
+        self.idx[self.len] = i as u32;
+        self.w[self.len] = w;
+        self.len += 1;
+    }
+}
+
+/// One axis of the grid: low corner `x0` (m), spacing `h` (m), `n` cells.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Axis {
+    pub x0: f64,
+    pub h: f64,
+    pub n: usize,
+    pub periodic: bool,
+}
+
+impl Axis {
+    /// Domain length, m.
+    pub fn length(&self) -> f64 {
+        self.h * self.n as f64
+    }
+    /// Coordinate of cell boundary `i` (`x0 + i h`), m; the one expression
+    /// every weight uses, so that shared bounds are bit-identical.
+    #[inline]
+    fn bound(&self, i: f64) -> f64 {
+        self.x0 + i * self.h
+    }
+    /// The position brought into the domain: wrapped on a periodic axis,
+    /// clamped otherwise (a particle centre outside the domain deposits at
+    /// the boundary).
+    #[inline]
+    pub fn inside(&self, x: f64) -> f64 {
+        let l = self.length();
+        if self.periodic {
+            let r = (x - self.x0).rem_euclid(l);
+            self.x0 + r
+        } else {
+            x.clamp(self.x0, self.x0 + l)
+        }
+    }
+}
+
+/// How particles are mapped to the grid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Method {
+    /// The exact-integral polynomial kernel; half-width in particle diameters.
+    Kernel { half_width_diameters: f64 },
+    /// Weight one on the volume holding the centre.
+    Centroid,
+}
+
+/// `P(s)`, the integral of the unit kernel from 0 to `s` (clamped to [-1, 1]).
+#[inline]
+pub fn p_int(s: f64) -> f64 {
+    let s = s.clamp(-1.0, 1.0);
+    let s2 = s * s;
+    s * (15.0 / 16.0 + s2 * (-5.0 / 8.0 + s2 * 3.0 / 16.0))
+}
+
+/// The kernel value `delta(x)` of half-width `a`, 1/m.
+#[inline]
+pub fn delta(x: f64, a: f64) -> f64 {
+    let s = x / a;
+    if s.abs() > 1.0 {
+        0.0
+    } else {
+        15.0 / (16.0 * a) * (s * s * s * s - 2.0 * s * s + 1.0)
+    }
+}
+
+/// Integral of the kernel centred at `xp` (half-width `a`) over `[lo, hi]`.
+#[inline]
+fn integral(xp: f64, a: f64, lo: f64, hi: f64) -> f64 {
+    p_int((hi - xp) / a) - p_int((lo - xp) / a)
+}
+
+/// Integral over `[lo, hi]` plus its images: mirrored at both ends of a
+/// non-periodic axis, shifted by one length on a periodic one.
+#[inline]
+fn with_images(ax: &Axis, xp: f64, a: f64, lo: f64, hi: f64) -> f64 {
+    let l = ax.length();
+    let x1 = ax.x0 + l;
+    if ax.periodic {
+        integral(xp, a, lo - l, hi - l) + integral(xp, a, lo, hi) + integral(xp, a, lo + l, hi + l)
+    } else {
+        let x0 = ax.x0;
+        integral(xp, a, lo, hi) + integral(xp, a, 2.0 * x0 - hi, 2.0 * x0 - lo) + integral(xp, a, 2.0 * x1 - hi, 2.0 * x1 - lo)
+    }
+}
+
+/// Check that a kernel of half-width `a` (m) fits the axis: `Err` says why.
+pub fn check_width(ax: &Axis, a: f64) -> Result<(), String> {
+    let l = ax.length();
+    if ax.periodic && 2.0 * a > l {
+        return Err(format!(
+            "the kernel (width 2a = {:e} m) is wider than the periodic domain ({l:e} m)",
+            2.0 * a
+        ));
+    }
+    if !ax.periodic && a > l {
+        return Err(format!(
+            "the kernel half-width {a:e} m exceeds the domain length {l:e} m (its mirror image would leave the domain)"
+        ));
+    }
+    let count = (2.0 * a / ax.h).floor() as usize + 2;
+    if count > MAX_W {
+        return Err(format!(
+            "the kernel spans up to {count} cells of {:e} m; at most {MAX_W} are supported (half-width <= 3 cells)",
+            ax.h
+        ));
+    }
+    Ok(())
+}
+
+/// Weights of a particle at `x` (m) over the cells of an axis. `a` is the
+/// kernel half-width (m); `None` is the centroid method.
+pub fn cell_weights(ax: &Axis, x: f64, a: Option<f64>) -> Weights1 {
+    let mut out = Weights1::default();
+    let n = ax.n as isize;
+    let xp = ax.inside(x);
+    let Some(a) = a else {
+        let i = (((xp - ax.x0) / ax.h).floor() as isize).clamp(0, n - 1);
+        out.push(i, 1.0);
+        return out;
+    };
+    let mut lo = ((xp - a - ax.x0) / ax.h).floor() as isize;
+    let mut hi = ((xp + a - ax.x0) / ax.h).floor() as isize;
+    if !ax.periodic {
+        lo = lo.max(0);
+        hi = hi.min(n - 1);
+    }
+    for i in lo..=hi {
+        let w = with_images(ax, xp, a, ax.bound(i as f64), ax.bound((i + 1) as f64));
+        out.push(if ax.periodic { i.rem_euclid(n) } else { i }, w);
+    }
+    out
+}
+
+/// Weights of a particle at `x` (m) over the staggered control volumes of
+/// the velocity component along this axis (face indices; see the module
+/// docs for the merged end volumes). Empty on a non-periodic single-cell axis.
+pub fn face_weights(ax: &Axis, x: f64, a: Option<f64>) -> Weights1 {
+    let mut out = Weights1::default();
+    let n = ax.n as isize;
+    if !ax.periodic && n < 2 {
+        return out;
+    }
+    let xp = ax.inside(x);
+    // Face i owns [x0 + (i - 1/2) h, x0 + (i + 1/2) h]; on a non-periodic
+    // axis face 1 starts at x0 and face n-1 ends at x1.
+    let (first, last) = if ax.periodic { (isize::MIN, isize::MAX) } else { (1, n - 1) };
+    let cv = |i: isize| -> (f64, f64) {
+        let lo = if i == first { ax.x0 } else { ax.bound(i as f64 - 0.5) };
+        let hi = if i == last { ax.bound(n as f64) } else { ax.bound(i as f64 + 0.5) };
+        (lo, hi)
+    };
+    let Some(a) = a else {
+        let i = ((xp - ax.x0) / ax.h + 0.5).floor() as isize;
+        let i = if ax.periodic { i.rem_euclid(n) } else { i.clamp(first, last) };
+        out.push(i, 1.0);
+        return out;
+    };
+    let mut lo = ((xp - a - ax.x0) / ax.h + 0.5).floor() as isize;
+    let mut hi = ((xp + a - ax.x0) / ax.h + 0.5).floor() as isize;
+    if !ax.periodic {
+        // Both ends clamped: a support inside the merged end volume still
+        // lands on face 1 (or n-1).
+        lo = lo.clamp(first, last);
+        hi = hi.clamp(first, last);
+    }
+    for i in lo..=hi {
+        let (b0, b1) = cv(i);
+        let w = with_images(ax, xp, a, b0, b1);
+        out.push(if ax.periodic { i.rem_euclid(n) } else { i }, w);
+    }
+    out
+}
+
+/// The weights of one particle: per axis over cells, and per axis over that
+/// axis's velocity control volumes. Velocity component `d` uses `face[d]`
+/// along `d` and `cell[e]` along the other axes.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ParticleWeights {
+    pub cell: [Weights1; 3],
+    pub face: [Weights1; 3],
+}
+
+impl ParticleWeights {
+    /// Weights of a particle at `x` (m) on the grid of `axes`.
+    pub fn new(axes: &[Axis; 3], x: [f64; 3], a: Option<f64>) -> Self {
+        Self {
+            cell: std::array::from_fn(|d| cell_weights(&axes[d], x[d], a)),
+            face: std::array::from_fn(|d| face_weights(&axes[d], x[d], a)),
+        }
+    }
+
+    /// The three axis weights of velocity component `d` (or of cells with `None`).
+    #[inline]
+    pub fn axes(&self, comp: Option<usize>) -> [&Weights1; 3] {
+        std::array::from_fn(|e| if comp == Some(e) { &self.face[e] } else { &self.cell[e] })
+    }
+}
+
+/// Visit the tensor-product weights `(i, j, k, w)` of one field kind.
+#[inline]
+pub fn for_each_weight(ws: [&Weights1; 3], mut f: impl FnMut(isize, isize, isize, f64)) {
+    let [wx, wy, wz] = ws;
+    for c in 0..wz.len {
+        for b in 0..wy.len {
+            let wyz = wy.w[b] * wz.w[c];
+            for a in 0..wx.len {
+                f(wx.idx[a] as isize, wy.idx[b] as isize, wz.idx[c] as isize, wx.w[a] * wyz);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ax(n: usize, h: f64, periodic: bool) -> Axis {
+        Axis { x0: 0.1, h, n, periodic }
+    }
+
+    #[test]
+    fn p_is_the_integral_of_delta() {
+        // P(1) - P(-1) = 1 and P' = a delta (numerical derivative).
+        assert!((p_int(1.0) - p_int(-1.0) - 1.0).abs() < 1e-15);
+        for &s in &[-0.9, -0.3, 0.0, 0.5, 0.99] {
+            let h = 1e-6;
+            let dp = (p_int(s + h) - p_int(s - h)) / (2.0 * h);
+            assert!((dp - delta(s, 1.0)).abs() < 1e-8, "{s}");
+        }
+    }
+
+    /// Sum to one in the bulk, next to each wall (mirror), on periodic axes
+    /// (wrap), for cells and staggered volumes, kernel and centroid.
+    #[test]
+    fn weights_sum_to_one_everywhere() {
+        let h = 2.5e-3;
+        for &periodic in &[false, true] {
+            let a = ax(12, h, periodic);
+            for &half in &[0.4 * h, h, 1.5 * h, 3.0 * h] {
+                for k in 0..=400 {
+                    let x = a.x0 + a.length() * k as f64 / 400.0;
+                    for m in [Some(half), None] {
+                        let c = cell_weights(&a, x, m);
+                        let f = face_weights(&a, x, m);
+                        assert!((c.sum() - 1.0).abs() < 4e-16, "cells x {x} a {m:?}: {}", c.sum() - 1.0);
+                        assert!((f.sum() - 1.0).abs() < 4e-16, "faces x {x} a {m:?}: {}", f.sum() - 1.0);
+                        assert!(c.w[..c.len].iter().chain(&f.w[..f.len]).all(|&w| w >= -1e-17));
+                        if !periodic {
+                            assert!(f.idx[..f.len].iter().all(|&i| (1..12).contains(&i)));
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Away from walls the weight of a cell is the kernel's integral over it;
+    /// the first moment is the particle position (the kernel is symmetric).
+    #[test]
+    fn bulk_weights_are_exact_integrals_and_centred() {
+        let a = ax(20, 1e-3, false);
+        let x = a.x0 + 10.37e-3;
+        let half = 1.6e-3;
+        let c = cell_weights(&a, x, Some(half));
+        let mut mean = 0.0;
+        for q in 0..c.len {
+            let i = c.idx[q] as f64;
+            // Simpson on 2000 panels of the kernel over the cell.
+            let (lo, hi) = (a.x0 + i * a.h, a.x0 + (i + 1.0) * a.h);
+            let m = 2000;
+            let dx = (hi - lo) / m as f64;
+            let mut s = 0.0;
+            for t in 0..=m {
+                let wgt = if t == 0 || t == m {
+                    1.0
+                } else if t % 2 == 1 {
+                    4.0
+                } else {
+                    2.0
+                };
+                s += wgt * delta(lo + t as f64 * dx - x, half);
+            }
+            s *= dx / 3.0;
+            assert!((s - c.w[q]).abs() < 1e-9, "cell {i}: {s} vs {}", c.w[q]);
+            mean += c.w[q] * (lo + 0.5 * a.h);
+        }
+        // Cell-centre moment: exact for a symmetric kernel only up to the
+        // kernel's spread inside cells; within a tenth of a cell here.
+        assert!((mean - x).abs() < 0.1 * a.h);
+    }
+
+    #[test]
+    fn too_wide_kernels_are_refused() {
+        assert!(check_width(&ax(4, 1e-3, false), 3e-3).is_ok());
+        assert!(check_width(&ax(4, 1e-3, false), 4.5e-3).is_err());
+        assert!(check_width(&ax(4, 1e-3, true), 2.5e-3).is_err());
+        assert!(check_width(&ax(100, 1e-3, false), 3.6e-3).is_err());
+    }
+
+    #[test]
+    fn tensor_product_sums_to_one_in_a_corner() {
+        let axes = [ax(5, 1e-3, false), ax(3, 1.2e-3, false), ax(7, 1e-3, true)];
+        let x = [0.1 + 0.4e-3, 0.1 + 3.4e-3, 0.1 + 6.95e-3];
+        let pw = ParticleWeights::new(&axes, x, Some(1.2e-3));
+        for comp in [None, Some(0), Some(1), Some(2)] {
+            let mut s = 0.0;
+            for_each_weight(pw.axes(comp), |_, _, _, w| s += w);
+            assert!((s - 1.0).abs() < 1e-15, "{comp:?}: {s}");
+        }
+    }
+}

@@ -1,0 +1,624 @@
+//! The coupling stage: the only module that sees both gas and particles
+//! (MODEL.md sections 2–5 and 7).
+//!
+//! ## One coupled gas step (the order, a documented choice)
+//! 1. **map** (particles at `x^n`, gas at `u^n`): kernel weights of every
+//!    particle ([`kernel`]); the voidage `eps^{n+1}` of the gas step from
+//!    `x^n` (floored at `voidage_floor`, with a warning); per particle the
+//!    interpolated `eps_p`, `u(r_p)`, `Re_p` and the drag coefficient
+//!    `K_p = 3 pi mu d eps_p F(eps_p, Re_p)` (kg/s, from the case's drag law);
+//!    deposited on the staggered velocity volumes as the gas's semi-implicit
+//!    drag `drag_coef = sum_p K_p W / V` and explicit force
+//!    `force = sum_p K_p v_p W / V`; per particle and species `Sh`, `k_mt`,
+//!    `k_eff = k_r k_mt / (a_v k_mt + k_r)` and the implicit sink
+//!    `sink_coef = sum_p rho A_p k_eff W / V` (MODEL.md section 4).
+//! 2. **gas**: momentum with drag `-K u^{n+1} + K v_p^n`, pressure, species.
+//! 3. **forces**: `u^{n+1}` and the pressure gradient interpolated back with
+//!    the *same* weights: drag `K_p (u^{n+1}(r_p) - v_p^n)` and pressure force
+//!    `-V_p grad p^{n+1}(r_p)`, held fixed as the DEM's external force over the
+//!    sub-steps; the species each particle consumed, `rho A_p k_eff w(r_p)`
+//!    with `w^{n+1}`, and its surface value `w_p = a_v k_mt w / (a_v k_mt + k_r)`.
+//! 4. **DEM**: `sub_steps` DEM steps (contacts, walls, gravity, fluid force).
+//!
+//! ## Conservation by construction
+//! Deposition and interpolation use the same weights `W`, so
+//! `sum_faces V (K_f u_f - f_f) = sum_p K_p (u(r_p) - v_p)`: the momentum the
+//! gas loses to drag is the momentum the particles gain, to round-off; the
+//! same for the species sink. The particle pressure force interpolates the
+//! cell-centred gradient `(g_lo + g_hi) / 2` of the gas's own face gradients
+//! (zero on boundary faces, which carry no unknown), so that
+//! `sum_p V_p grad p(r_p) + sum_faces V eps_f grad p = sum_faces V grad p`, a
+//! boundary term, when `eps_f` is the mean of the two cells (the gas's rule).
+//! [`ExchangeReport`] holds the two sides of each balance.
+//!
+//! The particle side is explicit in the particle velocity over a gas step, so
+//! a mobile particle's drag response time `m_p / K_p` must exceed the gas
+//! step: the stage stops with an error otherwise.
+
+pub mod kernel;
+
+use crate::case::coupling::MethodSpec;
+use crate::case::{CaseError, CouplingSection, GasSection};
+use crate::closures::contact::Vec3;
+use crate::closures::drag::{self, DragInput, DragLaw, DragModel};
+use crate::closures::mass_transfer::{self, MassTransferInput, MassTransferLaw, MassTransferModel};
+use crate::dem::Dem;
+use crate::gas::Gas;
+use crate::grid::Grid;
+use kernel::{for_each_weight, Axis, Method, ParticleWeights};
+use rayon::prelude::*;
+use std::f64::consts::PI;
+
+/// Typed coupling parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CouplingParams {
+    pub drag: DragModel,
+    pub mass_transfer: MassTransferModel,
+    pub method: Method,
+    /// DEM steps per gas step.
+    pub sub_steps: usize,
+    /// Smallest voidage passed to the gas.
+    pub voidage_floor: f64,
+    /// Rate constant per gas species for active particles, 1/s.
+    pub k_r: Vec<f64>,
+    /// Fill [`ExchangeReport`] every step.
+    pub budgets: bool,
+}
+
+impl CouplingParams {
+    pub fn from_section(c: &CouplingSection, gas: &GasSection) -> Self {
+        Self {
+            drag: c.drag,
+            mass_transfer: c.mass_transfer,
+            method: match c.method {
+                MethodSpec::Kernel => Method::Kernel {
+                    half_width_diameters: c.kernel_half_width,
+                },
+                MethodSpec::Centroid => Method::Centroid,
+            },
+            sub_steps: c.sub_steps,
+            voidage_floor: c.voidage_floor,
+            k_r: c.k_r(gas),
+            budgets: c.budgets,
+        }
+    }
+}
+
+/// Per-particle diagnostics of the last gas step, in particle storage order
+/// at the time of the mapping (`id` names them).
+#[derive(Debug, Clone, Default)]
+pub struct Diagnostics {
+    pub id: Vec<u64>,
+    /// Interpolated voidage.
+    pub eps: Vec<f64>,
+    /// `eps rho |u - v| d / mu`.
+    pub re: Vec<f64>,
+    /// Drag `F`.
+    pub f: Vec<f64>,
+    /// Per species: Sherwood number.
+    pub sh: Vec<Vec<f64>>,
+    /// Per species: mass-transfer coefficient, m/s.
+    pub k_mt: Vec<Vec<f64>>,
+    /// Per species: surface mass fraction.
+    pub w_p: Vec<Vec<f64>>,
+    /// Per species: mass consumed over the gas step, kg.
+    pub consumed: Vec<Vec<f64>>,
+}
+
+/// The two sides of each exchange over the last gas step (with
+/// [`CouplingParams::budgets`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ExchangeReport {
+    /// Drag impulse received by the particles, `dt sum_p K_p (u(r_p) - v_p)`, N s.
+    pub drag_particles: [f64; 3],
+    /// Drag impulse the gas lost, `dt sum_faces V (K_f u_f - f_f)`, N s.
+    pub drag_gas: [f64; 3],
+    /// `dt sum_p (-V_p grad p(r_p))`, N s.
+    pub pressure_particles: [f64; 3],
+    /// `dt sum_faces V (-eps_f grad p)`, N s.
+    pub pressure_gas: [f64; 3],
+    /// `dt sum_faces V (-grad p)`, N s: what the two pressure terms must sum to.
+    pub pressure_boundary: [f64; 3],
+    /// Per species, consumed by the particles (their sum), kg.
+    pub species_particles: Vec<f64>,
+    /// Per species, consumed in the gas (its sink), kg.
+    pub species_gas: Vec<f64>,
+    /// `sum_cells V (1 - eps)` before the floor, m^3.
+    pub deposited_volume: f64,
+    /// `sum_p V_p`, m^3.
+    pub particle_volume: f64,
+    /// Cells where the voidage floor acted this step.
+    pub floored_cells: usize,
+}
+
+/// Why a coupled step failed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CouplingError {
+    pub time: f64,
+    pub message: String,
+}
+
+impl std::fmt::Display for CouplingError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "coupling at t = {:.6e} s: {}", self.time, self.message)
+    }
+}
+
+impl std::error::Error for CouplingError {}
+
+/// The coupling state: parameters, weights and per-particle exchange terms.
+pub struct Coupling {
+    pub params: CouplingParams,
+    axes: [Axis; 3],
+    weights: Vec<ParticleWeights>,
+    /// Drag coefficient `K_p`, kg/s.
+    pub k_drag: Vec<f64>,
+    /// The particle velocity the deposition used, m/s.
+    v_dep: Vec<Vec3>,
+    /// Drag force of the last step on each particle, N.
+    pub f_drag: Vec<Vec3>,
+    /// Pressure-gradient force of the last step on each particle, N.
+    pub f_pressure: Vec<Vec3>,
+    /// Per species: the implicit sink coefficient `rho A_p k_eff`, kg/s.
+    alpha: Vec<Vec<f64>>,
+    pub diag: Diagnostics,
+    pub last: ExchangeReport,
+    /// Voidage-floor warnings (the first 20).
+    pub warnings: Vec<String>,
+    /// Gas steps in which the floor acted.
+    pub floor_steps: u64,
+}
+
+/// Wrap or clamp nothing: the axes of a grid.
+fn axes_of(g: &Grid, periodic: [bool; 3]) -> [Axis; 3] {
+    std::array::from_fn(|d| Axis {
+        x0: g.origin[d],
+        h: g.h[d],
+        n: g.n[d],
+        periodic: periodic[d],
+    })
+}
+
+impl Coupling {
+    /// Build the coupling of `dem` and `gas`, check the kernel against the
+    /// grid, draw the active labels, and map the initial voidage into both
+    /// `gas.eps` and `gas.eps_next`.
+    pub fn new(params: CouplingParams, active_fraction: f64, seed: u64, gas: &mut Gas, dem: &mut Dem) -> Result<Coupling, CaseError> {
+        let axes = axes_of(&gas.grid, gas.bc.periodic);
+        if let Method::Kernel { half_width_diameters } = params.method {
+            let dmax = 2.0 * dem.particles.max_radius();
+            let a = half_width_diameters * dmax;
+            for (d, ax) in axes.iter().enumerate() {
+                kernel::check_width(ax, a).map_err(|m| {
+                    CaseError::new(
+                        "coupling.kernel_half_width",
+                        format!(
+                            "direction {}: {m} (half-width {half_width_diameters} x d = {dmax:e} m)",
+                            ["x", "y", "z"][d]
+                        ),
+                    )
+                })?;
+            }
+        }
+        let ns = gas.species.len();
+        if params.k_r.len() != ns {
+            return Err(CaseError::new("coupling.reactions", "one k_r per gas species is needed"));
+        }
+        // Active labels, drawn once from the case's seed (id order).
+        if active_fraction < 1.0 {
+            let mut rng = crate::rng::Rng::new(seed ^ 0x5eed_ac71);
+            let p = &mut dem.particles;
+            let mut order: Vec<usize> = (0..p.len()).collect();
+            order.sort_unstable_by_key(|&i| p.id[i]);
+            for i in order {
+                p.active[i] = rng.uniform() < active_fraction;
+            }
+        }
+        let mut c = Coupling {
+            params,
+            axes,
+            weights: Vec::new(),
+            k_drag: Vec::new(),
+            v_dep: Vec::new(),
+            f_drag: Vec::new(),
+            f_pressure: Vec::new(),
+            alpha: vec![Vec::new(); ns],
+            diag: Diagnostics {
+                sh: vec![Vec::new(); ns],
+                k_mt: vec![Vec::new(); ns],
+                w_p: vec![Vec::new(); ns],
+                consumed: vec![Vec::new(); ns],
+                ..Default::default()
+            },
+            last: ExchangeReport::default(),
+            warnings: Vec::new(),
+            floor_steps: 0,
+        };
+        c.resize(dem.particles.len());
+        c.compute_weights(dem);
+        c.voidage(gas, dem);
+        gas.eps.copy_from_slice(&gas.eps_next);
+        Ok(c)
+    }
+
+    fn resize(&mut self, n: usize) {
+        if self.weights.len() == n {
+            return;
+        }
+        self.weights.resize(n, ParticleWeights::default());
+        self.k_drag.resize(n, 0.0);
+        self.v_dep.resize(n, Vec3::zeros());
+        self.f_drag.resize(n, Vec3::zeros());
+        self.f_pressure.resize(n, Vec3::zeros());
+        for v in self.alpha.iter_mut() {
+            v.resize(n, 0.0);
+        }
+        let dg = &mut self.diag;
+        dg.id.resize(n, 0);
+        dg.eps.resize(n, 1.0);
+        dg.re.resize(n, 0.0);
+        dg.f.resize(n, 0.0);
+        for v in dg
+            .sh
+            .iter_mut()
+            .chain(dg.k_mt.iter_mut())
+            .chain(dg.w_p.iter_mut())
+            .chain(dg.consumed.iter_mut())
+        {
+            v.resize(n, 0.0);
+        }
+    }
+
+    /// The kernel half-width of a particle of radius `r` (m), `None` for the centroid method.
+    #[inline]
+    fn half_width(method: Method, r: f64) -> Option<f64> {
+        match method {
+            Method::Kernel { half_width_diameters } => Some(half_width_diameters * 2.0 * r),
+            Method::Centroid => None,
+        }
+    }
+
+    fn compute_weights(&mut self, dem: &Dem) {
+        let p = &dem.particles;
+        let (axes, method) = (self.axes, self.params.method);
+        self.weights.par_iter_mut().enumerate().for_each(|(i, w)| {
+            let x = p.x[i];
+            *w = ParticleWeights::new(&axes, [x[0], x[1], x[2]], Self::half_width(method, p.radius[i]));
+        });
+    }
+
+    /// Voidage of the particles' current positions into `gas.eps_next`
+    /// (sequential scatter in storage order: deterministic), with the floor.
+    fn voidage(&mut self, gas: &mut Gas, dem: &Dem) {
+        let g = gas.grid.clone();
+        let inv_v = 1.0 / g.cell_volume();
+        let phi = &mut gas.eps_next;
+        phi.iter_mut().for_each(|v| *v = 0.0);
+        let p = &dem.particles;
+        let mut vol = 0.0;
+        for (i, w) in self.weights.iter().enumerate() {
+            let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
+            vol += vp;
+            for_each_weight(w.axes(None), |a, b, c, wt| phi[g.idx(a, b, c)] += vp * wt * inv_v);
+        }
+        let floor = self.params.voidage_floor;
+        let mut deposited = 0.0;
+        let mut floored = 0usize;
+        let mut first: Option<([isize; 3], f64)> = None;
+        g.for_each_cell(|i, j, k, c| {
+            deposited += phi[c];
+            let e = 1.0 - phi[c];
+            if e < floor {
+                floored += 1;
+                if first.is_none() {
+                    first = Some(([i, j, k], e));
+                }
+                phi[c] = floor;
+            } else {
+                phi[c] = e;
+            }
+        });
+        self.last.deposited_volume = deposited * g.cell_volume();
+        self.last.particle_volume = vol;
+        self.last.floored_cells = floored;
+        if let Some((cell, e)) = first {
+            self.floor_steps += 1;
+            if self.warnings.len() < 20 {
+                let m = format!(
+                    "warning: voidage floor {floor} applied in {floored} cell(s) at t = {:.6e} s (gas step {}); first at cell {cell:?}, where the particles leave eps = {e:.4}; volume is not conserved there",
+                    gas.time, gas.steps
+                );
+                eprintln!("{m}");
+                self.warnings.push(m);
+            }
+        }
+    }
+
+    /// Stage 1: weights, voidage, drag coefficients and species sinks onto
+    /// the gas (see the module docs).
+    pub fn map(&mut self, gas: &mut Gas, dem: &Dem) -> Result<(), CouplingError> {
+        self.resize(dem.particles.len());
+        self.compute_weights(dem);
+        self.voidage(gas, dem);
+        match self.params.drag {
+            DragModel::Beetstra2007 => self.drag_coefficients(drag::Beetstra2007, gas, dem),
+            DragModel::WenYu1966 => self.drag_coefficients(drag::WenYu1966, gas, dem),
+            DragModel::Gidaspow1994 => self.drag_coefficients(drag::Gidaspow1994, gas, dem),
+            DragModel::DiFelice1994 => self.drag_coefficients(drag::DiFelice1994, gas, dem),
+            DragModel::KochHill2001 => self.drag_coefficients(drag::KochHill2001, gas, dem),
+            DragModel::SchillerNaumann1935 => self.drag_coefficients(drag::SchillerNaumann1935, gas, dem),
+        }
+        self.check_response_time(gas, dem)?;
+        self.deposit_drag(gas, dem);
+        match self.params.mass_transfer {
+            MassTransferModel::Gunn1978 => self.species_sinks(mass_transfer::Gunn1978, gas, dem),
+            MassTransferModel::Froessling1938 => self.species_sinks(mass_transfer::Froessling1938, gas, dem),
+            MassTransferModel::RanzMarshall1952 => self.species_sinks(mass_transfer::RanzMarshall1952, gas, dem),
+        }
+        Ok(())
+    }
+
+    /// Interpolate a face field (component `d`) at a particle.
+    #[inline]
+    fn interp(g: &Grid, w: &ParticleWeights, comp: Option<usize>, field: &[f64]) -> f64 {
+        let mut s = 0.0;
+        for_each_weight(w.axes(comp), |a, b, c, wt| s += wt * field[g.idx(a, b, c)]);
+        s
+    }
+
+    fn drag_coefficients<L: DragLaw>(&mut self, law: L, gas: &Gas, dem: &Dem) {
+        let g = &gas.grid;
+        let (rho, mu) = (gas.params.rho, gas.params.mu);
+        let p = &dem.particles;
+        let (eps_f, u) = (&gas.eps_next, &gas.u);
+        let ws = &self.weights;
+        let dg = &mut self.diag;
+        self.k_drag
+            .par_iter_mut()
+            .zip(self.v_dep.par_iter_mut())
+            .zip(dg.eps.par_iter_mut().zip(dg.re.par_iter_mut()))
+            .zip(dg.f.par_iter_mut().zip(dg.id.par_iter_mut()))
+            .enumerate()
+            .for_each(|(i, (((k, vd), (ep, re)), (fo, id)))| {
+                let w = &ws[i];
+                let eps = Self::interp(g, w, None, eps_f);
+                let ug = Vec3::new(
+                    Self::interp(g, w, Some(0), &u[0]),
+                    Self::interp(g, w, Some(1), &u[1]),
+                    Self::interp(g, w, Some(2), &u[2]),
+                );
+                let v = p.v[i];
+                let d = 2.0 * p.radius[i];
+                let r = eps * rho * (ug - v).norm() * d / mu;
+                let f = law.f(DragInput { eps, re: r });
+                *k = 3.0 * PI * mu * d * eps * f;
+                *vd = v;
+                *ep = eps;
+                *re = r;
+                *fo = f;
+                *id = p.id[i];
+            });
+    }
+
+    fn check_response_time(&self, gas: &Gas, dem: &Dem) -> Result<(), CouplingError> {
+        let p = &dem.particles;
+        let dt = gas.params.dt;
+        let worst = (0..p.len())
+            .filter(|&i| p.inv_mass[i] > 0.0)
+            .map(|i| (self.k_drag[i] * p.inv_mass[i] * dt, i))
+            .fold((0.0, usize::MAX), |a, b| if b.0 > a.0 { b } else { a });
+        if worst.0 > 1.0 {
+            let i = worst.1;
+            return Err(CouplingError {
+                time: gas.time,
+                message: format!(
+                    "particle {} has a drag response time m_p/K_p = {:e} s, shorter than the gas step {dt:e} s; the explicit particle-side drag would be unstable: reduce gas.dt (and particles.dt)",
+                    p.id[i],
+                    1.0 / (self.k_drag[i] * p.inv_mass[i])
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    fn deposit_drag(&mut self, gas: &mut Gas, dem: &Dem) {
+        let g = gas.grid.clone();
+        let inv_v = 1.0 / g.cell_volume();
+        for d in 0..3 {
+            gas.drag_coef[d].iter_mut().for_each(|v| *v = 0.0);
+            gas.force[d].iter_mut().for_each(|v| *v = 0.0);
+        }
+        let _ = dem;
+        for (i, w) in self.weights.iter().enumerate() {
+            let k = self.k_drag[i] * inv_v;
+            let v = self.v_dep[i];
+            for d in 0..3 {
+                let (kc, fc) = (&mut gas.drag_coef[d], &mut gas.force[d]);
+                let kv = k * v[d];
+                for_each_weight(w.axes(Some(d)), |a, b, c, wt| {
+                    let f = g.idx(a, b, c);
+                    kc[f] += k * wt;
+                    fc[f] += kv * wt;
+                });
+            }
+        }
+    }
+
+    fn species_sinks<M: MassTransferLaw>(&mut self, law: M, gas: &mut Gas, dem: &Dem) {
+        let g = gas.grid.clone();
+        let inv_v = 1.0 / g.cell_volume();
+        let (rho, mu) = (gas.params.rho, gas.params.mu);
+        let p = &dem.particles;
+        for s in 0..gas.species.len() {
+            let d_ab = gas.species[s].d_ab;
+            let k_r = self.params.k_r[s];
+            let sc = mu / (rho * d_ab);
+            let (eps, re) = (&self.diag.eps, &self.diag.re);
+            self.alpha[s]
+                .par_iter_mut()
+                .zip(self.diag.sh[s].par_iter_mut().zip(self.diag.k_mt[s].par_iter_mut()))
+                .enumerate()
+                .for_each(|(i, (al, (sh, kmt)))| {
+                    let d = 2.0 * p.radius[i];
+                    let v = law.sh(MassTransferInput {
+                        eps: eps[i],
+                        re: re[i],
+                        sc,
+                    });
+                    let k = v * d_ab / d;
+                    let kr = if p.active[i] { k_r } else { 0.0 };
+                    let av = 6.0 / d;
+                    let k_eff = if kr > 0.0 { kr * k / (av * k + kr) } else { 0.0 };
+                    *sh = v;
+                    *kmt = k;
+                    *al = rho * PI * d * d * k_eff;
+                });
+            let sp = &mut gas.species[s];
+            sp.sink_coef.iter_mut().for_each(|v| *v = 0.0);
+            sp.sink_rate.iter_mut().for_each(|v| *v = 0.0);
+            if k_r == 0.0 {
+                continue;
+            }
+            let sink = &mut sp.sink_coef;
+            for (i, w) in self.weights.iter().enumerate() {
+                let al = self.alpha[s][i] * inv_v;
+                if al == 0.0 {
+                    continue;
+                }
+                for_each_weight(w.axes(None), |a, b, c, wt| sink[g.idx(a, b, c)] += al * wt);
+            }
+        }
+    }
+
+    /// Stage 3: fluid forces on the particles from the new gas state (into
+    /// `dem.external_force`), species consumed per particle, and the budgets.
+    pub fn forces(&mut self, gas: &Gas, dem: &mut Dem) {
+        let g = &gas.grid;
+        let periodic = gas.bc.periodic;
+        let dt = gas.params.dt;
+        let n = dem.particles.len();
+        let p = &dem.particles;
+        let (u, pr) = (&gas.u, &gas.p);
+        let ws = &self.weights;
+        let (kd, vd) = (&self.k_drag, &self.v_dep);
+        // Face pressure gradient of the gas, zero on faces without an unknown.
+        let gp = |d: usize, c: usize, hi: bool| -> f64 {
+            let s = g.stride(d);
+            let ijk = g.ijk(c);
+            let i = ijk[d];
+            let f = if hi { c + s } else { c };
+            let fi = if hi { i + 1 } else { i };
+            if periodic[d] || (fi >= 1 && fi < g.n[d] as isize) {
+                (pr[f] - pr[f - s]) / g.h[d]
+            } else {
+                0.0
+            }
+        };
+        self.f_drag
+            .par_iter_mut()
+            .zip(self.f_pressure.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (fd, fp))| {
+                let w = &ws[i];
+                let ug = Vec3::new(
+                    Self::interp(g, w, Some(0), &u[0]),
+                    Self::interp(g, w, Some(1), &u[1]),
+                    Self::interp(g, w, Some(2), &u[2]),
+                );
+                *fd = kd[i] * (ug - vd[i]);
+                let mut grad = Vec3::zeros();
+                for_each_weight(w.axes(None), |a, b, c, wt| {
+                    let cell = g.idx(a, b, c);
+                    for d in 0..3 {
+                        grad[d] += wt * 0.5 * (gp(d, cell, false) + gp(d, cell, true));
+                    }
+                });
+                let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
+                *fp = -vp * grad;
+            });
+        if dem.external_force.len() != n {
+            dem.external_force.resize(n, Vec3::zeros());
+        }
+        for i in 0..n {
+            dem.external_force[i] = self.f_drag[i] + self.f_pressure[i];
+        }
+        // Species consumed per particle, with the gas's new mass fractions.
+        for s in 0..gas.species.len() {
+            let w_gas = &gas.species[s].w;
+            let k_r = self.params.k_r[s];
+            let (al, kmt) = (&self.alpha[s], &self.diag.k_mt[s]);
+            self.diag.w_p[s]
+                .par_iter_mut()
+                .zip(self.diag.consumed[s].par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (wp, cons))| {
+                    let wi = Self::interp(g, &ws[i], None, w_gas);
+                    let d = 2.0 * p.radius[i];
+                    let av = 6.0 / d;
+                    let kr = if p.active[i] { k_r } else { 0.0 };
+                    *wp = av * kmt[i] * wi / (av * kmt[i] + kr);
+                    *cons = al[i] * wi * dt;
+                });
+        }
+        if self.params.budgets {
+            self.budgets(gas);
+        }
+    }
+
+    /// Both sides of each exchange (sequential sums: deterministic).
+    fn budgets(&mut self, gas: &Gas) {
+        let g = &gas.grid;
+        let dt = gas.params.dt;
+        let vol = g.cell_volume();
+        let r = &mut self.last;
+        r.drag_particles = [0.0; 3];
+        r.pressure_particles = [0.0; 3];
+        for i in 0..self.f_drag.len() {
+            for d in 0..3 {
+                r.drag_particles[d] += dt * self.f_drag[i][d];
+                r.pressure_particles[d] += dt * self.f_pressure[i][d];
+            }
+        }
+        let en = &gas.eps; // after the step, eps holds eps^{n+1}
+        for d in 0..3 {
+            let s = g.stride(d);
+            let bx = crate::gas::unknown_box(g, gas.bc.periodic, d);
+            let (mut dg, mut pg, mut pb) = (0.0, 0.0, 0.0);
+            g.for_each_in(&bx, |_, _, _, f| {
+                dg += vol * dt * (gas.drag_coef[d][f] * gas.u[d][f] - gas.force[d][f]);
+                let grad = (gas.p[f] - gas.p[f - s]) / g.h[d];
+                let ef = 0.5 * (en[f - s] + en[f]);
+                pg -= vol * dt * ef * grad;
+                pb -= vol * dt * grad;
+            });
+            r.drag_gas[d] = dg;
+            r.pressure_gas[d] = pg;
+            r.pressure_boundary[d] = pb;
+        }
+        r.species_particles = self.diag.consumed.iter().map(|c| c.iter().sum()).collect();
+        r.species_gas = gas.species.iter().map(|s| s.last_fluxes.consumed).collect();
+    }
+
+    /// One coupled gas step: map, gas, forces, `sub_steps` DEM steps.
+    pub fn step(
+        &mut self,
+        gas: &mut Gas,
+        dem: &mut Dem,
+        timers: &mut crate::timers::StageTimers,
+    ) -> Result<crate::gas::GasStepInfo, crate::simulation::RunError> {
+        use crate::simulation::RunError;
+        let t0 = std::time::Instant::now();
+        self.map(gas, dem).map_err(RunError::Coupling)?;
+        timers.add("coupling_map", t0.elapsed());
+        let t1 = std::time::Instant::now();
+        let info = gas.step().map_err(RunError::Gas)?;
+        timers.add("gas", t1.elapsed());
+        let t2 = std::time::Instant::now();
+        self.forces(gas, dem);
+        timers.add("coupling_forces", t2.elapsed());
+        for _ in 0..self.params.sub_steps {
+            dem.step().map_err(RunError::Dem)?;
+        }
+        Ok(info)
+    }
+}
