@@ -140,18 +140,18 @@ fn integral(xp: f64, a: f64, lo: f64, hi: f64) -> f64 {
     p_int((hi - xp) / a) - p_int((lo - xp) / a)
 }
 
-/// Integral over `[lo, hi]` plus its images: mirrored at both ends of a
-/// non-periodic axis, shifted by one length on a periodic one.
+/// Integral over `[lo, hi]` plus its mirror images at both ends of a
+/// non-periodic axis. On a periodic axis the volumes are visited unwrapped
+/// (their indices wrapped afterwards), so every piece of the kernel is
+/// counted once, without images.
 #[inline]
 fn with_images(ax: &Axis, xp: f64, a: f64, lo: f64, hi: f64) -> f64 {
-    let l = ax.length();
-    let x1 = ax.x0 + l;
     if ax.periodic {
-        integral(xp, a, lo - l, hi - l) + integral(xp, a, lo, hi) + integral(xp, a, lo + l, hi + l)
-    } else {
-        let x0 = ax.x0;
-        integral(xp, a, lo, hi) + integral(xp, a, 2.0 * x0 - hi, 2.0 * x0 - lo) + integral(xp, a, 2.0 * x1 - hi, 2.0 * x1 - lo)
+        return integral(xp, a, lo, hi);
     }
+    let x0 = ax.x0;
+    let x1 = ax.x0 + ax.length();
+    integral(xp, a, lo, hi) + integral(xp, a, 2.0 * x0 - hi, 2.0 * x0 - lo) + integral(xp, a, 2.0 * x1 - hi, 2.0 * x1 - lo)
 }
 
 /// Check that a kernel of half-width `a` (m) fits the axis: `Err` says why.
@@ -305,9 +305,12 @@ mod tests {
     #[test]
     fn weights_sum_to_one_everywhere() {
         let h = 2.5e-3;
-        for &periodic in &[false, true] {
-            let a = ax(12, h, periodic);
+        for (n, periodic) in [(12, false), (12, true), (2, true), (3, true), (2, false), (3, false)] {
+            let a = ax(n, h, periodic);
             for &half in &[0.4 * h, h, 1.5 * h, 3.0 * h] {
+                if check_width(&a, half).is_err() {
+                    continue;
+                }
                 for k in 0..=400 {
                     let x = a.x0 + a.length() * k as f64 / 400.0;
                     for m in [Some(half), None] {
@@ -317,7 +320,7 @@ mod tests {
                         assert!((f.sum() - 1.0).abs() < 4e-16, "faces x {x} a {m:?}: {}", f.sum() - 1.0);
                         assert!(c.w[..c.len].iter().chain(&f.w[..f.len]).all(|&w| w >= -1e-17));
                         if !periodic {
-                            assert!(f.idx[..f.len].iter().all(|&i| (1..12).contains(&i)));
+                            assert!(f.idx[..f.len].iter().all(|&i| (1..n as u32).contains(&i)));
                         }
                     }
                 }

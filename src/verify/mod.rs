@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+pub mod coupling;
 pub mod dem;
 pub mod gas;
 pub mod registry;

@@ -10,6 +10,7 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
     let mut v: Vec<(&'static str, CheckFn)> = Vec::new();
     v.extend(crate::verify::dem::checks());
     v.extend(crate::verify::gas::checks());
+    v.extend(crate::verify::coupling::checks());
     v
 }
 

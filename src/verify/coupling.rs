@@ -1,0 +1,873 @@
+//! Coupling verification checks (cases in `verification/coupling/`).
+//!
+//! Every scene is an ordinary coupled case (particles, gas, `[coupling]`),
+//! written as TOML text here so that parameter sweeps stay in one place, and
+//! run through [`Simulation`] exactly as `cfddem run` would.
+
+use super::registry::CheckFn;
+use super::{CheckContext, CheckOutput, Measured};
+use crate::case::Case;
+use crate::closures::contact::Vec3;
+use crate::closures::drag::{DragInput, DragModel};
+use crate::coupling::Coupling;
+use crate::simulation::Simulation;
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The coupling checks, by name.
+pub fn checks() -> Vec<(&'static str, CheckFn)> {
+    vec![
+        ("coupling_settling", settling as CheckFn),
+        ("coupling_kernel_conservation", kernel_conservation as CheckFn),
+        ("coupling_packed_bed_beetstra2007", |c| packed_bed(c, DragModel::Beetstra2007)),
+        ("coupling_packed_bed_wen_yu1966", |c| packed_bed(c, DragModel::WenYu1966)),
+        ("coupling_packed_bed_gidaspow1994", |c| packed_bed(c, DragModel::Gidaspow1994)),
+        ("coupling_packed_bed_di_felice1994", |c| packed_bed(c, DragModel::DiFelice1994)),
+        ("coupling_packed_bed_koch_hill2001", |c| packed_bed(c, DragModel::KochHill2001)),
+        ("coupling_reactor", reactor as CheckFn),
+        ("coupling_dilution", dilution as CheckFn),
+        ("coupling_momentum_budget", momentum_budget as CheckFn),
+        ("coupling_coarse_kernel", coarse_kernel as CheckFn),
+    ]
+}
+
+fn e2s<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
+/// Air and glass of the riser (SCENES.md), SI.
+const MU: f64 = 2e-5;
+const RHO: f64 = 1.2;
+const RHO_P: f64 = 2500.0;
+const D_AB: f64 = 1.6e-5;
+
+fn build(text: &str) -> Result<Simulation, String> {
+    let case = Case::from_toml(text, Path::new(".")).map_err(e2s)?;
+    Simulation::new(case).map_err(e2s)
+}
+
+/// A `[[particles.init]]` list of frozen or mobile particles of diameter `d`.
+fn particle_list(xs: &[[f64; 3]], vs: Option<&[[f64; 3]]>, d: f64, frozen: bool) -> String {
+    let mut s = format!("[[particles.init]]\nkind = \"list\"\nfrozen = {frozen}\nparticles = [\n");
+    for (i, x) in xs.iter().enumerate() {
+        let v = vs.map(|v| v[i]).unwrap_or([0.0; 3]);
+        let _ = writeln!(
+            s,
+            "  {{ x = [{:e}, {:e}, {:e}], v = [{:e}, {:e}, {:e}], d = {d:e} }},",
+            x[0], x[1], x[2], v[0], v[1], v[2]
+        );
+    }
+    s.push_str("]\n");
+    s
+}
+
+/// A soft linear contact whose contact time is `10 dt` for mass `m` (kg):
+/// the scenes below have no contacts, the law only satisfies the DEM step guard.
+fn soft_contact(m: f64, dt: f64) -> String {
+    let e: f64 = 0.9;
+    let tc = 10.0 * dt;
+    let k_n = 0.5 * m * (PI * PI + e.ln().powi(2)) / (tc * tc);
+    format!("contact = {{ model = \"linear_spring_dashpot\", k_n = {k_n:e}, e_n = {e}, e_t = 0.9, mu = 0.0 }}\n")
+}
+
+// ---------------------------------------------------------------------------
+// 1. Single-particle settling.
+
+/// Terminal velocity of a sphere in still air from the force balance
+/// `3 pi mu d eps F v = V_p (rho_p - rho) g`, with the law at `eps = 1`
+/// (bisection to 1e-13 relative).
+fn terminal_velocity(model: DragModel, d: f64) -> f64 {
+    let vp = PI * d * d * d / 6.0;
+    let weight = vp * (RHO_P - RHO) * 9.81;
+    let (mut lo, mut hi) = (1e-12, 200.0);
+    for _ in 0..200 {
+        let v = 0.5 * (lo + hi);
+        let f = model.f(DragInput {
+            eps: 1.0,
+            re: RHO * v * d / MU,
+        });
+        if 3.0 * PI * MU * d * f * v > weight {
+            hi = v;
+        } else {
+            lo = v;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+struct Settle {
+    v_final: f64,
+    slip_final: f64,
+    /// (time, velocity) samples, s and m/s (downward positive).
+    history: Vec<(f64, f64)>,
+    eps_p: f64,
+}
+
+/// One particle of diameter `d` released from rest at the top of a closed
+/// 1 x 1 x n column (free-slip sides, outflow on top) of cells 60 d wide.
+fn settle(model: DragModel, d: f64, v_t: f64, dt_gas: f64, t_end: f64) -> Result<Settle, String> {
+    let h = 60.0 * d;
+    let fall = 1.2 * v_t * t_end + 4.0 * h;
+    let nz = ((fall / h).ceil() as usize).max(8);
+    let lz = nz as f64 * h;
+    let dt = dt_gas / 10.0;
+    let m = RHO_P * PI * d.powi(3) / 6.0;
+    let text = format!(
+        "[simulation]\nduration = {t_end:e}\n[particles]\ndt = {dt:e}\ngravity = [0.0, 0.0, -9.81]\n{}materials = [{{ name = \"glass\", density = {RHO_P} }}]\n{}\
+         [gas]\ncells = [1, 1, {nz}]\nextent = [{h:e}, {h:e}, {lz:e}]\nrho = {RHO}\nmu = {MU}\ndt = {dt_gas:e}\ngravity = [0.0, 0.0, -9.81]\n\
+         walls = {{ default = \"free_slip\" }}\npressure_tolerance = 1e-12\n\
+         [[gas.patches]]\nkind = \"outflow\"\nname = \"top\"\nside = \"z_hi\"\nlo = [0.0, 0.0]\nhi = [{h:e}, {h:e}]\npressure = 0.0\n\
+         [coupling]\ndrag = {{ model = \"{}\" }}\nsub_steps = 10\nkernel_half_width = 1.5\n",
+        soft_contact(m, dt),
+        particle_list(&[[0.5 * h, 0.5 * h, lz - 2.0 * h]], None, d, false),
+        model.name()
+    );
+    let mut sim = build(&text)?;
+    let n = (t_end / dt_gas).round() as usize;
+    let mut history = Vec::with_capacity(n + 1);
+    history.push((0.0, 0.0));
+    for s in 1..=n {
+        sim.step().map_err(e2s)?;
+        let v = -sim.dem.as_ref().unwrap().particles.v[0][2];
+        history.push((s as f64 * dt_gas, v));
+    }
+    let c = sim.coupling.as_ref().unwrap();
+    let dem = sim.dem.as_ref().unwrap();
+    let v = dem.particles.v[0];
+    // Slip from the drag force: F_d = K_p (u - v).
+    let slip = c.f_drag[0].norm() / c.k_drag[0];
+    let _ = v;
+    Ok(Settle {
+        v_final: history.last().unwrap().1,
+        slip_final: slip,
+        history,
+        eps_p: c.diag.eps[0],
+    })
+}
+
+fn settling(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let mut out = CheckOutput::default();
+    let mut csv = String::from("case,d_m,re_t,v_t_force_balance,v_code,slip_code,eps_p\n");
+    // Schiller–Naumann single sphere over Re_t = 0.1 .. 1000 (diameters for
+    // glass in air, from the same force balance).
+    for (label, d) in [
+        ("re0p1", 2.933e-5),
+        ("re1", 6.554e-5),
+        ("re10", 1.618e-4),
+        ("re100", 4.811e-4),
+        ("re1000", 1.649e-3),
+    ] {
+        let model = DragModel::SchillerNaumann1935;
+        let v_t = terminal_velocity(model, d);
+        let tau = RHO_P * d * d / (18.0 * MU);
+        // Within 1e-3 of terminal after 7 v_t/g (Stokes: e^-7; faster at high Re).
+        let t_end = 7.0 * v_t / 9.81;
+        // A fiftieth of the drag response time, and at most half a cell of travel.
+        let dt_gas = (tau / 200.0).min(0.5 * 60.0 * d / v_t);
+        let s = settle(model, d, v_t, dt_gas, t_end)?;
+        let re_t = RHO * v_t * d / MU;
+        let _ = writeln!(
+            csv,
+            "{label},{d:e},{re_t:.4},{v_t:.6e},{:.6e},{:.6e},{:.8}",
+            s.v_final, s.slip_final, s.eps_p
+        );
+        out.measured.push(Measured::against(
+            format!("v_terminal_{label}"),
+            s.v_final,
+            v_t,
+            format!("force balance with Schiller-Naumann, Re_t = {re_t:.3}"),
+        ));
+        out.measured.push(Measured::against(
+            format!("slip_terminal_{label}"),
+            s.slip_final,
+            v_t,
+            "force balance with Schiller-Naumann",
+        ));
+    }
+    // The glass bead with Beetstra (MODEL.md: 4.868 m/s).
+    {
+        let d = 0.85e-3;
+        let model = DragModel::Beetstra2007;
+        let v_t = terminal_velocity(model, d);
+        let s = settle(model, d, v_t, 0.5 * 60.0 * d / v_t, 7.0 * v_t / 9.81)?;
+        let _ = writeln!(
+            csv,
+            "beetstra_glass,{d:e},{:.4},{v_t:.6e},{:.6e},{:.6e},{:.8}",
+            RHO * v_t * d / MU,
+            s.v_final,
+            s.slip_final,
+            s.eps_p
+        );
+        out.measured.push(Measured::value("v_terminal_glass_beetstra", s.v_final));
+        out.measured.push(Measured::against(
+            "slip_terminal_glass_beetstra",
+            s.slip_final,
+            v_t,
+            "force balance with Beetstra F(phi -> 0)",
+        ));
+        out.measured.push(Measured::value("force_balance_glass_beetstra", v_t));
+    }
+    // Early-time relaxation at Re_t = 0.01: v(t) = v_t (1 - exp(-t/tau_t)),
+    // tau_t = m / (3 pi mu d F_t) with F_t the law at the terminal state.
+    {
+        let d = 1.351e-5;
+        let model = DragModel::SchillerNaumann1935;
+        let v_t = terminal_velocity(model, d);
+        let m = RHO_P * PI * d.powi(3) / 6.0;
+        let f_t = model.f(DragInput {
+            eps: 1.0,
+            re: RHO * v_t * d / MU,
+        });
+        let tau_t = m / (3.0 * PI * MU * d * f_t);
+        let dt_gas = tau_t / 400.0;
+        let s = settle(model, d, v_t, dt_gas, 2.0 * tau_t)?;
+        let mut worst: f64 = 0.0;
+        let mut at_tau = f64::NAN;
+        for &(t, v) in &s.history {
+            if t <= 0.0 {
+                continue;
+            }
+            let exact = v_t * (1.0 - (-t / tau_t).exp());
+            if t <= 2.0 * tau_t {
+                worst = worst.max((v - exact).abs() / v_t);
+            }
+            if (t - tau_t).abs() < 0.5 * dt_gas {
+                at_tau = v / exact;
+            }
+        }
+        out.measured.push(Measured::against(
+            "relaxation_ratio_at_tau_re0p01",
+            at_tau,
+            1.0,
+            "v(tau)/[v_t (1 - 1/e)]",
+        ));
+        out.measured.push(Measured::value("relaxation_max_error_re0p01", worst));
+    }
+    let path = ctx.out.join("settling.csv");
+    std::fs::write(&path, csv).map_err(e2s)?;
+    out.artifacts.push(path);
+    Ok(out)
+}
+
+// ---------------------------------------------------------------------------
+// 2. Kernel conservation next to walls and in the outlet region.
+
+fn kernel_conservation(_ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let mut out = CheckOutput::default();
+    let d = 0.85e-3;
+    // A riser-like box: 8 x 5 x 12 cells of 2.5 x 1.2 x 2.5 mm, outlet on the
+    // top of x_lo, particles at walls, in corners and across the outlet.
+    let (lx, ly, lz) = (0.02, 0.006, 0.03);
+    let mut rng = crate::rng::Rng::new(7);
+    let r = 0.5 * d;
+    let mut xs = Vec::new();
+    let mut vs = Vec::new();
+    let spots = [
+        [r, r, r],
+        [lx - r, ly - r, lz - r],
+        [r, 0.5 * ly, lz - r],
+        [r, r, 0.8 * lz],
+        [0.5 * lx, r, 0.5 * lz],
+        [lx - r, 0.5 * ly, r],
+        [0.3 * lx, ly - r, 0.2 * lz],
+    ];
+    for s in spots {
+        xs.push(s);
+    }
+    for _ in 0..40 {
+        xs.push([rng.range(r, lx - r), rng.range(r, ly - r), rng.range(r, lz - r)]);
+    }
+    // Drop overlapping ones (keep the first).
+    let mut keep: Vec<[f64; 3]> = Vec::new();
+    for x in xs {
+        if keep
+            .iter()
+            .all(|y| (0..3).map(|k| (x[k] - y[k]).powi(2)).sum::<f64>() > (1.01 * d).powi(2))
+        {
+            keep.push(x);
+        }
+    }
+    for _ in &keep {
+        vs.push([rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 3.0)]);
+    }
+    let dt = 5e-6;
+    let m = RHO_P * PI * d.powi(3) / 6.0;
+    let scene = |method: &str| {
+        format!(
+            "[simulation]\nduration = 1e-4\n[particles]\ndt = {dt:e}\n{}{}\
+             [gas]\ncells = [8, 5, 12]\nextent = [{lx}, {ly}, {lz}]\nrho = {RHO}\nmu = {MU}\ndt = 5e-5\nwalls = {{ default = \"no_slip\" }}\n\
+             [[gas.species]]\nname = \"reactant\"\nd_ab = {D_AB}\ninitial = 1.0\n\
+             [[gas.patches]]\nkind = \"inflow\"\nname = \"inlet\"\nside = \"z_lo\"\nlo = [0.0, 0.0]\nhi = [{lx}, {ly}]\nvelocity = 2.0\nspecies = {{ reactant = 1.0 }}\n\
+             [[gas.patches]]\nkind = \"outflow\"\nname = \"outlet\"\nside = \"x_lo\"\nlo = [0.0, {}]\nhi = [{ly}, {lz}]\npressure = 0.0\n\
+             [coupling]\nsub_steps = 10\nmethod = \"{method}\"\nkernel_half_width = 1.5\n[[coupling.reactions]]\nspecies = \"reactant\"\nk_r = 100.0\n",
+            soft_contact(m, dt),
+            particle_list(&keep, Some(&vs), d, false),
+            0.7 * lz
+        )
+    };
+    for method in ["kernel", "centroid"] {
+        let mut sim = build(&scene(method))?;
+        let (gas, dem, c) = (sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap(), sim.coupling.as_mut().unwrap());
+        // A non-uniform gas velocity, so that the interpolation is tested too.
+        let g = gas.grid.clone();
+        for comp in 0..3 {
+            let u = &mut gas.u[comp];
+            for (i, v) in u.iter_mut().enumerate() {
+                let [a, b, k] = g.ijk(i);
+                *v = 1.0 + 0.3 * a as f64 - 0.2 * b as f64 + 0.05 * (k * k) as f64 + comp as f64;
+            }
+        }
+        c.map(gas, dem).map_err(e2s)?;
+        let vol = g.cell_volume();
+        let p = dem.particles.clone();
+        // Volume.
+        let vp: f64 = c.last.particle_volume;
+        let vol_err = (c.last.deposited_volume - vp).abs() / vp;
+        // Momentum coefficients and the transpose property of interpolation.
+        let mut err_k: f64 = 0.0;
+        let mut err_kv: f64 = 0.0;
+        let mut err_interp: f64 = 0.0;
+        for comp in 0..3 {
+            let bx = crate::gas::unknown_box(&g, gas.bc.periodic, comp);
+            let (mut sk, mut skv, mut sku) = (0.0, 0.0, 0.0);
+            g.for_each_in(&bx, |_, _, _, f| {
+                sk += vol * gas.drag_coef[comp][f];
+                skv += vol * gas.force[comp][f];
+                sku += vol * gas.drag_coef[comp][f] * gas.u[comp][f];
+            });
+            let pk: f64 = c.k_drag.iter().sum();
+            let pkv: f64 = (0..p.len()).map(|i| c.k_drag[i] * p.v[i][comp]).sum();
+            err_k = err_k.max((sk - pk).abs() / pk);
+            err_kv = err_kv.max((skv - pkv).abs() / (0..p.len()).map(|i| (c.k_drag[i] * p.v[i][comp]).abs()).sum::<f64>());
+            // Drag with u from the same weights (the forces stage), against the faces.
+            c.forces(gas, dem);
+            let _ = &p;
+            let pku: f64 = (0..p.len())
+                .map(|i| c.f_drag[i][comp] + c.k_drag[i] * dem.particles.v[i][comp])
+                .sum();
+            err_interp = err_interp.max((sku - pku).abs() / sku.abs());
+        }
+        // Species sink coefficient.
+        let mut ss = 0.0;
+        let sink = &gas.species[0].sink_coef;
+        g.for_each_cell(|_, _, _, cc| ss += vol * sink[cc]);
+        let alpha: f64 = {
+            let p = &dem.particles;
+            (0..p.len())
+                .map(|i| {
+                    let dd = 2.0 * p.radius[i];
+                    let kmt = c.diag.k_mt[0][i];
+                    let k_eff = 100.0 * kmt / (6.0 / dd * kmt + 100.0);
+                    RHO * PI * dd * dd * k_eff
+                })
+                .sum()
+        };
+        let err_s = (ss - alpha).abs() / alpha;
+        out.measured.push(Measured::value(format!("{method}_volume_rel_error"), vol_err));
+        out.measured.push(Measured::value(format!("{method}_drag_coef_rel_error"), err_k));
+        out.measured.push(Measured::value(format!("{method}_drag_force_rel_error"), err_kv));
+        out.measured
+            .push(Measured::value(format!("{method}_interpolation_transpose_rel_error"), err_interp));
+        out.measured
+            .push(Measured::value(format!("{method}_species_sink_rel_error"), err_s));
+    }
+    // d(eps)/dt of a particle moving at constant velocity, against the
+    // analytic rate -(V_p/V_c) v . grad W (the kernel's derivative).
+    {
+        let mut sim = build(&scene("kernel"))?;
+        let (gas, dem, c) = (sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap(), sim.coupling.as_mut().unwrap());
+        let g = gas.grid.clone();
+        let n = dem.particles.len();
+        let i0 = 4; // the particle at the y_lo wall
+        let x0 = dem.particles.x[i0];
+        let v = Vec3::new(0.3, 0.1, 2.0);
+        let h = 1e-6; // s
+        let mut at = |t: f64| -> Vec<f64> {
+            for i in 0..n {
+                if i != i0 {
+                    dem.particles.x[i] = Vec3::new(-1.0, -1.0, -1.0);
+                }
+            }
+            dem.particles.x[i0] = x0 + t * v;
+            c.map(gas, dem).unwrap();
+            gas.eps_next.clone()
+        };
+        let (a, b) = (at(-0.5 * h), at(0.5 * h));
+        // Analytic rate at t = 0 from the 1D kernels.
+        let axes: [crate::coupling::kernel::Axis; 3] = std::array::from_fn(|dd| crate::coupling::kernel::Axis {
+            x0: g.origin[dd],
+            h: g.h[dd],
+            n: g.n[dd],
+            periodic: false,
+        });
+        let rk = 1.5 * 2.0 * dem.particles.radius[i0];
+        let vp = 4.0 / 3.0 * PI * dem.particles.radius[i0].powi(3);
+        let w1 = |dd: usize, i: isize, x: f64| -> f64 {
+            let ax = &axes[dd];
+            let lo = ax.x0 + i as f64 * ax.h;
+            let hi = lo + ax.h;
+            let int = |l: f64, u: f64| crate::coupling::kernel::p_int((u - x) / rk) - crate::coupling::kernel::p_int((l - x) / rk);
+            let x1 = ax.x0 + ax.length();
+            int(lo, hi) + int(2.0 * ax.x0 - hi, 2.0 * ax.x0 - lo) + int(2.0 * x1 - hi, 2.0 * x1 - lo)
+        };
+        let dw1 = |dd: usize, i: isize, x: f64| -> f64 {
+            // d/dx_p of the 1D weight: -(delta(hi - x) - delta(lo - x)) with images.
+            let ax = &axes[dd];
+            let lo = ax.x0 + i as f64 * ax.h;
+            let hi = lo + ax.h;
+            let x1 = ax.x0 + ax.length();
+            let dl = |b: f64| crate::coupling::kernel::delta(b - x, rk);
+            -(dl(hi) - dl(lo)) - (dl(2.0 * ax.x0 - lo) - dl(2.0 * ax.x0 - hi)) - (dl(2.0 * x1 - lo) - dl(2.0 * x1 - hi))
+        };
+        let xp = [x0[0], x0[1], x0[2]];
+        let mut worst: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        g.for_each_cell(|i, j, k, cc| {
+            let ii = [i, j, k];
+            let wv: [f64; 3] = std::array::from_fn(|dd| w1(dd, ii[dd], xp[dd]));
+            let dv: [f64; 3] = std::array::from_fn(|dd| dw1(dd, ii[dd], xp[dd]));
+            let dwdt = v[0] * dv[0] * wv[1] * wv[2] + v[1] * wv[0] * dv[1] * wv[2] + v[2] * wv[0] * wv[1] * dv[2];
+            let exact = -vp / g.cell_volume() * dwdt;
+            let fd = (b[cc] - a[cc]) / h;
+            worst = worst.max((fd - exact).abs());
+            scale = scale.max(exact.abs());
+        });
+        out.measured.push(Measured::value("deps_dt_rel_error", worst / scale));
+    }
+    Ok(out)
+}
+
+// ---------------------------------------------------------------------------
+// 3. Packed beds.
+
+/// A frozen body-centred cubic bed (voidage 0.45, no overlaps) in a column
+/// periodic across, inflow below, outflow above, no gravity. Returns the
+/// pressure gradient in the bed interior, the bed voidage seen by the
+/// particles, and the gas step's seconds.
+fn packed_bed_dpdz(model: DragModel, u_s: f64) -> Result<(f64, f64), String> {
+    let d = 0.85e-3;
+    let phi_target: f64 = 0.55;
+    let a = d * (2.0 * PI / 6.0 / phi_target).cbrt();
+    let (nxy, nz_bed, nz_free) = (3usize, 24usize, 4usize);
+    let lxy = nxy as f64 * a;
+    let h_z = 0.5 * a;
+    let nz = 2 * nz_bed + 2 * 2 * nz_free;
+    let z0 = 2.0 * nz_free as f64 * h_z;
+    let mut xs = Vec::new();
+    for k in 0..nz_bed {
+        for j in 0..nxy {
+            for i in 0..nxy {
+                let base = [(i as f64 + 0.25) * a, (j as f64 + 0.25) * a, z0 + (k as f64 + 0.25) * a];
+                xs.push(base);
+                xs.push([base[0] + 0.5 * a, base[1] + 0.5 * a, base[2] + 0.5 * a]);
+            }
+        }
+    }
+    let lz = nz as f64 * h_z;
+    let dt_gas = 1e-4;
+    let text = format!(
+        "[simulation]\nduration = 1.0\n[particles]\ndt = {dt_gas:e}\ncontact = {{ model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.9, e_t = 0.9, mu = 0.0 }}\n{}\
+         [gas]\ncells = [{nxy}, {nxy}, {nz}]\nextent = [{lxy:e}, {lxy:e}, {lz:e}]\nrho = {RHO}\nmu = {MU}\ndt = {dt_gas:e}\npressure_tolerance = 1e-12\n\
+         walls = {{ default = \"no_slip\", x_lo = \"periodic\", x_hi = \"periodic\", y_lo = \"periodic\", y_hi = \"periodic\" }}\n\
+         [[gas.patches]]\nkind = \"inflow\"\nname = \"inlet\"\nside = \"z_lo\"\nlo = [0.0, 0.0]\nhi = [{lxy:e}, {lxy:e}]\nvelocity = {u_s}\n\
+         [[gas.patches]]\nkind = \"outflow\"\nname = \"outlet\"\nside = \"z_hi\"\nlo = [0.0, 0.0]\nhi = [{lxy:e}, {lxy:e}]\npressure = 0.0\n\
+         [coupling]\ndrag = {{ model = \"{}\" }}\nsub_steps = 1\nkernel_half_width = 1.5\n",
+        particle_list(&xs, None, d, true),
+        model.name()
+    );
+    let mut sim = build(&text)?;
+    for _ in 0..300 {
+        sim.step().map_err(e2s)?;
+    }
+    let gas = sim.gas.as_ref().unwrap();
+    let g = &gas.grid;
+    let k1 = (z0 / h_z) as isize + 8;
+    let k2 = k1 + 2 * nz_bed as isize - 16;
+    let mut dp = 0.0;
+    for j in 0..nxy as isize {
+        for i in 0..nxy as isize {
+            dp += gas.p[g.idx(i, j, k1)] - gas.p[g.idx(i, j, k2)];
+        }
+    }
+    let dpdz = dp / (nxy * nxy) as f64 / ((k2 - k1) as f64 * h_z);
+    // The bed voidage where the gradient is measured (cells k1..k2).
+    let (mut se, mut ne) = (0.0, 0.0);
+    g.for_each_cell(|_, _, k, c| {
+        if k >= k1 && k < k2 {
+            se += gas.eps[c];
+            ne += 1.0;
+        }
+    });
+    let eps = se / ne;
+    Ok((dpdz, eps))
+}
+
+fn packed_bed(ctx: &CheckContext, model: DragModel) -> Result<CheckOutput, String> {
+    let mut out = CheckOutput::default();
+    let d = 0.85e-3;
+    let mut csv = String::from("U_m_s,dpdz_code_Pa_m,dpdz_law_Pa_m,dpdz_ergun_Pa_m,eps\n");
+    for (q, u_s) in [0.05, 0.1, 0.2, 0.4, 0.8].into_iter().enumerate() {
+        let (dpdz, eps) = packed_bed_dpdz(model, u_s)?;
+        let phi = 1.0 - eps;
+        let re = RHO * u_s * d / MU;
+        let f = model.f(DragInput { eps, re });
+        let law = 18.0 * MU * phi * f * u_s / (eps * d * d);
+        let ergun = 150.0 * phi * phi * MU * u_s / (eps.powi(3) * d * d) + 1.75 * phi * RHO * u_s * u_s / (eps.powi(3) * d);
+        let _ = writeln!(csv, "{u_s},{dpdz:.6e},{law:.6e},{ergun:.6e},{eps:.6}");
+        out.measured.push(Measured::against(
+            format!("dpdz_vs_law_u{q}"),
+            dpdz,
+            law,
+            format!(
+                "-dp/dz = 18 mu phi F U/(eps d^2) with {} at eps = {eps:.4}, U = {u_s} m/s",
+                model.name()
+            ),
+        ));
+        out.measured.push(Measured::against(
+            format!("dpdz_vs_ergun_u{q}"),
+            dpdz,
+            ergun,
+            format!("Ergun (1952) at eps = {eps:.4}, U = {u_s} m/s"),
+        ));
+    }
+    let path = ctx.out.join(format!("packed_bed_{}.csv", model.name()));
+    std::fs::write(&path, csv).map_err(e2s)?;
+    out.artifacts.push(path);
+    Ok(out)
+}
+
+// ---------------------------------------------------------------------------
+// 5–6. Homogeneous fixed-bed reactor and dilution.
+
+struct Reactor {
+    w_out: f64,
+    /// `sum_p K_p V_p / (A U)` from the code's own k_mt per particle.
+    exponent: f64,
+    species_rel_residual: f64,
+    exchange_rel_residual: f64,
+    /// Fraction of the particles drawn active.
+    active_fraction: f64,
+}
+
+/// Frozen particles on a cubic lattice at solid fraction 0.05 in a column
+/// periodic across, uniform inflow of w = 1, first-order reaction.
+fn reactor_run(k_r: f64, active_fraction: f64) -> Result<Reactor, String> {
+    let d = 0.85e-3;
+    let phi: f64 = 0.05;
+    let s = d * (PI / 6.0 / phi).cbrt();
+    let (nxy, layers) = (2usize, 32usize);
+    let lxy = nxy as f64 * s;
+    let h_z = 0.5 * s;
+    let free = 10usize; // cells below and above the bed
+    let nz = 2 * layers + 2 * free;
+    let z0 = free as f64 * h_z;
+    let mut xs = Vec::new();
+    for k in 0..layers {
+        for j in 0..nxy {
+            for i in 0..nxy {
+                xs.push([(i as f64 + 0.5) * s, (j as f64 + 0.5) * s, z0 + (k as f64 + 0.5) * s]);
+            }
+        }
+    }
+    let lz = nz as f64 * h_z;
+    let u_s = 1.0;
+    let dt_gas = 4e-4;
+    let text = format!(
+        "[simulation]\nduration = 1.0\nseed = 3\n[particles]\ndt = {dt_gas:e}\ncontact = {{ model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.9, e_t = 0.9, mu = 0.0 }}\n{}\
+         [gas]\ncells = [{nxy}, {nxy}, {nz}]\nextent = [{lxy:e}, {lxy:e}, {lz:e}]\nrho = {RHO}\nmu = {MU}\ndt = {dt_gas:e}\npressure_tolerance = 1e-12\nbudgets = true\n\
+         walls = {{ default = \"no_slip\", x_lo = \"periodic\", x_hi = \"periodic\", y_lo = \"periodic\", y_hi = \"periodic\" }}\n\
+         [[gas.species]]\nname = \"reactant\"\nd_ab = {D_AB}\ninitial = 1.0\n\
+         [[gas.species]]\nname = \"tracer\"\nd_ab = {D_AB}\ninitial = 1.0\n\
+         [[gas.patches]]\nkind = \"inflow\"\nname = \"inlet\"\nside = \"z_lo\"\nlo = [0.0, 0.0]\nhi = [{lxy:e}, {lxy:e}]\nvelocity = {u_s}\nspecies = {{ reactant = 1.0, tracer = 1.0 }}\n\
+         [[gas.patches]]\nkind = \"outflow\"\nname = \"outlet\"\nside = \"z_hi\"\nlo = [0.0, 0.0]\nhi = [{lxy:e}, {lxy:e}]\npressure = 0.0\n\
+         [coupling]\nsub_steps = 1\nkernel_half_width = 1.5\nbudgets = true\nactive_fraction = {active_fraction}\n\
+         [[coupling.reactions]]\nspecies = \"reactant\"\nk_r = {k_r}\n",
+        particle_list(&xs, None, d, true),
+    );
+    let mut sim = build(&text)?;
+    {
+        let gas = sim.gas.as_mut().unwrap();
+        gas.params.species.rel_tol = 1e-14;
+    }
+    // Five residence times.
+    let steps = (5.0 * lz / u_s / dt_gas).ceil() as usize;
+    let mut species_res: f64 = 0.0;
+    let mut exch_res: f64 = 0.0;
+    for _ in 0..steps {
+        let (c, gas, dem) = (sim.coupling.as_mut().unwrap(), sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap());
+        c.map(gas, dem).map_err(e2s)?;
+        let info = gas.step().map_err(e2s)?;
+        c.forces(gas, dem);
+        for b in &info.budget.as_ref().unwrap().species {
+            species_res = species_res.max(b.relative);
+        }
+        let r = &c.last;
+        let scale = r.species_gas[0].abs().max(1e-300);
+        exch_res = exch_res.max((r.species_gas[0] - r.species_particles[0]).abs() / scale);
+    }
+    let gas = sim.gas.as_ref().unwrap();
+    let g = &gas.grid;
+    // Mixing-cup outlet value: flux-weighted over the top faces.
+    let (mut num, mut den) = (0.0, 0.0);
+    for j in 0..nxy as isize {
+        for i in 0..nxy as isize {
+            let c = g.idx(i, j, nz as isize - 1);
+            let f = gas.u[2][c + g.stride(2)];
+            num += f * gas.species[0].w[c];
+            den += f;
+        }
+    }
+    let c = sim.coupling.as_ref().unwrap();
+    let p = &sim.dem.as_ref().unwrap().particles;
+    let mut ex = 0.0;
+    for i in 0..p.len() {
+        let dd = 2.0 * p.radius[i];
+        let av = 6.0 / dd;
+        let kmt = c.diag.k_mt[0][i];
+        let kr = if p.active[i] { k_r } else { 0.0 };
+        let kk = if kr > 0.0 { 1.0 / (1.0 / (kmt * av) + 1.0 / kr) } else { 0.0 };
+        ex += kk * PI * dd.powi(3) / 6.0;
+    }
+    ex /= lxy * lxy * u_s;
+    let active = p.active.iter().filter(|&&a| a).count() as f64 / p.len() as f64;
+    Ok(Reactor {
+        active_fraction: active,
+        w_out: num / den,
+        exponent: ex,
+        species_rel_residual: species_res,
+        exchange_rel_residual: exch_res,
+    })
+}
+
+fn reactor(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let mut out = CheckOutput::default();
+    let mut csv = String::from("k_r,w_out_code,w_out_exact,Da\n");
+    let mut species_res: f64 = 0.0;
+    let mut exch_res: f64 = 0.0;
+    for k_r in [10.0, 100.0, 1000.0] {
+        let r = reactor_run(k_r, 1.0)?;
+        let exact = (-r.exponent).exp();
+        let _ = writeln!(csv, "{k_r},{:.8e},{exact:.8e},{:.6}", r.w_out, r.exponent);
+        out.measured.push(Measured::against(
+            format!("conversion_kr{k_r}"),
+            1.0 - r.w_out,
+            1.0 - exact,
+            "1 - exp(-K Phi/U), 1/K = 1/(k_mt a_v) + 1/k_r, the code's own k_mt per particle",
+        ));
+        species_res = species_res.max(r.species_rel_residual);
+        exch_res = exch_res.max(r.exchange_rel_residual);
+    }
+    out.measured.push(Measured::value("species_budget_rel_residual_max", species_res));
+    out.measured.push(Measured::value("exchange_rel_residual_max", exch_res));
+    let path = ctx.out.join("reactor.csv");
+    std::fs::write(&path, csv).map_err(e2s)?;
+    out.artifacts.push(path);
+    Ok(out)
+}
+
+fn dilution(_ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let mut out = CheckOutput::default();
+    // Kinetic regime (k_r << a_v k_mt): half inert at k_r equals all active at k_r/2.
+    let half = reactor_run(10.0, 0.5)?;
+    let all = reactor_run(5.0, 1.0)?;
+    out.measured.push(Measured::against(
+        "conversion_half_inert_kr10",
+        1.0 - half.w_out,
+        1.0 - (-half.exponent).exp(),
+        "exact 1D with the drawn active particles",
+    ));
+    out.measured.push(Measured::against(
+        "ln_w_ratio_half_inert_vs_all_active_half_kr",
+        half.w_out.ln() / all.w_out.ln(),
+        half.exponent / all.exponent,
+        "ratio of the exact exponents (drawn active fraction and series resistances)",
+    ));
+    out.measured.push(Measured::value("active_fraction_drawn", half.active_fraction));
+    Ok(out)
+}
+
+// ---------------------------------------------------------------------------
+// 7. Momentum budget in a periodic box, and thread independence.
+
+struct Budget {
+    worst: f64,
+    drag_worst: f64,
+    pressure_worst: f64,
+    state: Vec<f64>,
+}
+
+fn momentum_run() -> Result<Budget, String> {
+    let d: f64 = 0.85e-3;
+    let l = 0.01;
+    let mut rng = crate::rng::Rng::new(11);
+    let mut xs: Vec<[f64; 3]> = Vec::new();
+    while xs.len() < 24 {
+        let x = [
+            rng.range(0.1 * l, 0.9 * l),
+            rng.range(0.1 * l, 0.9 * l),
+            rng.range(0.1 * l, 0.9 * l),
+        ];
+        if xs
+            .iter()
+            .all(|y| (0..3).map(|k| (x[k] - y[k]).powi(2)).sum::<f64>() > (1.5 * d).powi(2))
+        {
+            xs.push(x);
+        }
+    }
+    let vs: Vec<[f64; 3]> = (0..xs.len())
+        .map(|_| [rng.range(-0.5, 0.5), rng.range(-0.5, 0.5), rng.range(-0.5, 0.5)])
+        .collect();
+    let dt_gas = 2e-4;
+    let dt = dt_gas / 10.0;
+    let m = RHO_P * PI * d.powi(3) / 6.0;
+    let text = format!(
+        "[simulation]\nduration = 1.0\n[particles]\ndt = {dt:e}\ngravity = [0.0, 0.0, -9.81]\n{}{}\
+         [gas]\ncells = [6, 6, 6]\nextent = [{l}, {l}, {l}]\nrho = {RHO}\nmu = {MU}\ndt = {dt_gas:e}\ngravity = [0.0, 0.0, -9.81]\npressure_tolerance = 1e-13\n\
+         walls = {{ default = \"periodic\" }}\n\
+         [coupling]\nsub_steps = 10\nkernel_half_width = 1.5\nbudgets = true\n",
+        soft_contact(m, dt),
+        particle_list(&xs, Some(&vs), d, false),
+    );
+    let mut sim = build(&text)?;
+    sim.gas.as_mut().unwrap().params.momentum.rel_tol = 1e-15;
+    let gas_momentum = |gas: &crate::gas::Gas| -> [f64; 3] {
+        let g = &gas.grid;
+        let vol = g.cell_volume();
+        std::array::from_fn(|dd| {
+            let s = g.stride(dd);
+            let bx = crate::gas::unknown_box(g, gas.bc.periodic, dd);
+            let mut t = 0.0;
+            g.for_each_in(&bx, |_, _, _, f| {
+                t += vol * gas.params.rho * 0.5 * (gas.eps[f - s] + gas.eps[f]) * gas.u[dd][f]
+            });
+            t
+        })
+    };
+    let particle_momentum = |dem: &crate::dem::Dem| -> [f64; 3] {
+        let p = &dem.particles;
+        std::array::from_fn(|dd| (0..p.len()).map(|i| p.mass[i] * p.v[i][dd] + 0.5 * dem.dt * p.f[i][dd]).sum())
+    };
+    let mut worst: f64 = 0.0;
+    let mut drag_worst: f64 = 0.0;
+    let mut pressure_worst: f64 = 0.0;
+    for _ in 0..20 {
+        let before_g = gas_momentum(sim.gas.as_ref().unwrap());
+        let before_p = particle_momentum(sim.dem.as_ref().unwrap());
+        sim.step().map_err(e2s)?;
+        let gas = sim.gas.as_ref().unwrap();
+        let dem = sim.dem.as_ref().unwrap();
+        let after_g = gas_momentum(gas);
+        let after_p = particle_momentum(dem);
+        let g = &gas.grid;
+        let m_p: f64 = dem.particles.mass.iter().sum();
+        let r = &sim.coupling.as_ref().unwrap().last;
+        for dd in 0..3 {
+            // Gas mass on the component's volumes at the new level.
+            let s = g.stride(dd);
+            let bx = crate::gas::unknown_box(g, gas.bc.periodic, dd);
+            let mut mg = 0.0;
+            g.for_each_in(&bx, |_, _, _, f| {
+                mg += g.cell_volume() * gas.params.rho * 0.5 * (gas.eps[f - s] + gas.eps[f])
+            });
+            let grav = dt_gas * gas.params.gravity[dd] * (mg + m_p);
+            let change = (after_g[dd] + after_p[dd]) - (before_g[dd] + before_p[dd]);
+            let scale = after_g[dd].abs().max(after_p[dd].abs()).max(grav.abs()).max(r.drag_gas[dd].abs());
+            worst = worst.max((change - grav).abs() / scale);
+            drag_worst = drag_worst.max((r.drag_gas[dd] - r.drag_particles[dd]).abs() / r.drag_gas[dd].abs().max(1e-300));
+            let pscale = r.pressure_gas[dd].abs().max(r.pressure_particles[dd].abs()).max(1e-300);
+            pressure_worst = pressure_worst.max((r.pressure_gas[dd] + r.pressure_particles[dd] - r.pressure_boundary[dd]).abs() / pscale);
+        }
+    }
+    let gas = sim.gas.as_ref().unwrap();
+    let dem = sim.dem.as_ref().unwrap();
+    let mut state: Vec<f64> = gas.u.iter().flatten().copied().collect();
+    state.extend(gas.p.iter());
+    for i in 0..dem.particles.len() {
+        state.extend(dem.particles.x[i].iter());
+        state.extend(dem.particles.v[i].iter());
+    }
+    Ok(Budget {
+        worst,
+        drag_worst,
+        pressure_worst,
+        state,
+    })
+}
+
+fn momentum_budget(_ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let mut out = CheckOutput::default();
+    let pool = |n: usize| rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(e2s);
+    let one = pool(1)?.install(momentum_run)?;
+    let two = pool(2)?.install(momentum_run)?;
+    let differ = one.state.iter().zip(&two.state).filter(|(a, b)| a.to_bits() != b.to_bits()).count();
+    out.measured.push(Measured::value("total_momentum_rel_residual_max", one.worst));
+    out.measured.push(Measured::value("drag_exchange_rel_residual_max", one.drag_worst));
+    out.measured
+        .push(Measured::value("pressure_pair_rel_residual_max", one.pressure_worst));
+    out.measured
+        .push(Measured::value("state_values_differing_1_vs_2_threads", differ as f64));
+    Ok(out)
+}
+
+// ---------------------------------------------------------------------------
+// 8. Coarse kernel: cells smaller than the particles.
+
+fn coarse_kernel(_ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let mut out = CheckOutput::default();
+    let d = 0.85e-3;
+    let h = 1.0 * d; // cells of one diameter
+    let n = 12usize;
+    let l = n as f64 * h;
+    // A jittered cubic lattice at solid fraction ~0.3 filling the box.
+    let s = d * (PI / 6.0 / 0.3f64).cbrt();
+    let mut rng = crate::rng::Rng::new(5);
+    let mut xs = Vec::new();
+    let m = ((l - d) / s).floor() as usize + 1;
+    let room = 0.5 * (s - d);
+    for k in 0..m {
+        for j in 0..m {
+            for i in 0..m {
+                let c = |q: usize| 0.5 * d + q as f64 * s;
+                xs.push([
+                    c(i) + rng.range(-room, room).min(l - 0.5 * d - c(i)).max(0.5 * d - c(i)),
+                    c(j) + rng.range(-room, room).min(l - 0.5 * d - c(j)).max(0.5 * d - c(j)),
+                    c(k) + rng.range(-room, room).min(l - 0.5 * d - c(k)).max(0.5 * d - c(k)),
+                ]);
+            }
+        }
+    }
+    let dt = 5e-6;
+    for method in ["centroid", "kernel"] {
+        let text = format!(
+            "[simulation]\nduration = 1e-4\n[particles]\ndt = {dt:e}\ncontact = {{ model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.9, e_t = 0.9, mu = 0.0 }}\n{}\
+             [gas]\ncells = [{n}, {n}, {n}]\nextent = [{l:e}, {l:e}, {l:e}]\nrho = {RHO}\nmu = {MU}\ndt = 5e-5\nwalls = {{ default = \"no_slip\" }}\n\
+             [coupling]\nsub_steps = 10\nmethod = \"{method}\"\nkernel_half_width = 1.5\nvoidage_floor = 0.001\n",
+            particle_list(&xs, None, d, true),
+        );
+        let sim = build(&text)?;
+        let gas = sim.gas.as_ref().unwrap();
+        let c: &Coupling = sim.coupling.as_ref().unwrap();
+        let g = &gas.grid;
+        // Statistics over the cells at least two cells from the walls.
+        let (mut sum, mut sum2, mut cnt, mut mn) = (0.0, 0.0, 0.0, f64::INFINITY);
+        // Raw voidage before the floor: 1 - deposited phi (recompute from eps where unfloored).
+        g.for_each_cell(|i, j, k, cc| {
+            let inner = [i, j, k].iter().all(|&q| q >= 2 && q < n as isize - 2);
+            if inner {
+                let e = gas.eps[cc];
+                sum += e;
+                sum2 += e * e;
+                cnt += 1.0;
+                mn = mn.min(e);
+            }
+        });
+        let mean = sum / cnt;
+        let std = (sum2 / cnt - mean * mean).max(0.0).sqrt();
+        out.measured.push(Measured::value(format!("{method}_eps_std"), std));
+        out.measured.push(Measured::value(format!("{method}_eps_min"), mn));
+        let vol_err = (c.last.deposited_volume - c.last.particle_volume).abs() / c.last.particle_volume;
+        out.measured.push(Measured::value(format!("{method}_volume_rel_error"), vol_err));
+    }
+    Ok(out)
+}
