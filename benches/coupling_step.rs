@@ -24,7 +24,7 @@ walls = [{{ kind = "box", min = [0.0, 0.0, 0.0], max = [0.07, 0.006, 1.57] }}]
 kind = "lattice"
 min = [0.0, 0.0, 0.0]
 max = [0.07, 0.006, 1.57]
-spacing = 2.36e-3
+spacing = 2.0e-3
 diameter = 0.85e-3
 jitter = 0.5
 count = {n}
