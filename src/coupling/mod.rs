@@ -31,6 +31,16 @@
 //! boundary term, when `eps_f` is the mean of the two cells (the gas's rule).
 //! [`ExchangeReport`] holds the two sides of each balance.
 //!
+//! Trade-offs of these choices (documented, not hidden): in a cell next to a
+//! wall the interpolated pressure gradient normal to the wall is half the
+//! interior one (the wall face carries none), and near a wall the velocity of
+//! the merged end volume is used, not one reduced towards the no-slip value;
+//! the momentum that the particles miss there is taken by the wall, so the
+//! budgets still close. The voidage floor, when it acts, breaks the volume
+//! balance and the exactness of the pressure pair in that cell (a warning
+//! says where and when). The gas sees the voidage of the positions at the
+//! start of its step (one gas step of lag).
+//!
 //! The particle side is explicit in the particle velocity over a gas step, so
 //! a mobile particle's drag response time `m_p / K_p` must exceed the gas
 //! step: the stage stops with an error otherwise.
@@ -620,5 +630,63 @@ impl Coupling {
             dem.step().map_err(RunError::Dem)?;
         }
         Ok(info)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::case::Case;
+    use crate::simulation::Simulation;
+
+    fn scene(particles: &str, extra: &str) -> Simulation {
+        let text = format!(
+            "[simulation]\nduration = 1e-3\n[particles]\ndt = 5e-6\ncontact = {{ model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.9, e_t = 0.9, mu = 0.0 }}\n\
+             [[particles.init]]\nkind = \"list\"\nfrozen = true\nparticles = [{particles}]\n\
+             [gas]\ncells = [4, 4, 4]\nextent = [0.004, 0.004, 0.004]\nrho = 1.2\nmu = 2e-5\ndt = 5e-5\n\
+             [coupling]\nsub_steps = 10\n{extra}\n"
+        );
+        Simulation::new(Case::from_toml(&text, std::path::Path::new(".")).unwrap()).unwrap()
+    }
+
+    /// Eight 0.9 mm particles packed into one 1 mm cell with the centroid
+    /// method: the floor acts, and the warning names the cell and the time.
+    #[test]
+    fn voidage_floor_warns_with_cell_and_time() {
+        let mut ps = String::new();
+        for k in 0..2 {
+            for j in 0..2 {
+                for i in 0..2 {
+                    ps += &format!(
+                        "{{ x = [{}, {}, {}], d = 0.45e-3 }},",
+                        1.25e-3 + 0.5e-3 * i as f64,
+                        1.25e-3 + 0.5e-3 * j as f64,
+                        2.25e-3 + 0.5e-3 * k as f64
+                    );
+                }
+            }
+        }
+        // Eight 0.45 mm particles in a 1 mm cell: phi = 8 (pi/6) 0.45^3 = 0.38.
+        let sim = scene(&ps, "method = \"centroid\"\nvoidage_floor = 0.7");
+        let c = sim.coupling.as_ref().unwrap();
+        assert_eq!(c.last.floored_cells, 1);
+        let w = &c.warnings[0];
+        assert!(w.contains("cell [1, 1, 2]") && w.contains("t = 0"), "{w}");
+        let gas = sim.gas.as_ref().unwrap();
+        assert_eq!(gas.eps[gas.grid.idx(1, 1, 2)], 0.7);
+        // The volume before the floor is still the particles' (the report says so).
+        assert!((c.last.deposited_volume - c.last.particle_volume).abs() < 1e-15 * c.last.particle_volume.max(1e-30) + 1e-22);
+    }
+
+    /// A kernel wider than a direction of the domain is refused at set-up.
+    #[test]
+    fn kernel_wider_than_domain_is_refused() {
+        let text = "[simulation]\nduration = 1e-3\n[particles]\ndt = 5e-6\ncontact = { model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.9, e_t = 0.9, mu = 0.0 }\n\
+             [[particles.init]]\nkind = \"list\"\nparticles = [{ x = [0.002, 0.0005, 0.002], d = 0.8e-3 }]\n\
+             [gas]\ncells = [4, 1, 4]\nextent = [0.004, 0.001, 0.004]\nrho = 1.2\nmu = 2e-5\ndt = 5e-5\n\
+             [coupling]\nsub_steps = 10\nkernel_half_width = 1.5\n";
+        let case = Case::from_toml(text, std::path::Path::new(".")).unwrap();
+        let e = Simulation::new(case).err().expect("refused");
+        assert_eq!(e.key, "coupling.kernel_half_width");
+        assert!(e.message.contains("direction y"), "{e}");
     }
 }
