@@ -29,6 +29,7 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
         ("coupling_dilution", dilution as CheckFn),
         ("coupling_momentum_budget", momentum_budget as CheckFn),
         ("coupling_coarse_kernel", coarse_kernel as CheckFn),
+        ("coupling_min_fluidisation", min_fluidisation as CheckFn),
     ]
 }
 
@@ -869,5 +870,170 @@ fn coarse_kernel(_ctx: &CheckContext) -> Result<CheckOutput, String> {
         let vol_err = (c.last.deposited_volume - c.last.particle_volume).abs() / c.last.particle_volume;
         out.measured.push(Measured::value(format!("{method}_volume_rel_error"), vol_err));
     }
+    Ok(out)
+}
+
+// ---------------------------------------------------------------------------
+// 4. Minimum fluidisation (full tier).
+
+/// 5,000 glass beads (0.85 mm) poured into a 10 x 10 mm column, settled for
+/// 0.15 s, then a slowly rising inflow (0 to 1.6 m/s over 0.6 s): the bed
+/// pressure drop against U, its plateau against the bed weight per area,
+/// and U_mf (where the fixed-bed branch reaches the weight) against Ergun at
+/// the settled voidage and against the Wen & Yu (1966) correlation.
+fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let mut out = CheckOutput::default();
+    let (d, n, l, lz) = (0.85e-3f64, 5000usize, 0.01f64, 0.08f64);
+    let text = format!(
+        "[simulation]\nduration = 1.0\nseed = 2\n[particles]\ndt = 5e-6\ngravity = [0.0, 0.0, -9.81]\n\
+         contact = {{ model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.96, e_t = 0.33, mu = 0.15 }}\n\
+         wall_contact = {{ model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.86, e_t = 0.33, mu = 0.0 }}\n\
+         walls = [{{ kind = \"box\", min = [0.0, 0.0, 0.0], max = [{l}, {l}, {lz}] }}]\n\
+         [[particles.init]]\nkind = \"lattice\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l}, {l}, {lz}]\nspacing = 1.0e-3\ndiameter = {d:e}\njitter = 0.5\ncount = {n}\n\
+         [gas]\ncells = [4, 4, 32]\nextent = [{l}, {l}, {lz}]\nrho = {RHO}\nmu = {MU}\ndt = 5e-5\ngravity = [0.0, 0.0, -9.81]\n\
+         walls = {{ default = \"free_slip\" }}\n\
+         [[gas.patches]]\nkind = \"inflow\"\nname = \"inlet\"\nside = \"z_lo\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\nvelocity = 0.0\n\
+         [[gas.patches]]\nkind = \"outflow\"\nname = \"outlet\"\nside = \"z_hi\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\npressure = 0.0\n\
+         [coupling]\nsub_steps = 10\nkernel_half_width = 1.5\n"
+    );
+    let mut sim = build(&text)?;
+    if sim.dem.as_ref().unwrap().particles.len() != n {
+        return Err("the lattice did not hold the particles".into());
+    }
+    let dt = 5e-5;
+    let (t_settle, t_ramp, u_max) = (0.15, 0.6, 1.6);
+    let set_u = |sim: &mut Simulation, u: f64| {
+        let gas = sim.gas.as_mut().unwrap();
+        if let crate::grid::PatchKind::Inflow { velocity, .. } = &mut gas.bc.patches[0].kind {
+            *velocity = u;
+        }
+    };
+    let n_settle = (t_settle / dt) as usize;
+    for _ in 0..n_settle {
+        sim.step().map_err(e2s)?;
+    }
+    // Settled bed: height from the highest particle tops, voidage.
+    let p = &sim.dem.as_ref().unwrap().particles;
+    let mut tops: Vec<f64> = p.x.iter().map(|x| x[2] + 0.5 * d).collect();
+    tops.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let h_bed = tops[tops.len() - 50]; // ignore the 1 % highest
+    let vol_p: f64 = p.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
+    let eps_bed = 1.0 - vol_p / (l * l * h_bed);
+    let m_p: f64 = p.mass.iter().sum();
+    let weight = m_p * 9.81 * (1.0 - RHO / RHO_P) / (l * l);
+    // The settled voidage per cell ring (wall cells against the core), for the report.
+    let mut rings = String::from("ring,mean_cell_voidage\n");
+    {
+        let gas = sim.gas.as_ref().unwrap();
+        let g = &gas.grid;
+        let kb = (0.8 * h_bed / g.h[2]) as isize;
+        let (mut wall, mut nw, mut core, mut nc) = (0.0, 0.0, 0.0, 0.0);
+        g.for_each_cell(|i, j, k, c| {
+            if k >= 1 && k < kb {
+                if (1..3).contains(&i) && (1..3).contains(&j) {
+                    core += gas.eps[c];
+                    nc += 1.0;
+                } else {
+                    wall += gas.eps[c];
+                    nw += 1.0;
+                }
+            }
+        });
+        let _ = writeln!(rings, "wall,{:.4}\ncore,{:.4}\nbed_from_height,{eps_bed:.4}", wall / nw, core / nc);
+    }
+    std::fs::write(ctx.out.join("min_fluidisation_voidage.csv"), &rings).map_err(e2s)?;
+    let n_ramp = (t_ramp / dt) as usize;
+    let mut samples: Vec<(f64, f64)> = Vec::new();
+    let mut csv = String::from("U_m_s,dp_bed_Pa\n");
+    for s in 0..n_ramp {
+        let u = u_max * (s + 1) as f64 / n_ramp as f64;
+        set_u(&mut sim, u);
+        sim.step().map_err(e2s)?;
+        if s % 20 == 19 {
+            let gas = sim.gas.as_ref().unwrap();
+            let g = &gas.grid;
+            let mut pb = 0.0;
+            for j in 0..4 {
+                for i in 0..4 {
+                    pb += gas.p[g.idx(i, j, 0)];
+                }
+            }
+            // Bed pressure drop: bottom cell minus outlet, less the gas column.
+            let dp = pb / 16.0 - RHO * 9.81 * (lz - 0.5 * g.h[2]);
+            samples.push((u, dp));
+            let _ = writeln!(csv, "{u:.5},{dp:.4}");
+        }
+    }
+    // Plateau: mean over the top eighth of the ramp (U in [1.4, 1.6] m/s).
+    let plateau: Vec<f64> = samples.iter().filter(|s| s.0 >= 0.875 * u_max).map(|s| s.1).collect();
+    let dp_plateau = plateau.iter().sum::<f64>() / plateau.len() as f64;
+    // Fixed-bed branch: least squares dp = a U + b U^2 over dp < 0.7 W/A, solved for dp = W/A.
+    let (mut s22, mut s23, mut s33, mut s2y, mut s3y) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for &(u, dp) in samples.iter().filter(|s| s.1 < 0.7 * weight) {
+        s22 += u * u;
+        s23 += u * u * u;
+        s33 += u * u * u * u;
+        s2y += u * dp;
+        s3y += u * u * dp;
+    }
+    let det = s22 * s33 - s23 * s23;
+    let a = (s2y * s33 - s3y * s23) / det;
+    let b = (s22 * s3y - s23 * s2y) / det;
+    let u_mf = if b.abs() > 1e-12 {
+        (-a + (a * a + 4.0 * b * weight).sqrt()) / (2.0 * b)
+    } else {
+        weight / a
+    };
+    let phi = 1.0 - eps_bed;
+    let (ea, eb, ec) = (
+        1.75 * phi * RHO / (eps_bed.powi(3) * d),
+        150.0 * phi * phi * MU / (eps_bed.powi(3) * d * d),
+        phi * (RHO_P - RHO) * 9.81,
+    );
+    let u_ergun = (-eb + (eb * eb + 4.0 * ea * ec).sqrt()) / (2.0 * ea);
+    let ar = RHO * (RHO_P - RHO) * 9.81 * d.powi(3) / (MU * MU);
+    let u_wen_yu = ((33.7f64 * 33.7 + 0.0408 * ar).sqrt() - 33.7) * MU / (RHO * d);
+    out.measured.push(Measured::against(
+        "dp_plateau",
+        dp_plateau,
+        weight,
+        "bed weight per area, N m_p g (1 - rho/rho_p) / A",
+    ));
+    out.measured.push(Measured::against(
+        "u_mf_vs_ergun",
+        u_mf,
+        u_ergun,
+        format!("Ergun at the settled voidage {eps_bed:.3}"),
+    ));
+    out.measured.push(Measured::against(
+        "u_mf_vs_wen_yu",
+        u_mf,
+        u_wen_yu,
+        "Wen & Yu (1966): Re_mf = sqrt(33.7^2 + 0.0408 Ar) - 33.7",
+    ));
+    let path = ctx.out.join("min_fluidisation.csv");
+    std::fs::write(&path, &csv).map_err(e2s)?;
+    out.artifacts.push(path);
+    // A plot: dp against U, with the weight line.
+    let (w, h) = (600.0, 400.0);
+    let ymax = 1.3 * weight;
+    let xy = |u: f64, dp: f64| (50.0 + (w - 70.0) * u / u_max, h - 40.0 - (h - 60.0) * (dp / ymax).clamp(-0.05, 1.0));
+    let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\"><rect width=\"100%\" height=\"100%\" fill=\"white\"/><polyline fill=\"none\" stroke=\"black\" points=\"");
+    for &(u, dp) in &samples {
+        let (x, y) = xy(u, dp);
+        let _ = write!(svg, "{x:.1},{y:.1} ");
+    }
+    let (x0, yw) = xy(0.0, weight);
+    let (x1, _) = xy(u_max, weight);
+    let (xm, _) = xy(u_mf, 0.0);
+    let _ = write!(
+        svg,
+        "\"/><line x1=\"{x0:.1}\" y1=\"{yw:.1}\" x2=\"{x1:.1}\" y2=\"{yw:.1}\" stroke=\"red\"/><line x1=\"{xm:.1}\" y1=\"20\" x2=\"{xm:.1}\" y2=\"{:.1}\" stroke=\"blue\"/>\
+         <text x=\"60\" y=\"20\">bed pressure drop (Pa) vs U (0..{u_max} m/s); red: weight/area {weight:.0} Pa; blue: U_mf = {u_mf:.3} m/s</text></svg>",
+        h - 40.0
+    );
+    let path = ctx.out.join("min_fluidisation.svg");
+    std::fs::write(&path, svg).map_err(e2s)?;
+    out.artifacts.push(path);
     Ok(out)
 }
