@@ -25,6 +25,7 @@ pub fn riser_gas() -> Gas {
             kind: PatchKind::Inflow {
                 velocity: 5.0,
                 species: vec![0.01, 1.0],
+                superficial: false,
             },
         },
         Patch {

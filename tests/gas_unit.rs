@@ -15,6 +15,7 @@ fn column(n: [usize; 3], ext: [f64; 3], u_in: f64, dt: f64) -> Gas {
             kind: PatchKind::Inflow {
                 velocity: u_in,
                 species: vec![1.0],
+                superficial: false,
             },
         },
         Patch {

@@ -25,6 +25,7 @@
 //! lo = [0.0, 0.0]                    # m, the side's two tangential coordinates
 //! hi = [0.07, 0.0125]
 //! velocity = 5.0                     # m/s, interstitial, into the domain
+//!                                    # (or superficial_velocity = ..., m/s)
 //! species = { reactant = 0.01 }
 //!
 //! [[gas.patches]]
@@ -203,7 +204,13 @@ pub enum PatchSpec {
         lo: [f64; 2],
         hi: [f64; 2],
         /// Interstitial normal velocity into the domain, m/s.
-        velocity: f64,
+        #[serde(default)]
+        velocity: Option<f64>,
+        /// Or the superficial velocity (volume flow per area, m/s): the
+        /// face velocity is this over the voidage next to the inlet, as a
+        /// fluidised bed's distributor sets it. Give one of the two.
+        #[serde(default)]
+        superficial_velocity: Option<f64>,
         /// Mass fraction per species name (absent: 0).
         #[serde(default)]
         species: BTreeMap<String, f64>,
@@ -260,10 +267,32 @@ impl GasSection {
             if !pnames.insert(p.name()) {
                 return Err(CaseError::new(format!("{k}.name"), format!("patch `{}` is listed twice", p.name())));
             }
-            if let PatchSpec::Inflow { velocity, species, .. } = p {
-                if !velocity.is_finite() || *velocity < 0.0 {
+            if let PatchSpec::Inflow {
+                velocity,
+                superficial_velocity,
+                species,
+                ..
+            } = p
+            {
+                let (key_v, v) = match (velocity, superficial_velocity) {
+                    (Some(v), None) => ("velocity", *v),
+                    (None, Some(v)) => ("superficial_velocity", *v),
+                    (Some(_), Some(_)) => {
+                        return Err(CaseError::new(
+                            format!("{k}.superficial_velocity"),
+                            "give either `velocity` (interstitial) or `superficial_velocity`, not both",
+                        ))
+                    }
+                    (None, None) => {
+                        return Err(CaseError::new(
+                            format!("{k}.velocity"),
+                            "missing: give `velocity` (interstitial, m/s) or `superficial_velocity` (m/s)",
+                        ))
+                    }
+                };
+                if !v.is_finite() || v < 0.0 {
                     return Err(CaseError::new(
-                        format!("{k}.velocity"),
+                        format!("{k}.{key_v}"),
                         "must be a finite velocity >= 0 into the domain (m/s)",
                     ));
                 }
@@ -307,6 +336,7 @@ impl GasSection {
                     lo,
                     hi,
                     velocity,
+                    superficial_velocity,
                     species,
                 } => Patch {
                     name: name.clone(),
@@ -314,8 +344,9 @@ impl GasSection {
                     lo: *lo,
                     hi: *hi,
                     kind: PatchKind::Inflow {
-                        velocity: *velocity,
+                        velocity: velocity.or(*superficial_velocity).unwrap_or(0.0),
                         species: self.species.iter().map(|s| species.get(&s.name).copied().unwrap_or(0.0)).collect(),
+                        superficial: superficial_velocity.is_some(),
                     },
                 },
                 PatchSpec::Outflow {

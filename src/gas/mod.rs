@@ -277,7 +277,7 @@ impl Gas {
     /// Set the boundary-face velocities (walls 0, inflow values) and fill
     /// the velocity ghosts. Call after setting [`Gas::u`] by hand.
     pub fn apply_velocity_bc(&mut self) {
-        self.vbc.apply(&self.grid, &mut self.u);
+        self.vbc.apply(&self.grid, &self.bc, &self.eps_next, &mut self.u);
     }
 
     /// The CFL number `max_cells dt sum_d max(|u_d|) / h_d` and its cell.
@@ -305,7 +305,7 @@ impl Gas {
         let g = self.grid.clone();
         g.fill_ghosts_mirror(&mut self.eps, self.bc.periodic);
         g.fill_ghosts_mirror(&mut self.eps_next, self.bc.periodic);
-        self.vbc.apply(&g, &mut self.u);
+        self.vbc.apply(&g, &self.bc, &self.eps_next, &mut self.u);
         flux_eps_u(&g, &self.eps_next, &self.u, &mut self.flux, self.bc.periodic);
         let mut out = Vec::new();
         for s in 0..self.species.len() {
@@ -348,7 +348,7 @@ impl Gas {
         g.fill_ghosts_mirror(&mut self.eps, self.bc.periodic);
         g.fill_ghosts_mirror(&mut self.eps_next, self.bc.periodic);
         // 1. CFL.
-        self.vbc.apply(&g, &mut self.u);
+        self.vbc.apply(&g, &self.bc, &self.eps_next, &mut self.u);
         let (cfl, cell) = self.cfl();
         info.cfl = cfl;
         let within = cfl <= self.params.cfl_max;
@@ -397,7 +397,7 @@ impl Gas {
         }
         std::mem::swap(&mut self.u, &mut self.ustar);
         outflow_extrapolate(&g, &self.bc, &mut self.u);
-        self.vbc.apply(&g, &mut self.u);
+        self.vbc.apply(&g, &self.bc, &self.eps_next, &mut self.u);
         let t2 = std::time::Instant::now();
         self.timers.add("gas.momentum", t2 - t1);
         // 3. Pressure correction.
@@ -491,23 +491,21 @@ fn tangential_sign(g: &Grid, bc: &Boundaries, d: usize, s: Side, f: [isize; 3]) 
 #[derive(Debug, Clone)]
 pub struct VelocityBc {
     periodic: [bool; 3],
-    sets: [Vec<(usize, f64)>; 3],
+    /// Boundary faces with a set normal velocity: face, adjacent cell, the
+    /// inflow patch (none: a wall), the sign into the domain.
+    sets: [Vec<(usize, usize, Option<usize>, f64)>; 3],
     copies: [Vec<(usize, usize, f64)>; 3],
 }
 
 impl VelocityBc {
     pub fn new(g: &Grid, bc: &Boundaries) -> VelocityBc {
-        let mut sets: [Vec<(usize, f64)>; 3] = Default::default();
+        let mut sets: [Vec<(usize, usize, Option<usize>, f64)>; 3] = Default::default();
         let mut copies: [Vec<(usize, usize, f64)>; 3] = Default::default();
-        bc.for_each_boundary_face(g, |s, face, _cell, fbc| {
+        bc.for_each_boundary_face(g, |s, face, cell, fbc| {
             let d = s.dir();
             match fbc {
-                FaceBc::Wall(_) => sets[d].push((face, 0.0)),
-                FaceBc::Inflow(pi) => {
-                    if let PatchKind::Inflow { velocity, .. } = bc.patches[pi].kind {
-                        sets[d].push((face, -s.outward() * velocity));
-                    }
-                }
+                FaceBc::Wall(_) => sets[d].push((face, cell, None, 0.0)),
+                FaceBc::Inflow(pi) => sets[d].push((face, cell, Some(pi), -s.outward())),
                 FaceBc::Outflow(_) | FaceBc::Periodic => {}
             }
         });
@@ -571,11 +569,21 @@ impl VelocityBc {
         }
     }
 
-    /// Apply to all components.
-    pub fn apply(&self, g: &Grid, u: &mut [Field; 3]) {
+    /// Apply to all components. Inflow values are read from `bc` (so a
+    /// changed inflow velocity takes effect); a superficial inflow velocity
+    /// is divided by the voidage `eps` of the cell next to the face.
+    pub fn apply(&self, g: &Grid, bc: &Boundaries, eps: &[f64], u: &mut [Field; 3]) {
         for (d, ud) in u.iter_mut().enumerate() {
-            for &(f, v) in &self.sets[d] {
-                ud[f] = v;
+            for &(f, cell, patch, sign) in &self.sets[d] {
+                ud[f] = match patch.map(|pi| &bc.patches[pi].kind) {
+                    Some(&PatchKind::Inflow {
+                        velocity,
+                        superficial: true,
+                        ..
+                    }) => sign * velocity / eps[cell],
+                    Some(&PatchKind::Inflow { velocity, .. }) => sign * velocity,
+                    _ => 0.0,
+                };
             }
             g.sync_periodic(ud, self.periodic);
             for &(dst, src, sign) in &self.copies[d] {
@@ -703,7 +711,7 @@ impl Gas {
         let p = &mut self.p;
         g.for_each_cell(|_, _, _, c| p[c] += dp[c]);
         g.sync_periodic(p, periodic);
-        self.vbc.apply(g, &mut self.u);
+        self.vbc.apply(g, &self.bc, &self.eps_next, &mut self.u);
         Ok(info)
     }
 }

@@ -319,7 +319,14 @@ pub enum PatchKind {
     /// Zero tangential velocity. The species values are also imposed by
     /// diffusion (a Dirichlet face); with velocity 0 the patch is a
     /// fixed-composition wall.
-    Inflow { velocity: f64, species: Vec<f64> },
+    Inflow {
+        velocity: f64,
+        species: Vec<f64>,
+        /// `velocity` is superficial (volume flow per area, m/s): the face
+        /// velocity is `velocity / eps` of the adjacent cell, so the inflow
+        /// stays fixed however dense the bed next to the inlet is.
+        superficial: bool,
+    },
     /// Prescribed pressure (Pa); zero normal gradient of the velocity and of
     /// the species.
     Outflow { pressure: f64 },
@@ -557,6 +564,7 @@ mod tests {
             kind: PatchKind::Inflow {
                 velocity: 5.0,
                 species: vec![],
+                superficial: false,
             },
         };
         let outlet = Patch {

@@ -892,7 +892,7 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
          [[particles.init]]\nkind = \"lattice\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l}, {l}, {lz}]\nspacing = 1.0e-3\ndiameter = {d:e}\njitter = 0.5\ncount = {n}\n\
          [gas]\ncells = [4, 4, 32]\nextent = [{l}, {l}, {lz}]\nrho = {RHO}\nmu = {MU}\ndt = 5e-5\ngravity = [0.0, 0.0, -9.81]\n\
          walls = {{ default = \"free_slip\" }}\n\
-         [[gas.patches]]\nkind = \"inflow\"\nname = \"inlet\"\nside = \"z_lo\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\nvelocity = 0.0\n\
+         [[gas.patches]]\nkind = \"inflow\"\nname = \"inlet\"\nside = \"z_lo\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\nsuperficial_velocity = 0.0\n\
          [[gas.patches]]\nkind = \"outflow\"\nname = \"outlet\"\nside = \"z_hi\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\npressure = 0.0\n\
          [coupling]\nsub_steps = 10\nkernel_half_width = 1.5\n"
     );

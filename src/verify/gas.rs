@@ -79,6 +79,7 @@ fn poiseuille(ctx: &CheckContext) -> Result<CheckOutput, String> {
             kind: PatchKind::Inflow {
                 velocity: u_mean,
                 species: vec![],
+                superficial: false,
             },
         },
         Patch {
@@ -356,6 +357,7 @@ fn erfc_slab(_ctx: &CheckContext) -> Result<CheckOutput, String> {
         kind: PatchKind::Inflow {
             velocity: 0.0,
             species: vec![1.0],
+            superficial: false,
         },
     }];
     let bc = Boundaries::new(&g, [SideBc::Wall(Wall::FreeSlip); 6], patches).map_err(|e| e.message)?;
@@ -582,7 +584,11 @@ fn column(n: [usize; 3], ext: [f64; 3], side_outlet: bool, species: Vec<f64>, u_
         side: Side::ZLo,
         lo: [0.0, 0.0],
         hi: [ext[0], ext[1]],
-        kind: PatchKind::Inflow { velocity: u_in, species },
+        kind: PatchKind::Inflow {
+            velocity: u_in,
+            species,
+            superficial: false,
+        },
     }];
     if side_outlet {
         let top = 0.25 * ext[2];
