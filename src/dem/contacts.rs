@@ -24,7 +24,7 @@ use super::integrate::kick_one;
 use super::neighbor::{PairList, PairOut, B_SIDE};
 use super::particles::Particles;
 use super::walls::Wall;
-use crate::closures::contact::{ContactInput, ContactLaw, TangentialRule, Vec3};
+use crate::closures::contact::{tangential_v3, ContactLaw, TangentialRule, Vec3, V3};
 use rayon::prelude::*;
 
 /// Pair statistics of one force evaluation.
@@ -59,73 +59,124 @@ pub fn window(psi: f64, u: f64, dt: f64, windowed: bool) -> Option<(f64, f64)> {
     }
 }
 
+/// Runs `f` in a function of its own, so that profiles (callgrind) show each
+/// kernel's cost apart from the rayon plumbing around it.
+#[inline(never)]
+pub(crate) fn out_of_line<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
+
+/// `v[i]` as a [`V3`], without a bounds check.
+///
+/// # Safety
+/// `i < v.len()`.
+#[inline(always)]
+unsafe fn ld(v: &[Vec3], i: usize) -> V3 {
+    debug_assert!(i < v.len());
+    V3::from(v.get_unchecked(i))
+}
+
+/// `v[i]` without a bounds check.
+///
+/// # Safety
+/// `i < v.len()`.
+#[inline(always)]
+unsafe fn at<T: Copy>(v: &[T], i: usize) -> T {
+    debug_assert!(i < v.len());
+    *v.get_unchecked(i)
+}
+
 /// Compute every pair's force into the list (and update its spring).
 ///
 /// `reach` (m) bounds how far apart two particles may be and still touch
 /// inside the impulse window: twice the largest speed times `dt/2`.
+///
+/// Pairs farther apart than `R_a + R_b + reach` (most of the list) cost one
+/// squared distance: they write nothing unless they touched last step (then
+/// their spring is cleared). A touching pair takes one square root and one
+/// reciprocal for its normal, one division for its effective mass, and the
+/// law's coefficients (the linear law: one square root); the Coulomb test
+/// compares squares.
 pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, dt: f64, windowed: bool, reach: f64) -> ContactStats {
+    let n = p.len();
+    // The kernel reads particles at the list's indices unchecked: they are
+    // valid for the particles the list was built for.
+    assert!(!list.stale && list.x_ref.len() == n, "pair_forces: the pair list is stale");
     let (a, b) = (&list.a, &list.b);
+    assert!(a.len() == list.out.len() && b.len() == a.len() && list.hist.len() == a.len() && list.touching.len() == a.len());
     // `classic` is LIGGGHTS's scheme throughout: its tangential rule and its
     // lever arm R - delta/2.
     let rule = if windowed { TangentialRule::Spec } else { TangentialRule::Liggghts };
+    let mu = law.friction();
+    let (x, vp, wp, radius, inv_mass, id) = (&p.x[..n], &p.vp[..n], &p.wp[..n], &p.radius[..n], &p.inv_mass[..n], &p.id[..n]);
     let stats: Vec<ContactStats> = list
         .out
         .par_chunks_mut(PAIR_CHUNK)
         .zip(list.hist.par_chunks_mut(PAIR_CHUNK))
+        .zip(list.touching.par_chunks_mut(PAIR_CHUNK))
         .enumerate()
-        .map(|(c, (out, hist))| {
-            let mut st = ContactStats::default();
-            let k0 = c * PAIR_CHUNK;
-            for k in 0..out.len() {
-                let ia = a[k0 + k] as usize;
-                let ib = b[k0 + k] as usize;
-                let d = p.x[ib] - p.x[ia];
-                let ra = p.radius[ia];
-                let rb = p.radius[ib];
-                let sum = ra + rb;
-                let dist2 = d.norm_squared();
-                let touch = sum + reach;
-                let contact = if dist2 >= touch * touch {
-                    None
-                } else {
+        .map(|(c, ((out, hist), touching))| {
+            out_of_line(|| {
+                let mut st = ContactStats::default();
+                let k0 = c * PAIR_CHUNK;
+                let (a, b) = (&a[k0..k0 + out.len()], &b[k0..k0 + out.len()]);
+                for k in 0..out.len() {
+                    let ia = a[k] as usize;
+                    let ib = b[k] as usize;
+                    // SAFETY: `build` made `a`, `b` indices below `n` (asserted
+                    // above: the list was built for these particles).
+                    let (xa, xb, ra, rb) = unsafe { (ld(x, ia), ld(x, ib), at(radius, ia), at(radius, ib)) };
+                    let d = xb - xa;
+                    let sum = ra + rb;
+                    let dist2 = d.x * d.x + d.y * d.y + d.z * d.z;
+                    let touch = sum + reach;
+                    if dist2 >= touch * touch {
+                        if touching[k] != 0 {
+                            touching[k] = 0;
+                            hist[k] = Vec3::zeros();
+                        }
+                        continue;
+                    }
                     let dist = dist2.sqrt();
-                    let n = d / dist;
+                    let nrm = d / dist;
                     let psi = sum - dist;
                     let h = if windowed { 0.0 } else { 0.5 * psi };
-                    let v_ab = p.vp[ia] - p.vp[ib] + ((ra - h) * p.wp[ia] + (rb - h) * p.wp[ib]).cross(&n);
-                    let u = v_ab.dot(&n);
-                    window(psi, u, dt, windowed).map(|(frac, delta)| (frac, delta, n, v_ab, u, h))
-                };
-                let Some((frac, delta, n, v_ab, u, h)) = contact else {
-                    out[k] = PairOut::default();
-                    hist[k] = Vec3::zeros();
-                    continue;
-                };
-                let v_n = n * u;
-                let input = ContactInput {
-                    delta,
-                    n,
-                    v_n,
-                    v_t: v_ab - v_n,
-                    m_eff: 1.0 / (p.inv_mass[ia] + p.inv_mass[ib]),
-                    r_eff: ra * rb / sum,
-                    dt: dt * frac,
-                    rule,
-                };
-                let o = law.force(&input, &mut hist[k]);
-                out[k] = PairOut {
-                    force: frac * o.force,
-                    arm: frac * n.cross(&o.f_t),
-                    arm_cut: h,
-                };
-                st.contacts += 1;
-                let ratio = delta / ra.min(rb);
-                if ratio > st.max_overlap_ratio {
-                    st.max_overlap_ratio = ratio;
-                    st.worst = Some((p.id[ia], p.id[ib]));
+                    // SAFETY: as above.
+                    let (vpa, vpb, wpa, wpb) = unsafe { (ld(vp, ia), ld(vp, ib), ld(wp, ia), ld(wp, ib)) };
+                    let v_ab = vpa - vpb + ((ra - h) * wpa + (rb - h) * wpb).cross(nrm);
+                    let u = v_ab.dot(nrm);
+                    let Some((frac, delta)) = window(psi, u, dt, windowed) else {
+                        if touching[k] != 0 {
+                            touching[k] = 0;
+                            hist[k] = Vec3::zeros();
+                        }
+                        continue;
+                    };
+                    // SAFETY: as above.
+                    let (ima, imb) = unsafe { (at(inv_mass, ia), at(inv_mass, ib)) };
+                    let co = law.coefficients(delta, ra * rb / sum, 1.0 / (ima + imb));
+                    let v_n = nrm * u;
+                    let v_t = v_ab - v_n;
+                    let f_n = -co.k_n * delta * nrm - co.eta_n * v_n;
+                    let mut spring = V3::from(&hist[k]);
+                    let f_t = tangential_v3(co.k_t, co.eta_t, mu, f_n.norm2(), nrm, v_t, dt * frac, rule, &mut spring);
+                    hist[k] = spring.into();
+                    out[k] = PairOut {
+                        force: frac * (f_n + f_t),
+                        arm: frac * nrm.cross(f_t),
+                        arm_cut: h,
+                    };
+                    touching[k] = 1;
+                    st.contacts += 1;
+                    let r_min = ra.min(rb);
+                    if delta > st.max_overlap_ratio * r_min {
+                        st.max_overlap_ratio = delta / r_min;
+                        // SAFETY: as above.
+                        st.worst = Some(unsafe { (at(id, ia), at(id, ib)) });
+                    }
                 }
-            }
-            st
+                st
+            })
         })
         .collect();
     merge_stats(stats)
@@ -172,12 +223,21 @@ pub fn particle_forces<L: ContactLaw>(
     kick: bool,
 ) -> ContactStats {
     let nw = walls.len();
-    let (outs, start, adj) = (&list.out, &list.start, &list.adj);
+    let n = p.len();
+    assert!(list.start.len() == n + 1, "particle_forces: the pair list is stale");
+    let (outs, touching, start, adj) = (&list.out[..], &list.touching[..], &list.start, &list.adj);
+    assert!(touching.len() == outs.len() && adj.len() == 2 * outs.len());
+    let gravity = V3::from(&body.gravity);
     let (x, vp, wp, radius, mass, inv_mass, inv_inertia, id) = (&p.x, &p.vp, &p.wp, &p.radius, &p.mass, &p.inv_mass, &p.inv_inertia, &p.id);
     let rule = if windowed { TangentialRule::Spec } else { TangentialRule::Liggghts };
+    let mu = law.friction();
     // How far from a wall the impulse window can still reach: the largest
     // speed times dt/2.
     let wall_reach = if windowed { 0.5 * body.max_speed * dt } else { 0.0 };
+    // The walls marked near each particle at the last build, while the
+    // window does not reach past what the marks allow for; otherwise all.
+    let near = list.near_walls().filter(|m| m.len() == n && wall_reach <= 0.5 * list.skin);
+    let all_walls: u64 = if nw >= 64 { u64::MAX } else { (1u64 << nw) - 1 };
     // One slot per wall and particle, at least one (so the chunks line up).
     let stride = nw.max(1);
     debug_assert_eq!(wall_hist.len(), p.f.len() * stride);
@@ -188,77 +248,91 @@ pub fn particle_forces<L: ContactLaw>(
             .zip(wall_hist.par_chunks_mut(PAIR_CHUNK * stride))
             .enumerate()
             .map(|(c, (((fc, tc), (vc, wc)), hc))| {
-                let mut st = ContactStats::default();
-                let i0 = c * PAIR_CHUNK;
-                for k in 0..fc.len() {
-                    let i = i0 + k;
-                    if inv_mass[i] == 0.0 {
-                        fc[k] = Vec3::zeros();
-                        tc[k] = Vec3::zeros();
-                        continue;
-                    }
-                    let r = radius[i];
-                    let mut f = mass[i] * body.gravity;
-                    if !body.external.is_empty() {
-                        f += body.external[i];
-                    }
-                    let mut t = Vec3::zeros();
-                    for &e in &adj[start[i] as usize..start[i + 1] as usize] {
-                        let o = &outs[(e & !B_SIDE) as usize];
-                        if e & B_SIDE != 0 {
-                            f -= o.force;
-                        } else {
-                            f += o.force;
+                out_of_line(|| {
+                    let mut st = ContactStats::default();
+                    let i0 = c * PAIR_CHUNK;
+                    for k in 0..fc.len() {
+                        let i = i0 + k;
+                        if inv_mass[i] == 0.0 {
+                            fc[k] = Vec3::zeros();
+                            tc[k] = Vec3::zeros();
+                            continue;
                         }
-                        t += (r - o.arm_cut) * o.arm;
-                    }
-                    {
-                        for (iw, wall) in walls.iter().enumerate() {
+                        let r = radius[i];
+                        let mut f = mass[i] * gravity;
+                        if !body.external.is_empty() {
+                            f += V3::from(&body.external[i]);
+                        }
+                        let mut t = V3::ZERO;
+                        for &e in &adj[start[i] as usize..start[i + 1] as usize] {
+                            let kp = (e & !B_SIDE) as usize;
+                            // SAFETY: `build` made every `adj` entry (less
+                            // `B_SIDE`) a pair index below `npairs`, the
+                            // length of `out` and `touching` (asserted above).
+                            if unsafe { at(touching, kp) } == 0 {
+                                continue;
+                            }
+                            // SAFETY: as above.
+                            let o = unsafe { outs.get_unchecked(kp) };
+                            if e & B_SIDE != 0 {
+                                f -= o.force;
+                            } else {
+                                f += o.force;
+                            }
+                            t += (r - o.arm_cut) * o.arm;
+                        }
+                        let mut mask = match near {
+                            Some(m) => m[i],
+                            None => all_walls,
+                        };
+                        let xi = V3::from(&x[i]);
+                        while mask != 0 {
+                            let iw = mask.trailing_zeros() as usize;
+                            mask &= mask - 1;
+                            if iw >= nw {
+                                break;
+                            }
+                            let wall = &walls[iw];
                             let h = &mut hc[k * stride + iw];
-                            let psi = r - wall.distance(&x[i]);
+                            let psi = r - (xi - V3::from(&wall.point)).dot(V3::from(&wall.normal));
                             // Beyond what the impulse window can reach: no contact.
                             if psi < -wall_reach {
                                 *h = Vec3::zeros();
                                 continue;
                             }
-                            let n = -wall.normal;
+                            let n = -V3::from(&wall.normal);
                             let arm = if windowed { r } else { r - 0.5 * psi };
-                            let v_ab = vp[i] + (arm * wp[i]).cross(&n);
-                            let u = v_ab.dot(&n);
+                            let v_ab = V3::from(&vp[i]) + (arm * V3::from(&wp[i])).cross(n);
+                            let u = v_ab.dot(n);
                             let contact = if wall.covers(&x[i]) { window(psi, u, dt, windowed) } else { None };
                             let Some((frac, delta)) = contact else {
                                 *h = Vec3::zeros();
                                 continue;
                             };
+                            let co = law.coefficients(delta, r, 1.0 / inv_mass[i]);
                             let v_n = n * u;
-                            let input = ContactInput {
-                                delta,
-                                n,
-                                v_n,
-                                v_t: v_ab - v_n,
-                                m_eff: 1.0 / inv_mass[i],
-                                r_eff: r,
-                                dt: dt * frac,
-                                rule,
-                            };
-                            let o = law.force(&input, h);
-                            f += frac * o.force;
-                            t += frac * arm * n.cross(&o.f_t);
+                            let v_t = v_ab - v_n;
+                            let f_n = -co.k_n * delta * n - co.eta_n * v_n;
+                            let mut spring = V3::from(&*h);
+                            let f_t = tangential_v3(co.k_t, co.eta_t, mu, f_n.norm2(), n, v_t, dt * frac, rule, &mut spring);
+                            *h = spring.into();
+                            f += frac * (f_n + f_t);
+                            t += frac * arm * n.cross(f_t);
                             st.contacts += 1;
-                            let ratio = delta / r;
-                            if ratio > st.max_overlap_ratio {
-                                st.max_overlap_ratio = ratio;
+                            if delta > st.max_overlap_ratio * r {
+                                st.max_overlap_ratio = delta / r;
                                 st.worst = Some((id[i], u64::MAX));
                             }
                         }
+                        let (f, t) = (Vec3::from(f), Vec3::from(t));
+                        fc[k] = f;
+                        tc[k] = t;
+                        if kick {
+                            kick_one(&mut vc[k], &mut wc[k], &f, &t, inv_mass[i], inv_inertia[i], dt);
+                        }
                     }
-                    fc[k] = f;
-                    tc[k] = t;
-                    if kick {
-                        kick_one(&mut vc[k], &mut wc[k], &f, &t, inv_mass[i], inv_inertia[i], dt);
-                    }
-                }
-                st
+                    st
+                })
             })
             .collect();
     merge_stats(stats)

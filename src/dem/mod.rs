@@ -227,6 +227,7 @@ impl Dem {
     /// Compute the forces of the initial state (the first half kick needs them).
     pub fn prime(&mut self) {
         self.list.build(&self.particles);
+        self.list.cull_walls(&self.particles, &self.walls);
         let p = &mut self.particles;
         p.vp.clone_from(&p.v);
         p.wp.clone_from(&p.w);
@@ -334,6 +335,7 @@ impl Dem {
             let margin = if windowed { drift.max_speed * dt } else { 0.0 };
             if self.list.needs_rebuild(&self.particles, disp2, margin) {
                 self.list.build(&self.particles);
+                self.list.cull_walls(&self.particles, &self.walls);
                 true
             } else {
                 false

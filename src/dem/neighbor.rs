@@ -16,7 +16,8 @@
 //!   to the new one by the pair's ids.
 
 use super::particles::Particles;
-use crate::closures::contact::Vec3;
+use super::walls::Wall;
+use crate::closures::contact::{Vec3, V3};
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
@@ -47,10 +48,10 @@ type PairMap = HashMap<(u64, u64), Vec3, BuildHasherDefault<PairHasher>>;
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PairOut {
     /// Contact force on a, N.
-    pub force: Vec3,
+    pub force: V3,
     /// `n x F_t`, N: the torque on a particle is its lever arm (radius less
     /// `arm_cut`) times this.
-    pub arm: Vec3,
+    pub arm: V3,
     /// Shortening of the lever arm, m: 0 (cfddem), or half the overlap
     /// (`classic`, as LIGGGHTS).
     pub arm_cut: f64,
@@ -62,14 +63,24 @@ pub const B_SIDE: u32 = 1 << 31;
 /// The Verlet pair list and its gather structure.
 #[derive(Debug, Clone, Default)]
 pub struct PairList {
-    /// Storage index of side a (the lower id).
-    pub a: Vec<u32>,
+    /// Storage index of side a (the lower id). Only `build` writes `a` and
+    /// `b`: the kernels rely on them being valid indices of the particles
+    /// the list was built for.
+    pub(crate) a: Vec<u32>,
     /// Storage index of side b.
-    pub b: Vec<u32>,
+    pub(crate) b: Vec<u32>,
     /// Tangential spring of the pair, m (zero when not in contact).
     pub hist: Vec<Vec3>,
-    /// What each pair's contact does this step (zero when not in contact).
+    /// What each pair's contact does this step (valid where `touching` is set).
     pub out: Vec<PairOut>,
+    /// 1 where the pair is in contact this step (after the pair pass; after a
+    /// build, where its spring is not zero).
+    pub touching: Vec<u8>,
+    /// Per particle, bit `w` set when wall `w` is close enough to touch it
+    /// before the next build (see [`PairList::cull_walls`]).
+    near_walls: Vec<u64>,
+    /// `builds` when `near_walls` was made.
+    walls_culled: u64,
     /// Per particle, the range `start[i]..start[i+1]` of `adj`.
     pub start: Vec<u32>,
     /// Pair index, with [`B_SIDE`] set when the particle is side b.
@@ -91,6 +102,7 @@ pub struct PairList {
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
+    hist_spare: Vec<Vec3>,
 }
 
 /// Geometry of the linked-cell grid.
@@ -99,6 +111,8 @@ pub struct CellGrid {
     pub origin: Vec3,
     /// Cell size, m.
     pub size: f64,
+    /// `1 / size`, 1/m.
+    pub inv_size: f64,
     pub dims: [usize; 3],
 }
 
@@ -115,7 +129,7 @@ impl CellGrid {
             lo = Vec3::zeros();
             hi = Vec3::zeros();
         }
-        let mut size = min_size.max(1e-12);
+        let mut size = min_size.max(1e-12) * (1.0 + 1e-9);
         // Cap the number of cells at about 4 per particle (sparse scenes).
         let cap = (4 * x.len()).max(64) as f64;
         loop {
@@ -126,13 +140,26 @@ impl CellGrid {
             size *= 1.26;
         }
         let dims = [0, 1, 2].map(|d| (((hi[d] - lo[d]) / size).floor() as usize) + 1);
-        CellGrid { origin: lo, size, dims }
+        CellGrid {
+            origin: lo,
+            size,
+            inv_size: 1.0 / size,
+            dims,
+        }
     }
 
-    /// Cell coordinates of a point.
+    /// Cell coordinates of a point. (The product with `1/size` may put a
+    /// point within rounding of a cell face into the cell next to it; the
+    /// search only needs every point in some cell of a grid whose cells are
+    /// at least the cut-off wide, and `covering` widens them by a relative
+    /// 1e-9 for that.)
     #[inline(always)]
     pub fn coords(&self, p: &Vec3) -> [usize; 3] {
-        [0, 1, 2].map(|d| ((((p[d] - self.origin[d]) / self.size).floor()) as isize).clamp(0, self.dims[d] as isize - 1) as usize)
+        [0, 1, 2].map(|d| {
+            // `as usize` saturates: negative (and NaN) go to 0.
+            let c = ((p[d] - self.origin[d]) * self.inv_size) as usize;
+            c.min(self.dims[d] - 1)
+        })
     }
 
     /// Linear cell index.
@@ -201,11 +228,11 @@ impl PairList {
     /// Rebuild the list for the current positions, carrying the history over.
     pub fn build(&mut self, p: &Particles) {
         let n = p.len();
-        // Carry-over map of the springs in use, keyed by id pair.
-        let carry = match self.carry.take() {
-            Some(c) => c,
-            None => self.history_by_ids(p),
-        };
+        // Springs stashed by id pair (after a re-sort or removal); without
+        // one, the old list's storage indices still hold and the springs
+        // are merged over from it below.
+        let carry = self.carry.take();
+        debug_assert!(carry.is_some() || !self.stale_indices);
         let grid = CellGrid::covering(&p.x, 2.0 * p.max_radius() + self.skin);
         // Counting sort of particles into cells (ascending index inside a cell).
         self.cell_of.clear();
@@ -230,76 +257,92 @@ impl PairList {
         let skin = self.skin;
         let cell_start = &self.cell_start;
         let cell_items = &self.cell_items;
+        let (x, ids, radius, inv_mass) = (&p.x, &p.id, &p.radius, &p.inv_mass);
         // Pairs in a-major order, partners sorted by id; built in parallel
         // chunks and concatenated in order (deterministic).
         const CHUNK: usize = 512;
         let chunks: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
-                let mut out = Vec::new();
-                let mut mine: Vec<(u64, u32)> = Vec::new();
-                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    mine.clear();
-                    let xi = p.x[i];
-                    let ri = p.radius[i];
-                    let idi = p.id[i];
-                    let frozen_i = p.inv_mass[i] == 0.0;
-                    let ci = grid.coords(&xi);
-                    for dz in -1i64..=1 {
-                        let z = ci[2] as i64 + dz;
-                        if z < 0 || z >= grid.dims[2] as i64 {
-                            continue;
-                        }
-                        for dy in -1i64..=1 {
-                            let y = ci[1] as i64 + dy;
-                            if y < 0 || y >= grid.dims[1] as i64 {
-                                continue;
-                            }
-                            for dx in -1i64..=1 {
-                                let x = ci[0] as i64 + dx;
-                                if x < 0 || x >= grid.dims[0] as i64 {
-                                    continue;
-                                }
-                                let cell = grid.index([x as usize, y as usize, z as usize]);
-                                for &j in &cell_items[cell_start[cell] as usize..cell_start[cell + 1] as usize] {
+                super::contacts::out_of_line(|| {
+                    let mut out = Vec::new();
+                    let mut mine: Vec<(u64, u32)> = Vec::new();
+                    for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                        mine.clear();
+                        let xi = x[i];
+                        let ri = radius[i];
+                        let idi = ids[i];
+                        let frozen_i = inv_mass[i] == 0.0;
+                        let ci = grid.coords(&xi);
+                        // The three cells x-1, x, x+1 of a row are consecutive
+                        // in `cell_items`: one range per (y, z) row.
+                        let x0 = ci[0].saturating_sub(1);
+                        let x1 = (ci[0] + 1).min(grid.dims[0] - 1);
+                        for z in ci[2].saturating_sub(1)..=(ci[2] + 1).min(grid.dims[2] - 1) {
+                            for y in ci[1].saturating_sub(1)..=(ci[1] + 1).min(grid.dims[1] - 1) {
+                                let row = grid.index([0, y, z]);
+                                let range = cell_start[row + x0] as usize..cell_start[row + x1 + 1] as usize;
+                                for &j in &cell_items[range] {
                                     let j = j as usize;
-                                    if p.id[j] <= idi || (frozen_i && p.inv_mass[j] == 0.0) {
+                                    let idj = ids[j];
+                                    if idj <= idi || (frozen_i && inv_mass[j] == 0.0) {
                                         continue;
                                     }
-                                    let cut = ri + p.radius[j] + skin;
-                                    if (p.x[j] - xi).norm_squared() < cut * cut {
-                                        mine.push((p.id[j], j as u32));
+                                    let cut = ri + radius[j] + skin;
+                                    let d = x[j] - xi;
+                                    if d.x * d.x + d.y * d.y + d.z * d.z < cut * cut {
+                                        mine.push((idj, j as u32));
                                     }
                                 }
                             }
                         }
+                        mine.sort_unstable();
+                        out.extend(mine.iter().map(|&(_, j)| (i as u32, j)));
                     }
-                    mine.sort_unstable();
-                    out.extend(mine.iter().map(|&(_, j)| (i as u32, j)));
-                }
-                out
+                    out
+                })
             })
             .collect();
         let npairs: usize = chunks.iter().map(Vec::len).sum();
+        let mut hist = std::mem::take(&mut self.hist_spare);
+        hist.clear();
+        hist.reserve(npairs);
+        match &carry {
+            Some(map) => {
+                for &(a, b) in chunks.iter().flatten() {
+                    hist.push(map.get(&(ids[a as usize], ids[b as usize])).copied().unwrap_or_else(Vec3::zeros));
+                }
+            }
+            None => {
+                // Both lists run in (a, id of b) order: one merge.
+                let (oa, ob, oh) = (&self.a, &self.b, &self.hist);
+                let mut k = 0;
+                for &(a, b) in chunks.iter().flatten() {
+                    let key = (a, ids[b as usize]);
+                    while k < oa.len() && (oa[k], ids[ob[k] as usize]) < key {
+                        k += 1;
+                    }
+                    if k < oa.len() && oa[k] == a && ob[k] == b {
+                        hist.push(oh[k]);
+                        k += 1;
+                    } else {
+                        hist.push(Vec3::zeros());
+                    }
+                }
+            }
+        }
+        self.hist_spare = std::mem::replace(&mut self.hist, hist);
         self.a.clear();
         self.b.clear();
         self.a.reserve(npairs);
         self.b.reserve(npairs);
-        for ch in &chunks {
-            for &(a, b) in ch {
-                self.a.push(a);
-                self.b.push(b);
-            }
+        for &(a, b) in chunks.iter().flatten() {
+            self.a.push(a);
+            self.b.push(b);
         }
-        self.hist.clear();
-        let ids = &p.id;
-        self.hist.extend(
-            self.a
-                .iter()
-                .zip(&self.b)
-                .map(|(&a, &b)| carry.get(&(ids[a as usize], ids[b as usize])).copied().unwrap_or_else(Vec3::zeros)),
-        );
-        self.out.clear();
+        self.touching.clear();
+        self.touching.extend(self.hist.iter().map(|h| (*h != Vec3::zeros()) as u8));
+        // `out` is read only where `touching` is set, and written there first.
         self.out.resize(npairs, PairOut::default());
         // Gather structure: per particle, pairs as side b (partners of lower
         // id) then as side a (higher id), each sorted by partner id.
@@ -325,26 +368,51 @@ impl PairList {
             self.adj[fill[a] as usize] = k as u32;
             fill[a] += 1;
         }
-        // Sort the b-side entries of each particle by partner (a) id.
-        let (a_idx, ids) = (&self.a, &p.id);
-        let start = &self.start;
-        let adj = &mut self.adj;
-        let mut rest: &mut [u32] = adj;
-        let mut segs: Vec<&mut [u32]> = Vec::with_capacity(n);
+        // Sort the b-side entries of each particle by partner (a) id (they
+        // are in storage order of a, which is id order until a re-sort).
+        let (a_idx, adj) = (&self.a, &mut self.adj);
         for i in 0..n {
-            let len = (start[i + 1] - start[i]) as usize;
-            let (seg, r) = rest.split_at_mut(len);
-            segs.push(seg);
-            rest = r;
-        }
-        segs.par_iter_mut().for_each(|seg| {
+            let seg = &mut adj[self.start[i] as usize..self.start[i + 1] as usize];
             let nb = seg.iter().take_while(|e| **e & B_SIDE != 0).count();
-            seg[..nb].sort_unstable_by_key(|e| ids[a_idx[(*e & !B_SIDE) as usize] as usize]);
-        });
+            if nb > 1 {
+                seg[..nb].sort_unstable_by_key(|e| ids[a_idx[(*e & !B_SIDE) as usize] as usize]);
+            }
+        }
         self.x_ref.clear();
         self.x_ref.extend_from_slice(&p.x);
         self.builds += 1;
         self.stale = false;
         self.stale_indices = false;
+    }
+
+    /// After a build: per particle, the walls that may touch it before the
+    /// next build. Between builds a particle moves at most half the skin
+    /// (less the window margin, see [`PairList::needs_rebuild`]), so a wall
+    /// farther than `radius + skin` from the centre now cannot touch it
+    /// then; the wall kernel uses the marks while its impulse-window reach
+    /// stays below half the skin, and tests every wall otherwise.
+    pub fn cull_walls(&mut self, p: &Particles, walls: &[Wall]) {
+        let skin = self.skin;
+        self.near_walls.clear();
+        if walls.len() > 64 {
+            // No marks: the kernel tests every wall.
+            return;
+        } else {
+            self.near_walls.par_extend(p.x.par_iter().zip(p.radius.par_iter()).map(|(x, &r)| {
+                let mut m = 0u64;
+                for (w, wall) in walls.iter().enumerate() {
+                    if wall.distance(x) < r + skin {
+                        m |= 1 << w;
+                    }
+                }
+                m
+            }));
+        }
+        self.walls_culled = self.builds;
+    }
+
+    /// The wall marks of the current build, if [`PairList::cull_walls`] made them.
+    pub fn near_walls(&self) -> Option<&[u64]> {
+        (self.builds > 0 && self.walls_culled == self.builds && !self.stale).then_some(&self.near_walls[..])
     }
 }

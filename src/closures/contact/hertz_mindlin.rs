@@ -16,7 +16,7 @@
 //! material with infinite radius and mass (`R* = R`, `m* = m`), as LIGGGHTS does.
 //! Contact time (undamped estimate, Johnson 1985): `2.87 (m*^2 / (R* E*^2 v))^(1/5)`.
 
-use super::{tangential, ContactInput, ContactLaw, ContactOutput, Vec3};
+use super::{Coefficients, ContactLaw};
 
 /// Parameters of the Hertz–Mindlin law.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,16 +50,21 @@ impl HertzMindlin {
 
 impl ContactLaw for HertzMindlin {
     #[inline(always)]
-    fn force(&self, input: &ContactInput, delta_t: &mut Vec3) -> ContactOutput {
-        let a = (input.r_eff * input.delta).sqrt();
+    fn coefficients(&self, delta: f64, r_eff: f64, m_eff: f64) -> Coefficients {
+        let a = (r_eff * delta).sqrt();
         let s_n = 2.0 * self.e_star * a;
         let s_t = 8.0 * self.g_star * a;
-        let k_n = 4.0 / 3.0 * self.e_star * a;
-        let eta_n = self.c_damp * (s_n * input.m_eff).sqrt();
-        let eta_t = self.c_damp * (s_t * input.m_eff).sqrt();
-        let f_n = -k_n * input.delta * input.n - eta_n * input.v_n;
-        let f_t = tangential(s_t, eta_t, self.mu, f_n.norm(), input, delta_t);
-        ContactOutput { force: f_n + f_t, f_t }
+        Coefficients {
+            k_n: 4.0 / 3.0 * self.e_star * a,
+            eta_n: self.c_damp * (s_n * m_eff).sqrt(),
+            k_t: s_t,
+            eta_t: self.c_damp * (s_t * m_eff).sqrt(),
+        }
+    }
+
+    #[inline(always)]
+    fn friction(&self) -> f64 {
+        self.mu
     }
 
     fn contact_time(&self, m_eff: f64, r_eff: f64, v_impact: f64) -> f64 {
@@ -70,7 +75,7 @@ impl ContactLaw for HertzMindlin {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::closures::contact::TangentialRule;
+    use crate::closures::contact::{ContactInput, TangentialRule, Vec3};
 
     /// One normal impact integrated with a tiny step: an undamped Hertz
     /// contact (e = 1) returns the impact speed and lasts Johnson's

@@ -17,7 +17,7 @@
 //! sticks throughout reverses its contact-point tangential velocity with
 //! factor `e_t`. Valid for any overlap (the law is linear); stiffness in N/m.
 
-use super::{damping_factor, tangential, ContactInput, ContactLaw, ContactOutput};
+use super::{damping_factor, Coefficients, ContactLaw};
 
 /// Parameters and derived coefficients of the linear law.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,12 +66,19 @@ impl LinearSpringDashpot {
 
 impl ContactLaw for LinearSpringDashpot {
     #[inline(always)]
-    fn force(&self, input: &ContactInput, delta_t: &mut crate::closures::contact::Vec3) -> ContactOutput {
-        let sm = input.m_eff.sqrt();
-        let f_n = -self.k_n * input.delta * input.n - self.c_n * sm * input.v_n;
-        let f_n_mag = f_n.norm();
-        let f_t = tangential(self.k_t, self.c_t * sm, self.mu, f_n_mag, input, delta_t);
-        ContactOutput { force: f_n + f_t, f_t }
+    fn coefficients(&self, _delta: f64, _r_eff: f64, m_eff: f64) -> Coefficients {
+        let sm = m_eff.sqrt();
+        Coefficients {
+            k_n: self.k_n,
+            eta_n: self.c_n * sm,
+            k_t: self.k_t,
+            eta_t: self.c_t * sm,
+        }
+    }
+
+    #[inline(always)]
+    fn friction(&self) -> f64 {
+        self.mu
     }
 
     fn contact_time(&self, m_eff: f64, _r_eff: f64, _v: f64) -> f64 {
