@@ -81,7 +81,7 @@ unsafe fn ld(v: &[Vec3], i: usize) -> V3 {
 /// # Safety
 /// `i < v.len()`.
 #[inline(always)]
-unsafe fn at<T: Copy>(v: &[T], i: usize) -> T {
+pub(crate) unsafe fn at<T: Copy>(v: &[T], i: usize) -> T {
     debug_assert!(i < v.len());
     *v.get_unchecked(i)
 }

@@ -25,7 +25,7 @@
 //! `I = (2/5) m R^2`; frozen particles (`inv_mass = 0`) do not move.
 
 use super::particles::Particles;
-use crate::closures::contact::Vec3;
+use crate::closures::contact::{Vec3, V3};
 use rayon::prelude::*;
 
 /// What the drift pass measures on the way.
@@ -43,33 +43,46 @@ pub struct DriftInfo {
 /// measures the displacement from `x_ref` and the largest speed in the same
 /// pass (max reductions are exact, so the result is thread-independent).
 pub fn kick_drift(p: &mut Particles, dt: f64, predict: bool, x_ref: &[Vec3]) -> DriftInfo {
+    const CHUNK: usize = 2048;
     let h = 0.5 * dt;
     let have_ref = x_ref.len() == p.x.len();
     let (f, t, im, ii) = (&p.f, &p.t, &p.inv_mass, &p.inv_inertia);
     let (d2, sp) =
-        p.x.par_iter_mut()
-            .zip(p.v.par_iter_mut())
-            .zip(p.w.par_iter_mut())
-            .zip(p.vp.par_iter_mut().zip(p.wp.par_iter_mut()))
+        p.x.par_chunks_mut(CHUNK)
+            .zip(p.v.par_chunks_mut(CHUNK))
+            .zip(p.w.par_chunks_mut(CHUNK))
+            .zip(p.vp.par_chunks_mut(CHUNK).zip(p.wp.par_chunks_mut(CHUNK)))
             .enumerate()
-            .map(|(i, (((x, v), w), (vp, wp)))| {
-                if im[i] == 0.0 {
-                    return (0.0, 0.0);
+            .map(|(c, (((xc, vc), wc), (vpc, wpc)))| {
+                let i0 = c * CHUNK;
+                let m = xc.len();
+                let (f, t, im, ii) = (&f[i0..i0 + m], &t[i0..i0 + m], &im[i0..i0 + m], &ii[i0..i0 + m]);
+                let (vc, wc, vpc, wpc) = (&mut vc[..m], &mut wc[..m], &mut vpc[..m], &mut wpc[..m]);
+                let (mut d2, mut sp) = (0.0f64, 0.0f64);
+                for k in 0..m {
+                    if im[k] == 0.0 {
+                        continue;
+                    }
+                    let dv = (h * im[k]) * V3::from(&f[k]);
+                    let dw = (h * ii[k]) * V3::from(&t[k]);
+                    let v = V3::from(&vc[k]) + dv;
+                    let w = V3::from(&wc[k]) + dw;
+                    let x = V3::from(&xc[k]) + dt * v;
+                    let (vp, wp) = if predict { (v + dv, w + dw) } else { (v, w) };
+                    vc[k] = v.into();
+                    wc[k] = w.into();
+                    xc[k] = x.into();
+                    vpc[k] = vp.into();
+                    wpc[k] = wp.into();
+                    let dk = if have_ref {
+                        (x - V3::from(&x_ref[i0 + k])).norm2()
+                    } else {
+                        f64::INFINITY
+                    };
+                    d2 = d2.max(dk);
+                    sp = sp.max(vp.norm2());
                 }
-                let dv = h * im[i] * f[i];
-                let dw = h * ii[i] * t[i];
-                *v += dv;
-                *w += dw;
-                *x += dt * *v;
-                if predict {
-                    *vp = *v + dv;
-                    *wp = *w + dw;
-                } else {
-                    *vp = *v;
-                    *wp = *w;
-                }
-                let d2 = if have_ref { (*x - x_ref[i]).norm_squared() } else { f64::INFINITY };
-                (d2, vp.norm_squared())
+                (d2, sp)
             })
             .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
     DriftInfo {

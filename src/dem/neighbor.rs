@@ -15,6 +15,7 @@
 //! - History survives a rebuild and a re-sort: it is carried from the old list
 //!   to the new one by the pair's ids.
 
+use super::contacts::at;
 use super::particles::Particles;
 use super::walls::Wall;
 use crate::closures::contact::{Vec3, V3};
@@ -100,6 +101,7 @@ pub struct PairList {
     stale_indices: bool,
     // Scratch buffers kept between builds (no allocation per step).
     cell_of: Vec<u32>,
+    cell_xyz: Vec<[u32; 3]>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
     hist_spare: Vec<Vec3>,
@@ -119,12 +121,22 @@ pub struct CellGrid {
 impl CellGrid {
     /// A grid covering the particles with cells of at least `min_size` (m).
     pub fn covering(x: &[Vec3], min_size: f64) -> CellGrid {
-        let mut lo = Vec3::repeat(f64::INFINITY);
-        let mut hi = Vec3::repeat(f64::NEG_INFINITY);
-        for p in x {
-            lo = lo.inf(p);
-            hi = hi.sup(p);
-        }
+        let (lo, hi) = x
+            .par_chunks(4096)
+            .map(|c| {
+                let mut lo = Vec3::repeat(f64::INFINITY);
+                let mut hi = Vec3::repeat(f64::NEG_INFINITY);
+                for p in c {
+                    lo = lo.inf(p);
+                    hi = hi.sup(p);
+                }
+                (lo, hi)
+            })
+            .reduce(
+                || (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY)),
+                |a, b| (a.0.inf(&b.0), a.1.sup(&b.1)),
+            );
+        let (mut lo, mut hi) = (lo, hi);
         if x.is_empty() {
             lo = Vec3::zeros();
             hi = Vec3::zeros();
@@ -235,8 +247,16 @@ impl PairList {
         debug_assert!(carry.is_some() || !self.stale_indices);
         let grid = CellGrid::covering(&p.x, 2.0 * p.max_radius() + self.skin);
         // Counting sort of particles into cells (ascending index inside a cell).
+        self.cell_xyz.clear();
+        self.cell_xyz
+            .par_extend(p.x.par_iter().with_min_len(4096).map(|x| grid.coords(x).map(|c| c as u32)));
         self.cell_of.clear();
-        self.cell_of.extend(p.x.iter().map(|x| grid.index(grid.coords(x)) as u32));
+        self.cell_of.par_extend(
+            self.cell_xyz
+                .par_iter()
+                .with_min_len(4096)
+                .map(|c| grid.index(c.map(|c| c as usize)) as u32),
+        );
         self.cell_start.clear();
         self.cell_start.resize(grid.count() + 1, 0);
         for &c in &self.cell_of {
@@ -257,7 +277,9 @@ impl PairList {
         let skin = self.skin;
         let cell_start = &self.cell_start;
         let cell_items = &self.cell_items;
-        let (x, ids, radius, inv_mass) = (&p.x, &p.id, &p.radius, &p.inv_mass);
+        let cell_xyz = &self.cell_xyz;
+        let (x, ids, radius, inv_mass) = (&p.x[..n], &p.id[..n], &p.radius[..n], &p.inv_mass[..n]);
+        assert!(cell_items.len() == n && cell_start.len() == grid.count() + 1 && cell_xyz.len() == n);
         // Pairs in a-major order, partners sorted by id; built in parallel
         // chunks and concatenated in order (deterministic).
         const CHUNK: usize = 512;
@@ -267,30 +289,34 @@ impl PairList {
                 super::contacts::out_of_line(|| {
                     let mut out = Vec::new();
                     let mut mine: Vec<(u64, u32)> = Vec::new();
+                    let [dx, dy, dz] = grid.dims;
                     for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
                         mine.clear();
-                        let xi = x[i];
+                        let xi = V3::from(&x[i]);
                         let ri = radius[i];
                         let idi = ids[i];
                         let frozen_i = inv_mass[i] == 0.0;
-                        let ci = grid.coords(&xi);
+                        let [cx, cy, cz] = cell_xyz[i].map(|c| c as usize);
                         // The three cells x-1, x, x+1 of a row are consecutive
                         // in `cell_items`: one range per (y, z) row.
-                        let x0 = ci[0].saturating_sub(1);
-                        let x1 = (ci[0] + 1).min(grid.dims[0] - 1);
-                        for z in ci[2].saturating_sub(1)..=(ci[2] + 1).min(grid.dims[2] - 1) {
-                            for y in ci[1].saturating_sub(1)..=(ci[1] + 1).min(grid.dims[1] - 1) {
-                                let row = grid.index([0, y, z]);
-                                let range = cell_start[row + x0] as usize..cell_start[row + x1 + 1] as usize;
-                                for &j in &cell_items[range] {
-                                    let j = j as usize;
-                                    let idj = ids[j];
-                                    if idj <= idi || (frozen_i && inv_mass[j] == 0.0) {
+                        let x0 = cx.saturating_sub(1);
+                        let x1 = (cx + 2).min(dx);
+                        for z in cz.saturating_sub(1)..(cz + 2).min(dz) {
+                            for y in cy.saturating_sub(1)..(cy + 2).min(dy) {
+                                let row = (z * dy + y) * dx;
+                                // SAFETY: row + x1 <= dx * dy * dz = cell_start.len() - 1.
+                                let (s0, s1) = unsafe { (at(cell_start, row + x0) as usize, at(cell_start, row + x1) as usize) };
+                                for q in s0..s1 {
+                                    // SAFETY: cell_start runs up to n = cell_items.len(),
+                                    // whose entries are particle indices below n.
+                                    let j = unsafe { at(cell_items, q) } as usize;
+                                    let idj = unsafe { at(ids, j) };
+                                    if idj <= idi || (frozen_i && unsafe { at(inv_mass, j) } == 0.0) {
                                         continue;
                                     }
-                                    let cut = ri + radius[j] + skin;
-                                    let d = x[j] - xi;
-                                    if d.x * d.x + d.y * d.y + d.z * d.z < cut * cut {
+                                    let (rj, xj) = unsafe { (at(radius, j), V3::from(x.get_unchecked(j))) };
+                                    let cut = ri + rj + skin;
+                                    if (xj - xi).norm2() < cut * cut {
                                         mine.push((idj, j as u32));
                                     }
                                 }
@@ -398,15 +424,16 @@ impl PairList {
             // No marks: the kernel tests every wall.
             return;
         } else {
-            self.near_walls.par_extend(p.x.par_iter().zip(p.radius.par_iter()).map(|(x, &r)| {
-                let mut m = 0u64;
-                for (w, wall) in walls.iter().enumerate() {
-                    if wall.distance(x) < r + skin {
-                        m |= 1 << w;
+            self.near_walls
+                .par_extend(p.x.par_iter().zip(p.radius.par_iter()).with_min_len(4096).map(|(x, &r)| {
+                    let mut m = 0u64;
+                    for (w, wall) in walls.iter().enumerate() {
+                        if wall.distance(x) < r + skin {
+                            m |= 1 << w;
+                        }
                     }
-                }
-                m
-            }));
+                    m
+                }));
         }
         self.walls_culled = self.builds;
     }
