@@ -66,6 +66,55 @@ pub(crate) fn out_of_line<R>(f: impl FnOnce() -> R) -> R {
     f()
 }
 
+/// The velocities the contact damping sees (see [`super::integrate`]):
+/// with `predict`, `v + dt/2 F/m` and `w + dt/2 T/I` from the half-step
+/// velocities and the last forces (what the first half kick added, so the
+/// same bits as a stored prediction), else the velocities themselves.
+#[derive(Clone, Copy)]
+struct Predicted<'a> {
+    v: &'a [Vec3],
+    w: &'a [Vec3],
+    f: &'a [Vec3],
+    t: &'a [Vec3],
+    inv_mass: &'a [f64],
+    inv_inertia: &'a [f64],
+    h: f64,
+    predict: bool,
+}
+
+impl<'a> Predicted<'a> {
+    fn new(p: &'a Particles, dt: f64, predict: bool) -> Self {
+        let n = p.len();
+        Predicted {
+            v: &p.v[..n],
+            w: &p.w[..n],
+            f: &p.f[..n],
+            t: &p.t[..n],
+            inv_mass: &p.inv_mass[..n],
+            inv_inertia: &p.inv_inertia[..n],
+            h: 0.5 * dt,
+            predict,
+        }
+    }
+
+    /// Velocity and angular velocity of particle `i`.
+    ///
+    /// # Safety
+    /// `i` below the particle count.
+    #[inline(always)]
+    unsafe fn at(&self, i: usize) -> (V3, V3) {
+        let (v, w) = (ld(self.v, i), ld(self.w, i));
+        if self.predict {
+            (
+                v + (self.h * at(self.inv_mass, i)) * ld(self.f, i),
+                w + (self.h * at(self.inv_inertia, i)) * ld(self.t, i),
+            )
+        } else {
+            (v, w)
+        }
+    }
+}
+
 /// `v[i]` as a [`V3`], without a bounds check.
 ///
 /// # Safety
@@ -97,7 +146,16 @@ pub(crate) unsafe fn at<T: Copy>(v: &[T], i: usize) -> T {
 /// reciprocal for its normal, one division for its effective mass, and the
 /// law's coefficients (the linear law: one square root); the Coulomb test
 /// compares squares.
-pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, dt: f64, windowed: bool, reach: f64) -> ContactStats {
+#[allow(clippy::too_many_arguments)]
+pub fn pair_forces<L: ContactLaw>(
+    law: &L,
+    p: &Particles,
+    list: &mut PairList,
+    dt: f64,
+    windowed: bool,
+    predict: bool,
+    reach: f64,
+) -> ContactStats {
     let n = p.len();
     // The kernel reads particles at the list's indices unchecked: they are
     // valid for the particles the list was built for.
@@ -108,7 +166,8 @@ pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, d
     // lever arm R - delta/2.
     let rule = if windowed { TangentialRule::Spec } else { TangentialRule::Liggghts };
     let mu = law.friction();
-    let (x, vp, wp, radius, inv_mass, id) = (&p.x[..n], &p.vp[..n], &p.wp[..n], &p.radius[..n], &p.inv_mass[..n], &p.id[..n]);
+    let (x, radius, inv_mass, id) = (&p.x[..n], &p.radius[..n], &p.inv_mass[..n], &p.id[..n]);
+    let vel = Predicted::new(p, dt, predict);
     let stats: Vec<ContactStats> = list
         .out
         .par_chunks_mut(PAIR_CHUNK)
@@ -142,7 +201,7 @@ pub fn pair_forces<L: ContactLaw>(law: &L, p: &Particles, list: &mut PairList, d
                     let psi = sum - dist;
                     let h = if windowed { 0.0 } else { 0.5 * psi };
                     // SAFETY: as above.
-                    let (vpa, vpb, wpa, wpb) = unsafe { (ld(vp, ia), ld(vp, ib), ld(wp, ia), ld(wp, ib)) };
+                    let ((vpa, wpa), (vpb, wpb)) = unsafe { (vel.at(ia), vel.at(ib)) };
                     let v_ab = vpa - vpb + ((ra - h) * wpa + (rb - h) * wpb).cross(nrm);
                     let u = v_ab.dot(nrm);
                     let Some((frac, delta)) = window(psi, u, dt, windowed) else {
@@ -220,6 +279,7 @@ pub fn particle_forces<L: ContactLaw>(
     body: BodyForces,
     dt: f64,
     windowed: bool,
+    predict: bool,
     kick: bool,
 ) -> ContactStats {
     let nw = walls.len();
@@ -228,7 +288,8 @@ pub fn particle_forces<L: ContactLaw>(
     let (outs, touching, start, adj) = (&list.out[..], &list.touching[..], &list.start, &list.adj);
     assert!(touching.len() == outs.len() && adj.len() == 2 * outs.len());
     let gravity = V3::from(&body.gravity);
-    let (x, vp, wp, radius, mass, inv_mass, inv_inertia, id) = (&p.x, &p.vp, &p.wp, &p.radius, &p.mass, &p.inv_mass, &p.inv_inertia, &p.id);
+    let (x, radius, mass, inv_mass, inv_inertia, id) = (&p.x, &p.radius, &p.mass, &p.inv_mass, &p.inv_inertia, &p.id);
+    let h_dt = 0.5 * dt;
     let rule = if windowed { TangentialRule::Spec } else { TangentialRule::Liggghts };
     let mu = law.friction();
     // How far from a wall the impulse window can still reach: the largest
@@ -286,6 +347,16 @@ pub fn particle_forces<L: ContactLaw>(
                             None => all_walls,
                         };
                         let xi = V3::from(&x[i]);
+                        // The velocities the damping sees (as `Predicted`;
+                        // `fc`, `tc` still hold the last forces here).
+                        let (vpi, wpi) = if predict {
+                            (
+                                V3::from(&vc[k]) + (h_dt * inv_mass[i]) * V3::from(&fc[k]),
+                                V3::from(&wc[k]) + (h_dt * inv_inertia[i]) * V3::from(&tc[k]),
+                            )
+                        } else {
+                            (V3::from(&vc[k]), V3::from(&wc[k]))
+                        };
                         while mask != 0 {
                             let iw = mask.trailing_zeros() as usize;
                             mask &= mask - 1;
@@ -302,7 +373,7 @@ pub fn particle_forces<L: ContactLaw>(
                             }
                             let n = -V3::from(&wall.normal);
                             let arm = if windowed { r } else { r - 0.5 * psi };
-                            let v_ab = V3::from(&vp[i]) + (arm * V3::from(&wp[i])).cross(n);
+                            let v_ab = vpi + (arm * wpi).cross(n);
                             let u = v_ab.dot(n);
                             let contact = if wall.covers(&x[i]) { window(psi, u, dt, windowed) } else { None };
                             let Some((frac, delta)) = contact else {

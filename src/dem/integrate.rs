@@ -38,10 +38,12 @@ pub struct DriftInfo {
     pub max_speed: f64,
 }
 
-/// First half kick and drift; fills the predicted velocities `vp`, `wp`
-/// (`predict`: full-step prediction; otherwise the half-step velocity), and
-/// measures the displacement from `x_ref` and the largest speed in the same
-/// pass (max reductions are exact, so the result is thread-independent).
+/// First half kick and drift. The contact pass predicts the velocities
+/// from the half-step ones and the forces (`predict`: full-step prediction
+/// `v + dt/2 F/m`; otherwise the half-step velocity), so none are stored; this
+/// pass measures the largest predicted speed and the largest displacement
+/// from `x_ref` on the way (max reductions are exact, so the result is
+/// thread-independent).
 pub fn kick_drift(p: &mut Particles, dt: f64, predict: bool, x_ref: &[Vec3]) -> DriftInfo {
     const CHUNK: usize = 2048;
     let h = 0.5 * dt;
@@ -51,13 +53,12 @@ pub fn kick_drift(p: &mut Particles, dt: f64, predict: bool, x_ref: &[Vec3]) -> 
         p.x.par_chunks_mut(CHUNK)
             .zip(p.v.par_chunks_mut(CHUNK))
             .zip(p.w.par_chunks_mut(CHUNK))
-            .zip(p.vp.par_chunks_mut(CHUNK).zip(p.wp.par_chunks_mut(CHUNK)))
             .enumerate()
-            .map(|(c, (((xc, vc), wc), (vpc, wpc)))| {
+            .map(|(c, ((xc, vc), wc))| {
                 let i0 = c * CHUNK;
                 let m = xc.len();
                 let (f, t, im, ii) = (&f[i0..i0 + m], &t[i0..i0 + m], &im[i0..i0 + m], &ii[i0..i0 + m]);
-                let (vc, wc, vpc, wpc) = (&mut vc[..m], &mut wc[..m], &mut vpc[..m], &mut wpc[..m]);
+                let (vc, wc) = (&mut vc[..m], &mut wc[..m]);
                 let (mut d2, mut sp) = (0.0f64, 0.0f64);
                 for k in 0..m {
                     if im[k] == 0.0 {
@@ -68,12 +69,11 @@ pub fn kick_drift(p: &mut Particles, dt: f64, predict: bool, x_ref: &[Vec3]) -> 
                     let v = V3::from(&vc[k]) + dv;
                     let w = V3::from(&wc[k]) + dw;
                     let x = V3::from(&xc[k]) + dt * v;
-                    let (vp, wp) = if predict { (v + dv, w + dw) } else { (v, w) };
+                    // The prediction the contact pass makes (`dv` once more).
+                    let vp = if predict { v + dv } else { v };
                     vc[k] = v.into();
                     wc[k] = w.into();
                     xc[k] = x.into();
-                    vpc[k] = vp.into();
-                    wpc[k] = wp.into();
                     let dk = if have_ref {
                         (x - V3::from(&x_ref[i0 + k])).norm2()
                     } else {

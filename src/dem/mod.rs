@@ -228,9 +228,7 @@ impl Dem {
     pub fn prime(&mut self) {
         self.list.build(&self.particles);
         self.list.cull_walls(&self.particles, &self.walls);
-        let p = &mut self.particles;
-        p.vp.clone_from(&p.v);
-        p.wp.clone_from(&p.w);
+        let p = &self.particles;
         let vmax = p.v.iter().map(|v| v.norm()).fold(0.0, f64::max);
         self.forces(vmax, false);
     }
@@ -299,11 +297,14 @@ impl Dem {
     fn forces(&mut self, max_speed: f64, kick: bool) -> (ContactStats, ContactStats) {
         let reach = if self.windowed { 2.0 * max_speed * self.dt } else { 0.0 };
         let windowed = self.windowed;
+        // The predicted velocities of `windowed` (see `integrate`), except
+        // in the initial state (`prime`), where the velocities are used as they are.
+        let predict = windowed && kick;
         let p = &mut self.particles;
         let dt = self.dt;
         let pair = match &self.pair_law {
-            Law::Linear(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, reach),
-            Law::Hertz(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, reach),
+            Law::Linear(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, predict, reach),
+            Law::Hertz(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, predict, reach),
         };
         let body = contacts::BodyForces {
             gravity: self.gravity,
@@ -311,8 +312,30 @@ impl Dem {
             max_speed,
         };
         let wall = match &self.wall_law {
-            Law::Linear(l) => contacts::particle_forces(l, p, &self.list, &self.walls, &mut self.wall_hist, body, dt, windowed, kick),
-            Law::Hertz(l) => contacts::particle_forces(l, p, &self.list, &self.walls, &mut self.wall_hist, body, dt, windowed, kick),
+            Law::Linear(l) => contacts::particle_forces(
+                l,
+                p,
+                &self.list,
+                &self.walls,
+                &mut self.wall_hist,
+                body,
+                dt,
+                windowed,
+                predict,
+                kick,
+            ),
+            Law::Hertz(l) => contacts::particle_forces(
+                l,
+                p,
+                &self.list,
+                &self.walls,
+                &mut self.wall_hist,
+                body,
+                dt,
+                windowed,
+                predict,
+                kick,
+            ),
         };
         (pair, wall)
     }

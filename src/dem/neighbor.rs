@@ -99,12 +99,6 @@ pub struct PairList {
     pub stale: bool,
     /// Whether the storage indices of the list no longer match the particles.
     stale_indices: bool,
-    // Scratch buffers kept between builds (no allocation per step).
-    cell_of: Vec<u32>,
-    cell_xyz: Vec<[u32; 3]>,
-    cell_start: Vec<u32>,
-    cell_items: Vec<u32>,
-    hist_spare: Vec<Vec3>,
 }
 
 /// Geometry of the linked-cell grid.
@@ -247,37 +241,33 @@ impl PairList {
         debug_assert!(carry.is_some() || !self.stale_indices);
         let grid = CellGrid::covering(&p.x, 2.0 * p.max_radius() + self.skin);
         // Counting sort of particles into cells (ascending index inside a cell).
-        self.cell_xyz.clear();
-        self.cell_xyz
-            .par_extend(p.x.par_iter().with_min_len(4096).map(|x| grid.coords(x).map(|c| c as u32)));
-        self.cell_of.clear();
-        self.cell_of.par_extend(
-            self.cell_xyz
+        // Cell scratch lives only through the search (memory per particle).
+        let mut cell_xyz: Vec<[u32; 3]> = Vec::with_capacity(n);
+        cell_xyz.par_extend(p.x.par_iter().with_min_len(4096).map(|x| grid.coords(x).map(|c| c as u32)));
+        let mut cell_of: Vec<u32> = Vec::with_capacity(n);
+        cell_of.par_extend(
+            cell_xyz
                 .par_iter()
                 .with_min_len(4096)
                 .map(|c| grid.index(c.map(|c| c as usize)) as u32),
         );
-        self.cell_start.clear();
-        self.cell_start.resize(grid.count() + 1, 0);
-        for &c in &self.cell_of {
-            self.cell_start[c as usize + 1] += 1;
+        let mut cell_start = vec![0u32; grid.count() + 1];
+        for &c in &cell_of {
+            cell_start[c as usize + 1] += 1;
         }
         for c in 0..grid.count() {
-            self.cell_start[c + 1] += self.cell_start[c];
+            cell_start[c + 1] += cell_start[c];
         }
-        self.cell_items.clear();
-        self.cell_items.resize(n, 0);
+        let mut cell_items = vec![0u32; n];
         {
-            let mut fill: Vec<u32> = self.cell_start[..grid.count()].to_vec();
-            for (i, &c) in self.cell_of.iter().enumerate() {
-                self.cell_items[fill[c as usize] as usize] = i as u32;
+            let mut fill: Vec<u32> = cell_start[..grid.count()].to_vec();
+            for (i, &c) in cell_of.iter().enumerate() {
+                cell_items[fill[c as usize] as usize] = i as u32;
                 fill[c as usize] += 1;
             }
         }
         let skin = self.skin;
-        let cell_start = &self.cell_start;
-        let cell_items = &self.cell_items;
-        let cell_xyz = &self.cell_xyz;
+        drop(cell_of);
         let (x, ids, radius, inv_mass) = (&p.x[..n], &p.id[..n], &p.radius[..n], &p.inv_mass[..n]);
         assert!(cell_items.len() == n && cell_start.len() == grid.count() + 1 && cell_xyz.len() == n);
         // Pairs in a-major order, partners sorted by id; built in parallel
@@ -305,11 +295,11 @@ impl PairList {
                             for y in cy.saturating_sub(1)..(cy + 2).min(dy) {
                                 let row = (z * dy + y) * dx;
                                 // SAFETY: row + x1 <= dx * dy * dz = cell_start.len() - 1.
-                                let (s0, s1) = unsafe { (at(cell_start, row + x0) as usize, at(cell_start, row + x1) as usize) };
+                                let (s0, s1) = unsafe { (at(&cell_start, row + x0) as usize, at(&cell_start, row + x1) as usize) };
                                 for q in s0..s1 {
                                     // SAFETY: cell_start runs up to n = cell_items.len(),
                                     // whose entries are particle indices below n.
-                                    let j = unsafe { at(cell_items, q) } as usize;
+                                    let j = unsafe { at(&cell_items, q) } as usize;
                                     let idj = unsafe { at(ids, j) };
                                     if idj <= idi || (frozen_i && unsafe { at(inv_mass, j) } == 0.0) {
                                         continue;
@@ -329,10 +319,9 @@ impl PairList {
                 })
             })
             .collect();
+        drop((cell_start, cell_items, cell_xyz, grid));
         let npairs: usize = chunks.iter().map(Vec::len).sum();
-        let mut hist = std::mem::take(&mut self.hist_spare);
-        hist.clear();
-        hist.reserve(npairs);
+        let mut hist = Vec::with_capacity(npairs);
         match &carry {
             Some(map) => {
                 for &(a, b) in chunks.iter().flatten() {
@@ -357,7 +346,7 @@ impl PairList {
                 }
             }
         }
-        self.hist_spare = std::mem::replace(&mut self.hist, hist);
+        self.hist = hist;
         self.a.clear();
         self.b.clear();
         self.a.reserve(npairs);
@@ -366,6 +355,7 @@ impl PairList {
             self.a.push(a);
             self.b.push(b);
         }
+        drop(chunks);
         self.touching.clear();
         self.touching.extend(self.hist.iter().map(|h| (*h != Vec3::zeros()) as u8));
         // `out` is read only where `touching` is set, and written there first.

@@ -19,10 +19,6 @@ pub struct Particles {
     pub v: Vec<Vec3>,
     /// Angular velocity, rad/s.
     pub w: Vec<Vec3>,
-    /// Velocity predicted at the force evaluation time (see `dem::integrate`), m/s.
-    pub vp: Vec<Vec3>,
-    /// Angular velocity predicted at the force evaluation time, rad/s.
-    pub wp: Vec<Vec3>,
     /// Force of the current step, N.
     pub f: Vec<Vec3>,
     /// Torque of the current step, N m.
@@ -80,8 +76,6 @@ impl Particles {
         self.x.push(p.x);
         self.v.push(if p.frozen { Vec3::zeros() } else { p.v });
         self.w.push(if p.frozen { Vec3::zeros() } else { p.w });
-        self.vp.push(*self.v.last().unwrap());
-        self.wp.push(*self.w.last().unwrap());
         self.f.push(Vec3::zeros());
         self.t.push(Vec3::zeros());
         self.radius.push(p.radius);
@@ -99,8 +93,6 @@ impl Particles {
         self.x.swap_remove(i);
         self.v.swap_remove(i);
         self.w.swap_remove(i);
-        self.vp.swap_remove(i);
-        self.wp.swap_remove(i);
         self.f.swap_remove(i);
         self.t.swap_remove(i);
         self.radius.swap_remove(i);
@@ -126,8 +118,6 @@ impl Particles {
         apply(&mut self.x, order);
         apply(&mut self.v, order);
         apply(&mut self.w, order);
-        apply(&mut self.vp, order);
-        apply(&mut self.wp, order);
         apply(&mut self.f, order);
         apply(&mut self.t, order);
         apply(&mut self.radius, order);
