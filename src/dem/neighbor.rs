@@ -13,7 +13,14 @@
 //!   thread count, storage order, skin or rebuild interval: results are
 //!   bit-identical across all of them.
 //! - History survives a rebuild and a re-sort: it is carried from the old list
-//!   to the new one by the pair's ids.
+//!   to the new one by the pair's ids (a merge of the two lists, which run in
+//!   the same order, when the storage order has not changed; a map keyed by
+//!   id pair after a re-sort or removal).
+//! - `touching` marks the pairs in contact this step: the gather skips the
+//!   others, and a pair that stops touching clears its spring once.
+//! - Each build also marks, per particle, the walls near enough to touch it
+//!   before the next build ([`PairList::cull_walls`]), so the wall kernel
+//!   tests one or two walls instead of all.
 
 use super::contacts::at;
 use super::particles::Particles;
