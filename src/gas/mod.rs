@@ -483,6 +483,10 @@ fn tangential_sign(g: &Grid, bc: &Boundaries, d: usize, s: Side, f: [isize; 3]) 
     }
 }
 
+/// A boundary face with a set normal velocity: face, adjacent cell, the
+/// inflow patch (none: a wall), the sign into the domain.
+type SetFace = (usize, usize, Option<usize>, f64);
+
 /// Boundary-face normal velocities (walls 0, inflow values), periodic
 /// copies and tangential ghosts of all components, as a fixed list of
 /// assignments worked out once from the boundary conditions: per component,
@@ -491,15 +495,13 @@ fn tangential_sign(g: &Grid, bc: &Boundaries, d: usize, s: Side, f: [isize; 3]) 
 #[derive(Debug, Clone)]
 pub struct VelocityBc {
     periodic: [bool; 3],
-    /// Boundary faces with a set normal velocity: face, adjacent cell, the
-    /// inflow patch (none: a wall), the sign into the domain.
-    sets: [Vec<(usize, usize, Option<usize>, f64)>; 3],
+    sets: [Vec<SetFace>; 3],
     copies: [Vec<(usize, usize, f64)>; 3],
 }
 
 impl VelocityBc {
     pub fn new(g: &Grid, bc: &Boundaries) -> VelocityBc {
-        let mut sets: [Vec<(usize, usize, Option<usize>, f64)>; 3] = Default::default();
+        let mut sets: [Vec<SetFace>; 3] = Default::default();
         let mut copies: [Vec<(usize, usize, f64)>; 3] = Default::default();
         bc.for_each_boundary_face(g, |s, face, cell, fbc| {
             let d = s.dir();
