@@ -967,9 +967,12 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
     // Plateau: mean over the top eighth of the ramp (U in [1.4, 1.6] m/s).
     let plateau: Vec<f64> = samples.iter().filter(|s| s.0 >= 0.875 * u_max).map(|s| s.1).collect();
     let dp_plateau = plateau.iter().sum::<f64>() / plateau.len() as f64;
-    // Fixed-bed branch: least squares dp = a U + b U^2 over dp < 0.7 W/A, solved for dp = W/A.
+    // Fixed-bed branch: least squares dp = a U + b U^2 over the samples before
+    // dp first reaches 0.7 W/A (later ones are the fluidised bed, whose
+    // swings can dip below it too), solved for dp = W/A.
     let (mut s22, mut s23, mut s33, mut s2y, mut s3y) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for &(u, dp) in samples.iter().filter(|s| s.1 < 0.7 * weight) {
+    let n_fixed = samples.iter().position(|s| s.1 >= 0.7 * weight).unwrap_or(samples.len());
+    for &(u, dp) in &samples[..n_fixed] {
         s22 += u * u;
         s23 += u * u * u;
         s33 += u * u * u * u;
