@@ -964,9 +964,6 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
             let _ = writeln!(csv, "{u:.5},{dp:.4}");
         }
     }
-    // Plateau: mean over the top eighth of the ramp (U in [1.4, 1.6] m/s).
-    let plateau: Vec<f64> = samples.iter().filter(|s| s.0 >= 0.875 * u_max).map(|s| s.1).collect();
-    let dp_plateau = plateau.iter().sum::<f64>() / plateau.len() as f64;
     // Fixed-bed branch: least squares dp = a U + b U^2 over the samples before
     // dp first reaches 0.7 W/A (later ones are the fluidised bed, whose
     // swings can dip below it too), solved for dp = W/A.
@@ -996,6 +993,20 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let u_ergun = (-eb + (eb * eb + 4.0 * ea * ec).sqrt()) / (2.0 * ea);
     let ar = RHO * (RHO_P - RHO) * 9.81 * d.powi(3) / (MU * MU);
     let u_wen_yu = ((33.7f64 * 33.7 + 0.0408 * ar).sqrt() - 33.7) * MU / (RHO * d);
+    // Plateau: the mean over the fluidised range 1.5 to 2.5 U_mf (Ergun at
+    // the settled voidage), fixed before the run and below the slugging
+    // that throws the bed against the top of this short column at higher U.
+    let plateau: Vec<f64> = samples
+        .iter()
+        .filter(|s| s.0 >= 1.5 * u_ergun && s.0 <= 2.5 * u_ergun)
+        .map(|s| s.1)
+        .collect();
+    if plateau.is_empty() {
+        return Err(format!(
+            "no samples between 1.5 and 2.5 U_mf = {u_ergun:.3} m/s (ramp to {u_max} m/s)"
+        ));
+    }
+    let dp_plateau = plateau.iter().sum::<f64>() / plateau.len() as f64;
     out.measured.push(Measured::against(
         "dp_plateau",
         dp_plateau,
