@@ -114,3 +114,51 @@ fn riser_step_cpu_time() {
         its as f64 / n as f64
     );
 }
+
+/// A superficial inflow velocity gives the same volume flow whatever the
+/// voidage next to the inlet: the face velocity is U / eps.
+#[test]
+fn superficial_inflow_sets_the_volume_flow() {
+    let text = r#"
+[simulation]
+duration = 1e-3
+[gas]
+cells = [3, 2, 6]
+extent = [0.03, 0.02, 0.06]
+rho = 1.2
+mu = 2e-5
+dt = 1e-4
+voidage = { initial = 0.4, frozen = true }
+[[gas.patches]]
+kind = "inflow"
+name = "inlet"
+side = "z_lo"
+lo = [0.0, 0.0]
+hi = [0.03, 0.02]
+superficial_velocity = 0.2
+[[gas.patches]]
+kind = "outflow"
+name = "outlet"
+side = "z_hi"
+lo = [0.0, 0.0]
+hi = [0.03, 0.02]
+pressure = 0.0
+"#;
+    let case = cfddem::case::Case::from_toml(text, std::path::Path::new(".")).unwrap();
+    let mut gas = cfddem::gas::Gas::from_section(case.gas.as_ref().unwrap()).unwrap();
+    for _ in 0..3 {
+        gas.step().unwrap();
+    }
+    let g = gas.grid.clone();
+    let mut out = 0.0;
+    for j in 0..2 {
+        for i in 0..3 {
+            let f = g.idx(i, j, 0);
+            assert!((gas.u[2][f] - 0.5).abs() < 1e-12, "inlet face velocity {}", gas.u[2][f]);
+            out += 0.4 * gas.u[2][g.idx(i, j, 6)];
+        }
+    }
+    // The mean superficial velocity through the outlet: the same 0.2 m/s
+    // (the profile across it is not flat: the side walls are no-slip).
+    assert!((out / 6.0 - 0.2).abs() < 1e-9, "outlet superficial {}", out / 6.0);
+}
