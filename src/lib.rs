@@ -15,7 +15,7 @@
 //! | species (G3) with Zehner–Schluender Dbed (G4) | [`gas::species`], [`gas::dbed_zehner_schluender`] |
 //! | convection schemes (upwind, Barton, van Leer) | [`gas::convection`] |
 //! | staggered grid, patches, ghost cells | [`grid`] |
-//! | pressure and implicit solves | [`linsolve`] |
+//! | pressure and implicit solves | [`linsolve`] (multigrid preconditioner: [`linsolve::multigrid`]) |
 //! | drag laws (MODEL.md 3) | [`closures::drag`] |
 //! | Sherwood correlations (MODEL.md 4) | [`closures::mass_transfer`] |
 //! | coupling kernel (MODEL.md 5) | [`coupling::kernel`] |
@@ -35,19 +35,20 @@
 //!   integration, insertion.
 //! - [`simulation`]: a simulation composed of optional parts, its ordered step
 //!   stages with timers.
-//! - [`output`]: summaries, CSV and JSON.
+//! - [`gas`], [`grid`], [`linsolve`]: the gas phase on its staggered grid
+//!   and the Krylov/multigrid solvers.
+//! - [`output`]: atomic CSV and JSON writes, ParaView files ([`output::vtk`]),
+//!   SVG charts ([`output::plot`]) and the validation report ([`output::report`]).
 //! - [`verify`]: the runner of the verification tree in `verification/`.
 //!
-//! Dependency direction: `closures` <- `dem` <- `simulation`; `case` is read by
-//! `simulation` and the binary only.
+//! Dependency direction: `closures` <- `dem`, `gas` <- `coupling` <-
+//! `simulation` <- `output`; `case` is read by `simulation` and the binary only.
 
 pub mod case;
 pub mod closures;
 pub mod coupling;
 pub mod dem;
 pub mod gas;
-/// The `[gas]` case section, in `src/case/gas.rs`. Temporary home until
-/// `case/mod.rs` declares `pub mod gas;` (then delete these two lines).
 pub mod grid;
 pub mod linsolve;
 pub mod output;
