@@ -1,49 +1,9 @@
 //! The fast tier of `verification/gas/`: every case passes its expected.toml.
 //! `GAS_CHECK=<name>` runs one check and prints what it measured.
 
-use cfddem::verify::{discover, registry, run_case, CheckContext};
-use std::path::Path;
+mod common;
 
 #[test]
 fn gas_verification_fast_tier() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("verification");
-    let out = std::env::temp_dir().join("cfddem_gas_verify");
-    if let Ok(name) = std::env::var("GAS_CHECK") {
-        let ctx = CheckContext {
-            dir: &root,
-            out: &out,
-            full: std::env::var("GAS_FULL").is_ok(),
-        };
-        let t0 = std::time::Instant::now();
-        let o = registry::run(&name, &ctx).expect("check runs");
-        for m in &o.measured {
-            println!("{name}: {} = {:.6e} (expected {:?})", m.quantity, m.value, m.expected);
-        }
-        println!("{name}: {:.2} s", t0.elapsed().as_secs_f64());
-        return;
-    }
-    let filter = std::env::var("GAS_CASE").unwrap_or_else(|_| "gas".into());
-    let cases = discover(&root, Some(&filter), false).expect("verification tree");
-    assert!(!cases.is_empty());
-    let mut failed = Vec::new();
-    for case in &cases {
-        for r in run_case(case, &out, false) {
-            println!(
-                "{} {}: {:.4e} vs {:.4e} ({:?} {:?} tol {:e}) {} [{:.1} s]",
-                r.case,
-                r.quantity,
-                r.value,
-                r.expected,
-                r.kind,
-                r.compare,
-                r.tolerance,
-                if r.pass { "ok" } else { "FAIL" },
-                r.case_seconds
-            );
-            if !r.pass {
-                failed.push(format!("{} {}: {}", r.case, r.quantity, r.reason));
-            }
-        }
-    }
-    assert!(failed.is_empty(), "failed: {failed:#?}");
+    common::fast_tier("gas", "GAS");
 }
