@@ -55,9 +55,7 @@ const COLOURS: [&str; 8] = [
     "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
 ];
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
-}
+use super::xml_escape as esc;
 
 /// "Nice" tick values covering `[lo, hi]` (linear axis).
 fn ticks(lo: f64, hi: f64) -> Vec<f64> {

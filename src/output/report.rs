@@ -7,12 +7,7 @@ use crate::verify::{CaseEntry, Compare, Record};
 use std::fmt::Write;
 use std::path::Path;
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
+use super::xml_escape as esc;
 
 /// Where the report says it ran: version, commit, date, cores, threads.
 #[derive(Debug, Clone)]

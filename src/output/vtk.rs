@@ -34,7 +34,8 @@ impl Appended {
 
     fn entry(&mut self, vtk_type: &str, name: &str, components: usize, bytes: &[u8]) {
         self.arrays += &format!(
-            "        <DataArray type=\"{vtk_type}\" Name=\"{name}\" NumberOfComponents=\"{components}\" format=\"appended\" offset=\"{}\"/>\n",
+            "        <DataArray type=\"{vtk_type}\" Name=\"{}\" NumberOfComponents=\"{components}\" format=\"appended\" offset=\"{}\"/>\n",
+            super::xml_escape(name),
             self.data.len()
         );
         self.data.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
@@ -96,7 +97,7 @@ pub fn write_gas_vti(path: &Path, grid: &Grid, time: f64, fields: &[CellField], 
   <ImageData WholeExtent=\"0 {nx} 0 {ny} 0 {nz}\" Origin=\"{ox:e} {oy:e} {oz:e}\" Spacing=\"{hx:e} {hy:e} {hz:e}\">\n\
     <FieldData>\n{field_arrays}    </FieldData>\n\
     <Piece Extent=\"0 {nx} 0 {ny} 0 {nz}\">\n      <CellData Scalars=\"{}\" Vectors=\"velocity\">\n{cell_arrays}      </CellData>\n    </Piece>\n  </ImageData>\n",
-        fields.first().map(|f| f.name).unwrap_or("velocity")
+        super::xml_escape(fields.first().map(|f| f.name).unwrap_or("velocity"))
     );
     super::write_atomic(path, &finish(head, &ap.data))
 }
@@ -151,7 +152,10 @@ impl Collection {
             "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"1.0\" byte_order=\"LittleEndian\">\n  <Collection>\n",
         );
         for (t, f) in &self.entries {
-            s += &format!("    <DataSet timestep=\"{t:.9e}\" group=\"\" part=\"0\" file=\"{f}\"/>\n");
+            s += &format!(
+                "    <DataSet timestep=\"{t:.9e}\" group=\"\" part=\"0\" file=\"{}\"/>\n",
+                super::xml_escape(f)
+            );
         }
         s += "  </Collection>\n</VTKFile>\n";
         super::write_atomic(&self.path, s.as_bytes())
