@@ -752,8 +752,10 @@ fn openfoam_empty_riser(ctx: &CheckContext) -> Result<CheckOutput, String> {
         let c = g.idx(i, j, k);
         0.5 * (gas.u[2][c] + gas.u[2][c + sz])
     };
+    use crate::output::plot::{Plot, Series, Style};
     let mut measured = Vec::new();
     let mut csv_out = String::from("target_height_m,x_m,uz_openfoam_m_s,uz_cfddem_m_s\n");
+    let mut plot = Plot::new("Empty riser at t = 0.1 s: u_z across the width at mid-depth", "x [m]", "u_z [m/s]");
     for (name, target) in [("uz_profile_z0.5_max_rel_diff", 0.5), ("uz_profile_z1.0_max_rel_diff", 1.0)] {
         let sel: Vec<&FoamProfileRow> = rows
             .iter()
@@ -766,6 +768,7 @@ fn openfoam_empty_riser(ctx: &CheckContext) -> Result<CheckOutput, String> {
         let k_face = (target / g.h[2]).round() as isize;
         let mut peak: f64 = 0.0;
         let mut worst: f64 = 0.0;
+        let (mut pts_of, mut pts_cf) = (Vec::new(), Vec::new());
         for i in 0..g.n[0] as isize {
             let x = (i as f64 + 0.5) * g.h[0];
             let of: Vec<f64> = sel.iter().filter(|r| (r.x_m - x).abs() < 1e-6).map(|r| r.uz_m_s).collect();
@@ -780,8 +783,13 @@ fn openfoam_empty_riser(ctx: &CheckContext) -> Result<CheckOutput, String> {
             peak = peak.max(u_of.abs());
             worst = worst.max((u_cf - u_of).abs());
             csv_out += &format!("{target},{x},{u_of},{u_cf}\n");
+            pts_of.push((x, u_of));
+            pts_cf.push((x, u_cf));
         }
         measured.push(Measured::value(name, worst / peak));
+        plot = plot
+            .with(Series::new(format!("OpenFOAM, z = {target} m"), pts_of, Style::Dashed))
+            .with(Series::new(format!("cfddem, z = {target} m"), pts_cf, Style::Markers));
     }
     // Cross-section mean pressure at a face height: the two rows either side.
     let section_p = |z: f64| {
@@ -807,23 +815,6 @@ fn openfoam_empty_riser(ctx: &CheckContext) -> Result<CheckOutput, String> {
     std::fs::create_dir_all(ctx.out).map_err(e2s)?;
     let path = ctx.out.join("openfoam_empty_riser_profiles.csv");
     crate::output::write_atomic(&path, csv_out.as_bytes()).map_err(e2s)?;
-    let mut plot = crate::output::plot::Plot::new("Empty riser at t = 0.1 s: u_z across the width at mid-depth", "x [m]", "u_z [m/s]");
-    for z in [0.5, 1.0] {
-        for (col, who, style) in [
-            (2, "OpenFOAM", crate::output::plot::Style::Dashed),
-            (3, "cfddem", crate::output::plot::Style::Markers),
-        ] {
-            let pts = csv_out
-                .lines()
-                .skip(1)
-                .filter_map(|l| {
-                    let v: Vec<f64> = l.split(',').filter_map(|x| x.parse().ok()).collect();
-                    (v.len() == 4 && v[0] == z).then(|| (v[1], v[col]))
-                })
-                .collect();
-            plot = plot.with(crate::output::plot::Series::new(format!("{who}, z = {z} m"), pts, style));
-        }
-    }
     let svg = ctx.out.join("openfoam_empty_riser_profiles.svg");
     plot.write(&svg).map_err(e2s)?;
     Ok(CheckOutput {
