@@ -472,12 +472,10 @@ mod tests {
         let g = Grid::new([28, 5, 160], [0.07, 0.006, 0.4], [0.0; 3]);
         let mut op = FaceLaplacian::new(&g, [false; 3]);
         for d in 0..3 {
-            let s = g.stride(d);
             let mut bx = g.cell_box();
             bx.lo[d] = 1;
             g.for_each_in(&bx, |i, _, k, f| {
                 let e = 0.7 + 0.3 * ((i as f64 * 0.4).sin() * (k as f64 * 0.1).cos()).abs();
-                let _ = s;
                 op.coef[d][f] = e * e / (g.h[d] * g.h[d]);
             });
         }
@@ -515,6 +513,54 @@ mod tests {
         eprintln!("multigrid {} iterations, plane transform {}", i1.iterations, i2.iterations);
         assert!(i1.iterations < i2.iterations, "multigrid {i1:?} plane transform {i2:?}");
         assert!(i1.iterations <= 25, "{i1:?}");
+    }
+
+    /// Lines along x and along z (the general sweep): MG-PCG reaches the
+    /// plane-transform solution with a Dirichlet patch on one side.
+    #[test]
+    fn lines_along_x_and_z() {
+        for (n, ext, line) in [([6, 10, 12], [0.003, 0.02, 0.024], 0), ([10, 8, 6], [0.02, 0.016, 0.003], 2)] {
+            let g = Grid::new(n, ext, [0.0; 3]);
+            let mut op = FaceLaplacian::new(&g, [false; 3]);
+            for d in 0..3 {
+                let mut bx = g.cell_box();
+                bx.lo[d] = 1;
+                g.for_each_in(&bx, |i, j, k, f| {
+                    op.coef[d][f] = (1.0 + 0.1 * ((i + 2 * j + 3 * k) % 5) as f64) / (g.h[d] * g.h[d])
+                });
+            }
+            // Dirichlet on part of the y_hi side.
+            for (q, v) in op.bface[3].iter_mut().enumerate() {
+                if q % 3 == 0 {
+                    *v = 2.0 / (g.h[1] * g.h[1]);
+                }
+            }
+            op.finish(&g);
+            let mut b = g.field();
+            g.for_each_cell(|i, j, k, c| b[c] = ((i * 5 + j * 3 + k * 7) % 11) as f64 - 5.0);
+            let params = SolverParams {
+                rel_tol: 1e-10,
+                abs_tol: 1e-300,
+                max_iter: 2000,
+            };
+            let mut w = KrylovWork::new(&g);
+            let mut mg = Multigrid::new(&g);
+            assert_eq!(mg.line, line);
+            mg.update(&g, &op);
+            let mut x1 = g.field();
+            let i1 = pcg(&g, &op, &mut mg, &mut b.clone(), &mut x1, &params, &mut w).unwrap();
+            let mut pt = PlaneTransform::new(&g, [false; 3]);
+            pt.update(&g, &op);
+            let mut x2 = g.field();
+            pcg(&g, &op, &mut pt, &mut b.clone(), &mut x2, &params, &mut w).unwrap();
+            let (mut diff, mut scale): (f64, f64) = (0.0, 0.0);
+            g.for_each_cell(|_, _, _, c| {
+                diff = diff.max((x1[c] - x2[c]).abs());
+                scale = scale.max(x2[c].abs());
+            });
+            assert!(diff <= 1e-7 * scale, "line {line}: solutions differ by {diff} of {scale}");
+            assert!(i1.iterations <= 25, "line {line}: {i1:?}");
+        }
     }
 
     /// All-Neumann (singular) operator: PCG with MG converges.
