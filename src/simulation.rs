@@ -11,7 +11,7 @@
 use crate::case::{Case, CaseError};
 use crate::coupling::{Coupling, CouplingError, CouplingParams};
 use crate::dem::{Dem, DemDerived, DemError};
-use crate::gas::{Gas, GasError};
+use crate::gas::{Gas, GasError, GasStepInfo};
 use crate::timers::StageTimers;
 use serde::Serialize;
 
@@ -168,10 +168,7 @@ impl Simulation {
     pub fn step(&mut self) -> Result<(), RunError> {
         if let (Some(c), Some(gas), Some(dem)) = (&mut self.coupling, &mut self.gas, &mut self.dem) {
             let info = c.step(gas, dem, &mut self.timers)?;
-            self.gas_steps += 1;
-            self.pressure_iterations += info.pressure.iterations as u64;
-            self.momentum_iterations += info.momentum.iter().map(|m| m.iterations as u64).sum::<u64>();
-            self.time = info.time;
+            self.count_gas_step(&info);
             return Ok(());
         }
         if let Some(dem) = &mut self.dem {
@@ -182,12 +179,17 @@ impl Simulation {
             let t0 = std::time::Instant::now();
             let info = gas.step().map_err(RunError::Gas)?;
             self.timers.add("gas", t0.elapsed());
-            self.gas_steps += 1;
-            self.pressure_iterations += info.pressure.iterations as u64;
-            self.momentum_iterations += info.momentum.iter().map(|m| m.iterations as u64).sum::<u64>();
-            self.time = info.time;
+            self.count_gas_step(&info);
         }
         Ok(())
+    }
+
+    /// Count a finished gas step: steps, solver iterations, time.
+    fn count_gas_step(&mut self, info: &GasStepInfo) {
+        self.gas_steps += 1;
+        self.pressure_iterations += info.pressure.iterations as u64;
+        self.momentum_iterations += info.momentum.iter().map(|m| m.iterations as u64).sum::<u64>();
+        self.time = info.time;
     }
 
     fn sample(&mut self) {
