@@ -26,6 +26,8 @@
 //! unit is named in its doc comment or its name.
 //!
 //! ## Module map
+//! - [`analysis`]: riser post-processing (ANALYSES.md) as pure functions of
+//!   plain slices: plug-flow fit, tracer dispersion, clusters, statistics.
 //! - [`case`]: case files (TOML) -> validated, typed parameters. The only module
 //!   that knows key names and strings.
 //! - [`closures`]: pure correlations (contact laws, drag, mass transfer).
@@ -44,6 +46,7 @@
 //! Dependency direction: `closures` <- `dem`, `gas` <- `coupling` <-
 //! `simulation` <- `output`; `case` is read by `simulation` and the binary only.
 
+pub mod analysis;
 pub mod case;
 pub mod closures;
 pub mod coupling;
