@@ -339,7 +339,9 @@ mod tests {
     fn closed_vessel_e_is_normalised_with_mean_one_and_exact_variance() {
         // Simpson with h = 5e-4 on [0, 40]: the integrands are smooth (E is
         // flat at theta -> 0), so quadrature error is far below 1e-6; the
-        // tail beyond theta = 40 decays faster than exp(-40 * 0.9).
+        // tail beyond theta = 40 decays faster than exp(-40 * 0.9). The
+        // residuals observed are ~1e-13, so 1e-6 (the tolerance)
+        // also bounds the series' round-off with a wide margin.
         let h = 5e-4;
         let theta: Vec<f64> = (0..=80_000).map(|i| i as f64 * h).collect();
         for pe in [1.0, 5.0, 20.0, 80.0] {
@@ -419,7 +421,10 @@ mod tests {
     /// reference riser (L = 1.57 m, U = 5.95 m/s, eps_bed = 0.98) with
     /// t_m = 0.5 s, sampled every 5e-4 s to 20 s, fed to `moments` and
     /// `d_ax_closed`, gives the D_ax of the chosen Pe within 1 % (the
-    /// issue's criterion; the trapezoid error at this spacing is ~1e-6).
+    /// issue's criterion). E is flat to all orders at both ends of the
+    /// window, so the trapezoid rule is far more accurate than its h^2
+    /// bound (observed ~1e-13 relative); the t_m check at 1e-4 is the
+    /// h^2 bound with margin.
     #[test]
     fn d_ax_closed_recovers_the_dispersion_of_an_exact_response() {
         let (l, u, eps, t_m) = (1.57, 5.95, 0.98, 0.5);
