@@ -95,6 +95,25 @@ pub struct GasSection {
     pub species: Vec<SpeciesSpec>,
     #[serde(default)]
     pub patches: Vec<PatchSpec>,
+    /// Time-limited changes of an inflow's species value (a tracer pulse).
+    #[serde(default)]
+    pub pulses: Vec<PulseSpec>,
+}
+
+/// A pulse: inflow patch `patch` carries `value` of `species` for the steps
+/// whose midpoint lies in `[start, start + width)`, its own value otherwise.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PulseSpec {
+    pub patch: String,
+    pub species: String,
+    /// s
+    pub start: f64,
+    /// s
+    pub width: f64,
+    /// Mass fraction during the pulse.
+    #[serde(default = "one")]
+    pub value: f64,
 }
 
 fn default_scheme() -> Scheme {
@@ -307,6 +326,33 @@ impl GasSection {
                 }
             }
         }
+        for (i, q) in self.pulses.iter().enumerate() {
+            let k = format!("{key}.pulses[{i}]");
+            match self.patches.iter().find(|p| p.name() == q.patch) {
+                Some(PatchSpec::Inflow { .. }) => {}
+                Some(_) => {
+                    return Err(CaseError::new(
+                        format!("{k}.patch"),
+                        format!("patch `{}` is not an inflow", q.patch),
+                    ))
+                }
+                None => {
+                    return Err(CaseError::new(
+                        format!("{k}.patch"),
+                        format!("no patch `{}` in {key}.patches", q.patch),
+                    ))
+                }
+            }
+            if !names.contains(q.species.as_str()) {
+                return Err(CaseError::new(
+                    format!("{k}.species"),
+                    format!("no species `{}` in {key}.species", q.species),
+                ));
+            }
+            check_range(&format!("{k}.start"), q.start, 0.0, 1e4, "s")?;
+            check_positive(&format!("{k}.width"), q.width, "s")?;
+            check_range(&format!("{k}.value"), q.value, 0.0, 1.0, "")?;
+        }
         self.boundaries(key)?;
         Ok(())
     }
@@ -406,6 +452,22 @@ impl Gas {
         let bc = s.boundaries("gas")?;
         let species = s.species.iter().map(|sp| (sp.name.clone(), sp.d_ab, sp.initial)).collect();
         let mut gas = Gas::new(s.grid(), bc, s.params(), species);
+        for q in &s.pulses {
+            let patch = gas.bc.patches.iter().position(|p| p.name == q.patch).unwrap_or(0);
+            let species = s.species.iter().position(|p| p.name == q.species).unwrap_or(0);
+            let base = match &gas.bc.patches[patch].kind {
+                PatchKind::Inflow { species: w, .. } => w.get(species).copied().unwrap_or(0.0),
+                PatchKind::Outflow { .. } => 0.0,
+            };
+            gas.pulses.push(crate::gas::Pulse {
+                patch,
+                species,
+                start: q.start,
+                width: q.width,
+                value: q.value,
+                base,
+            });
+        }
         gas.eps.iter_mut().for_each(|v| *v = s.voidage.initial);
         gas.eps_next.iter_mut().for_each(|v| *v = s.voidage.initial);
         Ok(gas)

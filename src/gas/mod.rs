@@ -127,6 +127,22 @@ pub struct Species {
     pub last_fluxes: species::SpeciesFluxes,
 }
 
+/// A time-limited inflow value of one species: the steps whose midpoint
+/// lies in `[start, start + width)` see `value` on the patch, the others `base`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pulse {
+    /// Index into the boundaries' patches (an inflow).
+    pub patch: usize,
+    /// Species index.
+    pub species: usize,
+    /// s
+    pub start: f64,
+    /// s
+    pub width: f64,
+    pub value: f64,
+    pub base: f64,
+}
+
 /// What a step did.
 #[derive(Debug, Clone, Default)]
 pub struct GasStepInfo {
@@ -205,6 +221,8 @@ pub struct Gas {
     pub steps: u64,
     /// Wall time per sub-stage (`gas.momentum`, `gas.pressure`, ...).
     pub timers: crate::timers::StageTimers,
+    /// Inflow species pulses.
+    pub pulses: Vec<Pulse>,
     // Work space (allocated once).
     vbc: VelocityBc,
     div_u: Field,
@@ -256,6 +274,7 @@ impl Gas {
             time: 0.0,
             steps: 0,
             timers: Default::default(),
+            pulses: Vec::new(),
             vbc: VelocityBc::new(&grid, &bc),
             div_u: f.clone(),
             cvf: f.clone(),
@@ -405,7 +424,16 @@ impl Gas {
         info.pressure = pinfo;
         let t3 = std::time::Instant::now();
         self.timers.add("gas.pressure", t3 - t2);
-        // 4. Species.
+        // 4. Species (pulses set the inflow values of this step first).
+        let mid = self.time + 0.5 * self.params.dt;
+        for q in &self.pulses {
+            let on = mid >= q.start && mid < q.start + q.width;
+            if let PatchKind::Inflow { species, .. } = &mut self.bc.patches[q.patch].kind {
+                if let Some(w) = species.get_mut(q.species) {
+                    *w = if on { q.value } else { q.base };
+                }
+            }
+        }
         flux_eps_u(&g, &self.eps_next, &self.u, &mut self.flux, self.bc.periodic);
         for s in 0..self.species.len() {
             let r = species::solve(self, &g, s);
@@ -431,6 +459,31 @@ impl Gas {
             }
         }
         Ok(info)
+    }
+}
+
+impl Gas {
+    /// Mass flow out through the outflow faces of the last step, kg/s, and
+    /// per species the flux-weighted ("cup") mean mass fraction there
+    /// (`sum F w / sum F` over the outflow faces, F the outward mass flux;
+    /// NaN without outflow). Uses the corrected fluxes of the step.
+    pub fn outflow(&self) -> (f64, Vec<f64>) {
+        let g = &self.grid;
+        let rho = self.params.rho;
+        let ns = self.species.len();
+        let (mut m, mut ms) = (0.0, vec![0.0; ns]);
+        self.bc.for_each_boundary_face(g, |side, face, c, fbc| {
+            if let FaceBc::Outflow(_) = fbc {
+                let d = side.dir();
+                let q = side.outward() * rho * self.flux[d][face] * g.face_area(d);
+                m += q;
+                for (s, sp) in self.species.iter().enumerate() {
+                    ms[s] += q * sp.w[c];
+                }
+            }
+        });
+        let cup = ms.iter().map(|v| if m > 0.0 { v / m } else { f64::NAN }).collect();
+        (m, cup)
     }
 }
 
