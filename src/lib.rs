@@ -41,6 +41,8 @@
 //!   and the Krylov/multigrid solvers.
 //! - [`output`]: atomic CSV and JSON writes, ParaView files ([`output::vtk`]),
 //!   SVG charts ([`output::plot`]) and the validation report ([`output::report`]).
+//! - [`sampling`] (during a run) and [`riser`] (at its end): the riser
+//!   analyses of ANALYSES.md on the pure functions of `analysis`.
 //! - [`verify`]: the runner of the verification tree in `verification/`.
 //!
 //! Dependency direction: `closures` <- `dem`, `gas` <- `coupling` <-
@@ -55,7 +57,9 @@ pub mod gas;
 pub mod grid;
 pub mod linsolve;
 pub mod output;
+pub mod riser;
 pub mod rng;
+pub mod sampling;
 pub mod simulation;
 pub mod timers;
 pub mod verify;

@@ -35,6 +35,8 @@ pub struct Simulation {
     pub timers: StageTimers,
     /// Time series sampled during the run.
     pub series: Vec<SeriesRow>,
+    /// The riser sampling, when the case has `[analysis]`.
+    pub sampler: Option<crate::sampling::Sampler>,
 }
 
 /// One sample of the run's time series.
@@ -103,6 +105,8 @@ pub struct Summary {
     pub momentum_iterations_per_step: f64,
     /// Seconds per gas sub-stage (momentum, pressure, species, ...).
     pub gas_stages: Vec<(String, f64)>,
+    /// The solids count (initial + inserted = removed + held).
+    pub solids: Option<crate::dem::insertion::SolidsBudget>,
     /// The error that stopped the run, if any.
     pub error: Option<String>,
 }
@@ -128,7 +132,14 @@ impl Simulation {
             )?),
             _ => None,
         };
+        if let (Some(d), Some(c)) = (&mut dem, &case.coupling) {
+            if let Some(ins) = &mut d.inserter {
+                ins.active_fraction = c.active_fraction;
+            }
+        }
+        let sampler = gas.as_ref().and_then(|g| crate::sampling::Sampler::new(&case, g, dem.as_ref()));
         Ok(Simulation {
+            sampler,
             case,
             dem,
             gas,
@@ -168,17 +179,33 @@ impl Simulation {
     pub fn step(&mut self) -> Result<(), RunError> {
         if let (Some(c), Some(gas), Some(dem)) = (&mut self.coupling, &mut self.gas, &mut self.dem) {
             let info = c.step(gas, dem, &mut self.timers)?;
+            if let Some(s) = &mut self.sampler {
+                let t = std::time::Instant::now();
+                s.after_gas_step(gas, Some(dem), Some(c));
+                self.timers.add("analyses", t.elapsed());
+            }
+            let t = std::time::Instant::now();
+            dem.exchange(gas.params.dt);
+            self.timers.add("insertion", t.elapsed());
             self.count_gas_step(&info);
             return Ok(());
         }
         if let Some(dem) = &mut self.dem {
             dem.step().map_err(RunError::Dem)?;
+            let t = std::time::Instant::now();
+            dem.exchange(dem.dt);
+            self.timers.add("insertion", t.elapsed());
             self.time = dem.time;
         }
         if let Some(gas) = &mut self.gas {
             let t0 = std::time::Instant::now();
             let info = gas.step().map_err(RunError::Gas)?;
             self.timers.add("gas", t0.elapsed());
+            if let Some(s) = &mut self.sampler {
+                let t = std::time::Instant::now();
+                s.after_gas_step(gas, self.dem.as_ref(), None);
+                self.timers.add("analyses", t.elapsed());
+            }
             self.count_gas_step(&info);
         }
         Ok(())
@@ -289,6 +316,7 @@ impl Simulation {
                 .as_ref()
                 .map(|g| g.timers.seconds().into_iter().map(|(a, b)| (a.to_string(), b)).collect())
                 .unwrap_or_default(),
+            solids: self.dem.as_ref().map(|d| d.solids_budget()),
             error: None,
         }
     }

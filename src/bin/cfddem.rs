@@ -268,6 +268,19 @@ fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
             );
         }
     }
+    if let Some(sampler) = &sim.sampler {
+        let mut report = cfddem::riser::analyse(sampler, summary.solids.clone());
+        if summary.simulated_time > 0.0 {
+            report.wall_per_simulated_second = summary.wall_seconds / summary.simulated_time;
+        }
+        write("riser/", cfddem::riser::write(&out.join("riser"), sampler, &report));
+        if !quiet {
+            eprint!("{}", cfddem::riser::headline(&report));
+        }
+        for w in &report.warnings {
+            eprintln!("{w}");
+        }
+    }
     let mut timers = sim.timers.clone();
     if let Some(d) = &sim.dem {
         timers.merge(&d.timers);

@@ -50,6 +50,68 @@ pub struct ParticlesSection {
     /// Initial particles, from any number of sources.
     #[serde(default)]
     pub init: Vec<InitSpec>,
+    /// Continuous insertion at a mass rate (a riser's solids feed).
+    #[serde(default)]
+    pub insertion: Option<InsertionSpec>,
+    /// Boxes that remove the mobile particles whose centre enters them
+    /// (a riser's outlet), each counted by name.
+    #[serde(default)]
+    pub outlets: Vec<OutletSpec>,
+}
+
+/// Continuous insertion: particles of one size at a constant mass rate,
+/// at uniformly drawn positions inside a box of centres, each candidate
+/// that overlaps a particle or a wall redrawn (see `dem::insertion`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InsertionSpec {
+    /// Mass rate, kg/s (a riser: solids flux G_s times the cross-section).
+    pub mass_rate: f64,
+    /// Low corner of the box the centres are drawn in, m.
+    pub min: V3,
+    /// High corner of the box the centres are drawn in, m.
+    pub max: V3,
+    /// Diameter, m.
+    pub diameter: f64,
+    #[serde(default = "default_material_name")]
+    pub material: String,
+    /// Initial velocity, m/s.
+    #[serde(default)]
+    pub velocity: V3,
+    /// Time insertion starts, s.
+    #[serde(default)]
+    pub start: f64,
+    /// Time insertion stops, s (absent: never).
+    #[serde(default)]
+    pub stop: Option<f64>,
+    /// Draws per particle before it is deferred to the next insertion.
+    #[serde(default = "default_attempts")]
+    pub max_attempts: usize,
+}
+
+fn default_attempts() -> usize {
+    100
+}
+
+/// An outlet: mobile particles whose centre lies inside the box are removed.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutletSpec {
+    pub name: String,
+    /// Low corner, m.
+    pub min: V3,
+    /// High corner, m.
+    pub max: V3,
+}
+
+/// A circle in the x–z plane, m.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CircleXz {
+    /// Centre `[x, z]`, m.
+    pub centre: [f64; 2],
+    /// Radius, m.
+    pub radius: f64,
 }
 
 fn default_skin() -> f64 {
@@ -227,7 +289,21 @@ pub enum InitSpec {
         velocity: V3,
         #[serde(default)]
         frozen: bool,
+        /// Keep only the sites whose centre `(x, z)` lies at least one radius
+        /// outside this circle: with a frozen lattice in the top corner of a
+        /// riser, the fixed-particle bend that turns the flow to the outlet.
+        #[serde(default)]
+        outside_circle: Option<CircleXz>,
+        /// Whether these particles can react (default true). A fixed bend is
+        /// usually inert; the case's `coupling.active_fraction` draw applies
+        /// only to reactive particles.
+        #[serde(default = "yes")]
+        reactive: bool,
     },
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn default_material_name() -> String {
@@ -376,6 +452,7 @@ impl ParticlesSection {
                     jitter,
                     material,
                     velocity,
+                    outside_circle,
                     ..
                 } => {
                     material_known(&format!("{k}.material"), material)?;
@@ -388,6 +465,12 @@ impl ParticlesSection {
                     if (0..3).any(|d| min[d] >= max[d]) {
                         return Err(CaseError::new(format!("{k}.max"), "must exceed min in every component"));
                     }
+                    if let Some(c) = outside_circle {
+                        check_positive(&format!("{k}.outside_circle.radius"), c.radius, "m")?;
+                        if c.centre.iter().any(|v| !v.is_finite()) {
+                            return Err(CaseError::new(format!("{k}.outside_circle.centre"), "components must be finite"));
+                        }
+                    }
                     let n: f64 = (0..3).map(|d| ((max[d] - min[d]) / spacing).floor().max(0.0) + 1.0).product();
                     if n > 5e7 {
                         return Err(CaseError::new(
@@ -396,6 +479,35 @@ impl ParticlesSection {
                         ));
                     }
                 }
+            }
+        }
+        if let Some(ins) = &self.insertion {
+            let k = format!("{key}.insertion");
+            check_positive(&format!("{k}.mass_rate"), ins.mass_rate, "kg/s")?;
+            check_range(&format!("{k}.mass_rate"), ins.mass_rate, 0.0, 1e4, "kg/s")?;
+            check_vec(&format!("{k}.min"), &ins.min)?;
+            check_vec(&format!("{k}.max"), &ins.max)?;
+            check_vec(&format!("{k}.velocity"), &ins.velocity)?;
+            if (0..3).any(|d| ins.min[d] > ins.max[d]) {
+                return Err(CaseError::new(format!("{k}.max"), "must be >= min in every component"));
+            }
+            check_range(&format!("{k}.diameter"), ins.diameter, DIAMETER_RANGE.0, DIAMETER_RANGE.1, "m")?;
+            material_known(&format!("{k}.material"), &ins.material)?;
+            check_range(&format!("{k}.start"), ins.start, 0.0, 1e4, "s")?;
+            if let Some(t) = ins.stop {
+                check_range(&format!("{k}.stop"), t, ins.start, 1e4, "s")?;
+            }
+            check_range(&format!("{k}.max_attempts"), ins.max_attempts as f64, 1.0, 1e6, "")?;
+        }
+        for (i, o) in self.outlets.iter().enumerate() {
+            let k = format!("{key}.outlets[{i}]");
+            check_vec(&format!("{k}.min"), &o.min)?;
+            check_vec(&format!("{k}.max"), &o.max)?;
+            if (0..3).any(|d| o.min[d] >= o.max[d]) {
+                return Err(CaseError::new(format!("{k}.max"), "must exceed min in every component"));
+            }
+            if self.outlets[..i].iter().any(|q| q.name == o.name) {
+                return Err(CaseError::new(format!("{k}.name"), format!("duplicate outlet {:?}", o.name)));
             }
         }
         Ok(())

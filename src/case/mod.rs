@@ -13,10 +13,12 @@ use serde::Deserialize;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+pub mod analysis;
 pub mod coupling;
 pub mod dem;
 pub mod gas;
 
+pub use analysis::AnalysisSection;
 pub use coupling::CouplingSection;
 pub use dem::*;
 pub use gas::GasSection;
@@ -122,6 +124,8 @@ pub struct Case {
     pub gas: Option<GasSection>,
     /// The particle–gas coupling; required when both parts are present.
     pub coupling: Option<CouplingSection>,
+    /// Sampling and post-processing (the riser analyses).
+    pub analysis: Option<AnalysisSection>,
     #[serde(default)]
     pub output: OutputSection,
     /// The folder the case file is in: relative paths in the case resolve here.
@@ -200,6 +204,9 @@ impl Case {
         }
         if let (Some(c), Some(p), Some(g)) = (&self.coupling, &self.particles, &self.gas) {
             c.validate("coupling", p, g)?;
+        }
+        if let Some(a) = &self.analysis {
+            a.validate("analysis", self.gas.as_ref())?;
         }
         Ok(())
     }

@@ -214,14 +214,16 @@ impl Coupling {
         if params.k_r.len() != ns {
             return Err(CaseError::new("coupling.reactions", "one k_r per gas species is needed"));
         }
-        // Active labels, drawn once from the case's seed (id order).
+        // Active labels, drawn once from the case's seed (id order), for the
+        // particles their source made reactive (a fixed bend may be inert).
         if active_fraction < 1.0 {
             let mut rng = crate::rng::Rng::new(seed ^ 0x5eed_ac71);
             let p = &mut dem.particles;
             let mut order: Vec<usize> = (0..p.len()).collect();
             order.sort_unstable_by_key(|&i| p.id[i]);
             for i in order {
-                p.active[i] = rng.uniform() < active_fraction;
+                let draw = rng.uniform() < active_fraction;
+                p.active[i] &= draw;
             }
         }
         let mut c = Coupling {

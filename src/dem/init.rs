@@ -112,6 +112,8 @@ pub fn build_particles(s: &ParticlesSection, base: &Path, seed: u64) -> Result<P
                 material,
                 velocity,
                 frozen,
+                outside_circle,
+                reactive,
             } => {
                 let (m, rho) = mat(material);
                 let r = 0.5 * diameter;
@@ -133,6 +135,12 @@ pub fn build_particles(s: &ParticlesSection, base: &Path, seed: u64) -> Result<P
                             for d in 0..3 {
                                 x[d] += rng.range(-room, room);
                             }
+                            if let Some(c) = outside_circle {
+                                let (dx, dz) = (x[0] - c.centre[0], x[2] - c.centre[1]);
+                                if (dx * dx + dz * dz).sqrt() < c.radius + r {
+                                    continue;
+                                }
+                            }
                             p.push(NewParticle {
                                 x,
                                 v: Vec3::from(*velocity),
@@ -141,7 +149,7 @@ pub fn build_particles(s: &ParticlesSection, base: &Path, seed: u64) -> Result<P
                                 density: rho,
                                 material: m,
                                 frozen: *frozen,
-                                active: true,
+                                active: *reactive,
                                 id: None,
                             });
                             placed += 1;

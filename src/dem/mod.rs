@@ -10,6 +10,7 @@
 
 pub mod contacts;
 pub mod init;
+pub mod insertion;
 pub mod integrate;
 pub mod neighbor;
 pub mod particles;
@@ -130,6 +131,12 @@ pub struct Dem {
     skin_fraction: f64,
     /// Impulse-window contact integration (see [`integrate`]).
     pub windowed: bool,
+    /// Continuous insertion, if the case has one.
+    pub inserter: Option<insertion::Inserter>,
+    /// Outlets that remove particles.
+    pub outlets: insertion::Outlets,
+    /// Mobile particles at the start and their mass, kg.
+    initial_mobile: (u64, f64),
 }
 
 /// Derived quantities a user wants to see before a run.
@@ -175,7 +182,11 @@ impl Dem {
             last: DemStepInfo::default(),
             skin_fraction: s.skin,
             windowed: s.contact_integration == crate::case::ContactIntegration::Windowed,
+            inserter: s.insertion.as_ref().map(|i| insertion::Inserter::new(i, s, seed)),
+            outlets: insertion::Outlets::new(&s.outlets),
+            initial_mobile: (0, 0.0),
         };
+        dem.initial_mobile = dem.mobile();
         dem.list.skin = s.skin * 2.0 * dem.particles.max_radius();
         init::check_initial_overlaps(&dem.particles, &dem.walls, s.initial_overlap.max(1e-9))?;
         let derived = dem.derived(s);
@@ -204,10 +215,16 @@ impl Dem {
                 best = Some(i);
             }
         }
-        let (m, r) = match best {
+        let (mut m, mut r) = match best {
             Some(i) => (p.mass[i], p.radius[i]),
             None => (f64::INFINITY, 1.0),
         };
+        // Particles still to be inserted count too.
+        if let Some(ins) = &self.inserter {
+            if ins.particle_mass < m {
+                (m, r) = (ins.particle_mass, 0.5 * ins.spec.diameter);
+            }
+        }
         let v = match s.contact {
             ContactSpec::HertzMindlin {
                 characteristic_velocity, ..
@@ -245,8 +262,60 @@ impl Dem {
         if self.skin_fraction > 0.0 {
             self.list.skin = self.list.skin.max(self.skin_fraction * 2.0 * np.radius);
         }
+        if !self.external_force.is_empty() {
+            self.external_force.push(Vec3::zeros());
+        }
         self.list.stale = true;
         i
+    }
+
+    /// Mobile particles and their mass, kg.
+    fn mobile(&self) -> (u64, f64) {
+        let p = &self.particles;
+        (0..p.len())
+            .filter(|&i| !p.is_frozen(i))
+            .fold((0, 0.0), |(n, m), i| (n + 1, m + p.mass[i]))
+    }
+
+    /// Outlets, then insertion, after `dt` seconds of simulated time: called
+    /// between DEM steps (or gas steps when coupled), never inside one.
+    pub fn exchange(&mut self, dt: f64) {
+        let mut outlets = std::mem::take(&mut self.outlets);
+        outlets.remove(self);
+        self.outlets = outlets;
+        if let Some(mut ins) = self.inserter.take() {
+            ins.insert(self, self.time, dt);
+            self.inserter = Some(ins);
+        }
+    }
+
+    /// The solids count so far.
+    pub fn solids_budget(&self) -> insertion::SolidsBudget {
+        let (held, held_mass) = self.mobile();
+        let (inserted, inserted_mass, deferred) = match &self.inserter {
+            Some(i) => (i.inserted, i.inserted_mass, i.deferred),
+            None => (0, 0.0, 0),
+        };
+        let removed: Vec<(String, u64)> = self
+            .outlets
+            .specs
+            .iter()
+            .zip(&self.outlets.removed)
+            .map(|(s, &n)| (s.name.clone(), n))
+            .collect();
+        let out: u64 = removed.iter().map(|r| r.1).sum();
+        insertion::SolidsBudget {
+            initial: self.initial_mobile.0,
+            inserted,
+            removed,
+            held,
+            deferred,
+            initial_mass: self.initial_mobile.1,
+            inserted_mass,
+            removed_mass: self.outlets.removed_mass.iter().sum(),
+            held_mass,
+            imbalance: self.initial_mobile.0 as i64 + inserted as i64 - out as i64 - held as i64,
+        }
     }
 
     /// Remove particle `i` (swap-remove).
