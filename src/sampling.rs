@@ -56,6 +56,8 @@ pub struct RiserRow {
     pub w_out: f64,
     /// Flux-weighted tracer mass fraction at the outflow (NaN without).
     pub tracer_out: f64,
+    /// Largest CFL number of the step.
+    pub cfl: f64,
 }
 
 /// The sums of the cell time averages (interior cells, `i + nx (j + ny k)`).
@@ -230,7 +232,7 @@ impl Sampler {
 
     /// Record a finished gas step (call before particles are inserted or
     /// removed, so the coupling's per-particle diagnostics match the store).
-    pub fn after_gas_step(&mut self, gas: &Gas, dem: Option<&Dem>, coupling: Option<&Coupling>) {
+    pub fn after_gas_step(&mut self, gas: &Gas, dem: Option<&Dem>, coupling: Option<&Coupling>, cfl: f64) {
         self.steps += 1;
         let g = &gas.grid;
         let time = gas.time;
@@ -270,6 +272,7 @@ impl Sampler {
             dp: row_mean_p(0) - row_mean_p(self.fit_end_row),
             w_out: self.reactant.map(|s| cup[s]).unwrap_or(f64::NAN),
             tracer_out: self.tracer.map(|s| cup[s]).unwrap_or(f64::NAN),
+            cfl,
         });
         if time < self.spec.start * (1.0 - 1e-12) {
             return;

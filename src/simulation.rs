@@ -37,6 +37,8 @@ pub struct Simulation {
     pub series: Vec<SeriesRow>,
     /// The riser sampling, when the case has `[analysis]`.
     pub sampler: Option<crate::sampling::Sampler>,
+    /// What the last gas step reported (solver iterations, CFL, budgets).
+    pub last_gas: Option<GasStepInfo>,
 }
 
 /// One sample of the run's time series.
@@ -140,6 +142,7 @@ impl Simulation {
         let sampler = gas.as_ref().and_then(|g| crate::sampling::Sampler::new(&case, g, dem.as_ref()));
         Ok(Simulation {
             sampler,
+            last_gas: None,
             case,
             dem,
             gas,
@@ -181,7 +184,7 @@ impl Simulation {
             let info = c.step(gas, dem, &mut self.timers)?;
             if let Some(s) = &mut self.sampler {
                 let t = std::time::Instant::now();
-                s.after_gas_step(gas, Some(dem), Some(c));
+                s.after_gas_step(gas, Some(dem), Some(c), info.cfl);
                 self.timers.add("analyses", t.elapsed());
             }
             let t = std::time::Instant::now();
@@ -203,7 +206,7 @@ impl Simulation {
             self.timers.add("gas", t0.elapsed());
             if let Some(s) = &mut self.sampler {
                 let t = std::time::Instant::now();
-                s.after_gas_step(gas, self.dem.as_ref(), None);
+                s.after_gas_step(gas, self.dem.as_ref(), None, info.cfl);
                 self.timers.add("analyses", t.elapsed());
             }
             self.count_gas_step(&info);
@@ -217,6 +220,7 @@ impl Simulation {
         self.pressure_iterations += info.pressure.iterations as u64;
         self.momentum_iterations += info.momentum.iter().map(|m| m.iterations as u64).sum::<u64>();
         self.time = info.time;
+        self.last_gas = Some(info.clone());
     }
 
     fn sample(&mut self) {
