@@ -101,6 +101,8 @@ pub struct Summary {
     pub gas_steps: u64,
     /// Wall time per gas step, s (0 without gas).
     pub seconds_per_gas_step: f64,
+    /// Gas cells times gas steps per second of wall time (the whole run's wall time).
+    pub gas_cell_steps_per_second: f64,
     /// Mean pressure-solver iterations per gas step.
     pub pressure_iterations_per_step: f64,
     /// Mean momentum-predictor iterations per gas step (all components).
@@ -267,12 +269,18 @@ impl Simulation {
     /// The summary of the run so far.
     pub fn summary(&self, wall_seconds: f64) -> Summary {
         let mut timers = self.timers.clone();
-        let (steps, n, builds, ke) = match &self.dem {
+        let (steps, n, psteps, builds, ke) = match &self.dem {
             Some(d) => {
                 timers.merge(&d.timers);
-                (d.steps, d.particles.len(), d.list.builds, d.particles.kinetic_energy())
+                (
+                    d.steps,
+                    d.particles.len(),
+                    d.particle_steps,
+                    d.list.builds,
+                    d.particles.kinetic_energy(),
+                )
             }
-            None => (0, 0, 0, 0.0),
+            None => (0, 0, 0, 0, 0.0),
         };
         Summary {
             case: self.case.simulation.name.clone(),
@@ -282,11 +290,7 @@ impl Simulation {
             particles: n,
             threads: rayon::current_num_threads(),
             wall_seconds,
-            particle_steps_per_second: if wall_seconds > 0.0 {
-                steps as f64 * n as f64 / wall_seconds
-            } else {
-                0.0
-            },
+            particle_steps_per_second: if wall_seconds > 0.0 { psteps as f64 / wall_seconds } else { 0.0 },
             neighbour_list_builds: builds,
             pairs_in_list: self.dem.as_ref().map(|d| d.list.len()).unwrap_or(0),
             contacts: self.dem.as_ref().map(|d| d.last.pair.contacts + d.last.wall.contacts).unwrap_or(0),
@@ -304,6 +308,10 @@ impl Simulation {
                     / self.gas_steps as f64
             } else {
                 0.0
+            },
+            gas_cell_steps_per_second: match &self.gas {
+                Some(g) if wall_seconds > 0.0 => g.grid.n_cells() as f64 * self.gas_steps as f64 / wall_seconds,
+                _ => 0.0,
             },
             pressure_iterations_per_step: if self.gas_steps > 0 {
                 self.pressure_iterations as f64 / self.gas_steps as f64

@@ -287,9 +287,11 @@ fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
     }
     eprint!("{}", timers.table());
     eprintln!(
-        "{} DEM steps, {:.3e} particle-steps/s, wall {:.2} s; outputs in {}",
+        "{} DEM steps, {:.3e} particle-steps/s, {} gas steps, {:.3e} gas cell-steps/s, wall {:.2} s; outputs in {}",
         summary.dem_steps,
         summary.particle_steps_per_second,
+        summary.gas_steps,
+        summary.gas_cell_steps_per_second,
         summary.wall_seconds,
         out.display()
     );

@@ -119,6 +119,8 @@ pub struct Dem {
     /// Simulated time, s.
     pub time: f64,
     pub steps: u64,
+    /// Particles times steps, summed over the steps done (particles come and go).
+    pub particle_steps: u64,
     pub sort_interval: u64,
     /// Runaway-overlap limit, radii.
     pub max_overlap: f64,
@@ -175,6 +177,7 @@ impl Dem {
             gravity: Vec3::from(s.gravity),
             time: 0.0,
             steps: 0,
+            particle_steps: 0,
             sort_interval: s.sort_interval,
             max_overlap: s.max_overlap,
             external_force: Vec::new(),
@@ -437,6 +440,7 @@ impl Dem {
         self.timers = timers;
         self.time += dt;
         self.steps += 1;
+        self.particle_steps += self.particles.len() as u64;
         self.last = DemStepInfo { pair, wall, rebuilt };
         for st in [&pair, &wall] {
             if st.max_overlap_ratio > self.max_overlap {

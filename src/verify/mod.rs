@@ -22,6 +22,7 @@ pub mod coupling;
 pub mod dem;
 pub mod gas;
 pub mod registry;
+pub mod riser;
 
 /// The kind of a tolerance; kinds are never mixed in one quantity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

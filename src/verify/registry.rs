@@ -11,6 +11,7 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
     v.extend(crate::verify::dem::checks());
     v.extend(crate::verify::gas::checks());
     v.extend(crate::verify::coupling::checks());
+    v.extend(crate::verify::riser::checks());
     v
 }
 
