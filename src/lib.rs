@@ -50,6 +50,7 @@
 
 pub mod analysis;
 pub mod case;
+pub mod checkpoint;
 pub mod closures;
 pub mod coupling;
 pub mod dem;

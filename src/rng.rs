@@ -4,7 +4,7 @@
 //! stream on every platform and every version of cfddem's dependencies.
 
 /// A small, fast, seeded generator.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Rng {
     s: [u64; 4],
 }

@@ -34,11 +34,11 @@ use crate::coupling::Coupling;
 use crate::dem::Dem;
 use crate::gas::Gas;
 use crate::grid::PatchKind;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 /// One row of the riser time series (every gas step).
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct RiserRow {
     /// s
     pub time: f64,
@@ -61,7 +61,7 @@ pub struct RiserRow {
 }
 
 /// The sums of the cell time averages (interior cells, `i + nx (j + ny k)`).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Averages {
     pub samples: u64,
     pub phi: Vec<f64>,
@@ -77,7 +77,7 @@ pub struct Averages {
 }
 
 /// Per-particle statistics over the snapshots.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ParticleSamples {
     pub re_all: Histogram,
     pub re_dense: Histogram,
@@ -122,7 +122,7 @@ pub struct Sampler {
     /// The tracer pulse on the inflow (start, width), s, if the case has one.
     pub pulse: Option<(f64, f64)>,
     /// Gas steps seen.
-    steps: u64,
+    pub(crate) steps: u64,
     fit_end_row: usize,
 }
 

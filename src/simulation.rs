@@ -26,6 +26,8 @@ pub struct Simulation {
     pub coupling: Option<Coupling>,
     /// Gas steps done.
     pub gas_steps: u64,
+    /// Outer steps done (gas steps when coupled, else DEM or gas steps).
+    pub steps_done: u64,
     /// Pressure iterations summed over the gas steps.
     pub pressure_iterations: u64,
     /// Momentum-predictor iterations summed over the gas steps and components.
@@ -42,7 +44,7 @@ pub struct Simulation {
 }
 
 /// One sample of the run's time series.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, serde::Deserialize)]
 pub struct SeriesRow {
     /// s
     pub time: f64,
@@ -150,6 +152,7 @@ impl Simulation {
             gas,
             coupling,
             gas_steps: 0,
+            steps_done: 0,
             pressure_iterations: 0,
             momentum_iterations: 0,
             time: 0.0,
@@ -250,13 +253,17 @@ impl Simulation {
         };
         let every = ((interval / dt).round() as u64).max(1);
         let t0 = std::time::Instant::now();
-        self.sample();
+        // A resumed run continues its series; a fresh one starts it.
+        if self.steps_done == 0 {
+            self.sample();
+        }
         let mut result = Ok(());
-        for s in 1..=n_steps {
+        for s in self.steps_done + 1..=n_steps {
             if let Err(e) = self.step() {
                 result = Err(e);
                 break;
             }
+            self.steps_done = s;
             if s % every == 0 || s == n_steps {
                 self.sample();
                 progress(self, s as f64 / n_steps as f64);

@@ -33,10 +33,10 @@
 //!   sorted.
 
 use super::stats::{mean_se, MeanSe};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The x-z projection of a snapshot.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Projected {
     /// Columns in x.
     pub nx: usize,
@@ -115,7 +115,7 @@ pub fn project(nx: usize, ny: usize, nz: usize, dx: f64, dz: f64, phi3: &[f64], 
 }
 
 /// Cluster thresholds (case settings).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ClusterParams {
     /// Every cell of a cluster has `phi > phi_edge`.
     pub phi_edge: f64,
@@ -137,7 +137,7 @@ impl Default for ClusterParams {
 }
 
 /// One detected cluster.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Cluster {
     /// Snapshot time, s.
     pub time: f64,

@@ -14,10 +14,10 @@
 //!   columns rarely visited weigh their few samples fully.
 
 use super::stats::{mean_se, MeanSe};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Means over all, dense and dilute particles.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SplitStats {
     /// All particles with a finite value.
     pub all: MeanSe,
@@ -55,7 +55,7 @@ pub fn split_by_phi(values: &[f64], local_phi: &[f64], threshold: f64) -> SplitS
 
 /// Sum and count of a per-particle value per projected x-z column
 /// (`i + nx k`), for a time-averaged map such as the particle `k_mt`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CellMeanMap {
     /// Columns in x.
     pub nx: usize,

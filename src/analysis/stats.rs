@@ -8,10 +8,10 @@
 //! - Non-finite inputs are not filtered here; callers pass the samples they
 //!   mean (the cluster and particle summaries drop NaN before calling).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// A mean with its standard error.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MeanSe {
     /// Sample mean, in the unit of the samples; NaN when `n == 0`.
     pub mean: f64,
@@ -82,7 +82,7 @@ pub fn batch_means(x: &[f64], n_batches: usize) -> MeanSe {
 /// log histogram, values `<= 0`) count in `below`, values above `hi` in
 /// `above`, NaN in `nan`. `total` counts every non-NaN value added
 /// (`below + above + sum(counts)`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Histogram {
     /// Lower edge, in the unit of the values.
     pub lo: f64,
@@ -216,7 +216,7 @@ impl Histogram {
 }
 
 /// The verdict of [`is_steady`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Steadiness {
     /// Batch-means mean and standard error of the first half.
     pub first: MeanSe,

@@ -30,6 +30,22 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Continue a run from the checkpoint in its output folder
+    /// (DIR/checkpoint.bin), writing into the same folder; bit-identical to
+    /// the run never stopped.
+    Resume {
+        /// The run's output folder.
+        dir: PathBuf,
+        /// Run to this simulated time instead of the case's duration, s (extends a finished run).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Validate a case and print its derived quantities; exit 2 if invalid.
     Check {
         /// The case file (TOML), or the name of a built-in case.
@@ -75,12 +91,22 @@ enum Command {
     Cases,
 }
 
+/// The case `cfddem run` runs without one.
+const DEFAULT_CASE: &str = "riser_small";
+
 /// Built-in cases: (name, one line, file text).
-const BUILTIN: &[(&str, &str, &str)] = &[(
-    "pour",
-    "default: 2,000 glass beads poured into the riser cross-section and settled (DEM only)",
-    include_str!("../../cases/pour.toml"),
-)];
+const BUILTIN: &[(&str, &str, &str)] = &[
+    (
+        "riser_small",
+        "default: the reduced riser (0.4 m, fed at 32 kg/(m2 s), U = 5.95 m/s, ozone at k_r = 100 1/s, tracer pulse) for 0.25 s, with the riser analyses",
+        include_str!("../../cases/riser_small.toml"),
+    ),
+    (
+        "pour",
+        "2,000 glass beads poured into the riser cross-section and settled (DEM only)",
+        include_str!("../../cases/pour.toml"),
+    ),
+];
 
 fn load_case(arg: &str) -> Result<Case, cfddem::case::CaseError> {
     if let Some((_, _, text)) = BUILTIN.iter().find(|(n, _, _)| *n == arg) {
@@ -102,7 +128,27 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Run { case, out, threads, quiet } => {
             set_threads(threads);
-            run(case.as_deref().unwrap_or("pour"), &out, quiet)
+            run(case.as_deref().unwrap_or(DEFAULT_CASE), &out, quiet)
+        }
+        Command::Resume {
+            dir,
+            duration,
+            threads,
+            quiet,
+        } => {
+            set_threads(threads);
+            let path = dir.join(cfddem::checkpoint::FILE);
+            let restored = cfddem::checkpoint::Checkpoint::read(&path).and_then(|c| c.restore(duration).map_err(|e| e.to_string()));
+            match restored {
+                Err(e) => {
+                    eprintln!("cannot resume from {}: {e}", path.display());
+                    ExitCode::from(2)
+                }
+                Ok((sim, vtk)) => {
+                    eprintln!("resuming {} at t = {:.6e} s (step {})", dir.display(), sim.time, sim.steps_done);
+                    drive(sim, vtk, &dir, quiet)
+                }
+            }
         }
         Command::Check { case } => match load_case(&case) {
             Err(e) => {
@@ -184,15 +230,23 @@ fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let final_particles = case.output.final_particles;
-    let vtk_interval = case.output.vtk_interval;
-    let mut sim = match Simulation::new(case) {
+    let sim = match Simulation::new(case) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("invalid case {case_arg}: {e}");
             return ExitCode::from(2);
         }
     };
+    drive(sim, None, out, quiet)
+}
+
+/// Run a built (or restored) simulation to its duration, writing the
+/// outputs, checkpoints and ParaView files into `out`.
+fn drive(mut sim: Simulation, vtk: Option<cfddem::output::vtk::Snapshots>, out: &Path, quiet: bool) -> ExitCode {
+    let final_particles = sim.case.output.final_particles;
+    let vtk_interval = sim.case.output.vtk_interval;
+    let checkpoint_interval = sim.case.output.checkpoint_interval;
+    let resumed = vtk.is_some() || sim.steps_done > 0;
     if let Err(e) = std::fs::create_dir_all(out) {
         eprintln!("cannot create output folder {}: {e}", out.display());
         return ExitCode::from(1);
@@ -206,7 +260,7 @@ fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
             d.contact_time_pw
         );
     }
-    let mut snapshots = cfddem::output::vtk::Snapshots::new(out.join("vtk"));
+    let mut snapshots = vtk.unwrap_or_else(|| cfddem::output::vtk::Snapshots::new(out.join("vtk")));
     let mut vtk_error: Option<String> = None;
     let mut snap = |s: &Simulation, snapshots: &mut cfddem::output::vtk::Snapshots| {
         if vtk_error.is_none() {
@@ -215,8 +269,21 @@ fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
             }
         }
     };
-    snap(&sim, &mut snapshots);
-    let mut next_vtk = vtk_interval;
+    if !resumed {
+        snap(&sim, &mut snapshots);
+    }
+    // The next multiples of the intervals after the current time.
+    let next_after = |interval: f64, t: f64| {
+        if interval > 0.0 {
+            ((t / interval) * (1.0 + 1e-12)).floor() * interval + interval
+        } else {
+            f64::INFINITY
+        }
+    };
+    let mut next_vtk = next_after(vtk_interval, sim.time);
+    let mut next_checkpoint = next_after(checkpoint_interval, sim.time);
+    let checkpoint_path = out.join(cfddem::checkpoint::FILE);
+    let mut checkpoint_error: Option<String> = None;
     let t0 = std::time::Instant::now();
     let mut last_print = 0.0;
     let (mut summary, result) = sim.run(|s, frac| {
@@ -224,6 +291,14 @@ fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
             snap(s, &mut snapshots);
             while next_vtk <= s.time * (1.0 + 1e-12) {
                 next_vtk += vtk_interval;
+            }
+        }
+        if checkpoint_interval > 0.0 && s.time >= next_checkpoint * (1.0 - 1e-12) && frac < 1.0 {
+            if let Err(e) = cfddem::checkpoint::Checkpoint::of(s, Some(&snapshots)).write(&checkpoint_path) {
+                checkpoint_error.get_or_insert(format!("cannot write {}: {e}", checkpoint_path.display()));
+            }
+            while next_checkpoint <= s.time * (1.0 + 1e-12) {
+                next_checkpoint += checkpoint_interval;
             }
         }
         if quiet {
@@ -247,6 +322,25 @@ fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
     // The final state (also after an error: what stood before it is kept).
     snap(&sim, &mut snapshots);
     let mut ok = true;
+    if let Some(e) = &checkpoint_error {
+        eprintln!("{e}");
+        ok = false;
+    }
+    // The final checkpoint: after a clean end it extends the run
+    // (`cfddem resume DIR --duration T`); after an error the state is the
+    // failed one, kept apart for inspection, and checkpoint.bin stays the
+    // last good state.
+    let final_cp = if result.is_ok() {
+        checkpoint_path.clone()
+    } else {
+        out.join("checkpoint_at_error.bin")
+    };
+    if checkpoint_interval > 0.0 || result.is_ok() {
+        if let Err(e) = cfddem::checkpoint::Checkpoint::of(&sim, Some(&snapshots)).write(&final_cp) {
+            eprintln!("cannot write {}: {e}", final_cp.display());
+            ok = false;
+        }
+    }
     if let Some(e) = &vtk_error {
         eprintln!("{e}");
         ok = false;

@@ -111,6 +111,12 @@ pub struct OutputSection {
     /// only the initial and final state.
     #[serde(default)]
     pub vtk_interval: f64,
+    /// Interval of the checkpoints (`OUT/checkpoint.bin`, overwritten
+    /// atomically; `cfddem resume OUT` continues from it), s, taken at the
+    /// first series sample at or after each multiple. Zero or absent: only
+    /// the final checkpoint.
+    #[serde(default)]
+    pub checkpoint_interval: f64,
 }
 
 /// A whole case file.
@@ -131,6 +137,9 @@ pub struct Case {
     /// The folder the case file is in: relative paths in the case resolve here.
     #[serde(skip)]
     pub base_dir: PathBuf,
+    /// The case file's text (kept for checkpoints).
+    #[serde(skip)]
+    pub source: String,
 }
 
 impl Case {
@@ -149,6 +158,7 @@ impl Case {
             CaseError::new(key, format!("{msg}{loc}"))
         })?;
         case.base_dir = base_dir.to_path_buf();
+        case.source = text.to_string();
         case.validate()?;
         Ok(case)
     }
@@ -169,6 +179,12 @@ impl Case {
         if self.output.series_interval < 0.0 || !self.output.series_interval.is_finite() {
             return Err(CaseError::new(
                 "output.series_interval",
+                "must be zero or a positive number of seconds",
+            ));
+        }
+        if self.output.checkpoint_interval < 0.0 || !self.output.checkpoint_interval.is_finite() {
+            return Err(CaseError::new(
+                "output.checkpoint_interval",
                 "must be zero or a positive number of seconds",
             ));
         }

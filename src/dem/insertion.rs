@@ -38,11 +38,11 @@ pub struct Inserter {
     pub particle_mass: f64,
     material: u16,
     density: f64,
-    rng: Rng,
+    pub(crate) rng: Rng,
     /// Fraction of new particles labelled reactive.
     pub active_fraction: f64,
     /// Particles owed (fractional accumulator).
-    owed: f64,
+    pub(crate) owed: f64,
     /// Particles inserted so far.
     pub inserted: u64,
     /// Their mass, kg.

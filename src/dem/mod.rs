@@ -138,7 +138,7 @@ pub struct Dem {
     /// Outlets that remove particles.
     pub outlets: insertion::Outlets,
     /// Mobile particles at the start and their mass, kg.
-    initial_mobile: (u64, f64),
+    pub(crate) initial_mobile: (u64, f64),
 }
 
 /// Derived quantities a user wants to see before a run.

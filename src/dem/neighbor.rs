@@ -228,6 +228,24 @@ impl PairList {
         carry
     }
 
+    /// The tangential springs in use, by id pair (sorted), for a checkpoint.
+    pub fn springs_by_id(&self, p: &Particles) -> Vec<((u64, u64), Vec3)> {
+        let map = match &self.carry {
+            Some(c) => c.clone(),
+            None => self.history_by_ids(p),
+        };
+        let mut v: Vec<((u64, u64), Vec3)> = map.into_iter().collect();
+        v.sort_unstable_by_key(|e| e.0);
+        v
+    }
+
+    /// Hand springs by id pair to the next build (a resumed checkpoint).
+    pub fn restore_springs(&mut self, springs: &[((u64, u64), Vec3)]) {
+        self.carry = Some(springs.iter().copied().collect());
+        self.stale_indices = true;
+        self.stale = true;
+    }
+
     /// Keep the history by ids before the storage order of `p` changes
     /// (a removal or a re-sort); the next build picks it up.
     pub fn stash_history(&mut self, p: &Particles) {

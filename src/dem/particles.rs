@@ -9,7 +9,7 @@
 use crate::closures::contact::Vec3;
 
 /// The particle store.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
     /// Stable identifier, unique over the run.
     pub id: Vec<u64>,

@@ -131,7 +131,7 @@ pub fn write_particles_vtp(path: &Path, p: &Particles, time: f64) -> std::io::Re
 }
 
 /// A `.pvd` collection: the snapshots of one series with their times.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Collection {
     path: PathBuf,
     entries: Vec<(f64, String)>,
@@ -172,6 +172,7 @@ impl Collection {
 
 /// The ParaView snapshots of a run, in `dir`: `gas_NNNNN.vti` with
 /// `gas.pvd`, `particles_NNNNN.vtp` with `particles.pvd`.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Snapshots {
     dir: PathBuf,
     gas: Collection,

@@ -1,0 +1,313 @@
+//! Checkpoints: the whole state of a run between two outer steps, written
+//! atomically (temporary file, then rename) as `checkpoint.bin`, and a
+//! resume that continues bit-identically to the uninterrupted run.
+//!
+//! What is saved is what the next step reads: the case text (the static
+//! parts — walls, laws, grid, boundaries, the sampler's set-up — are rebuilt
+//! from it), the particles in storage order (the voidage scatter runs in
+//! storage order), the tangential springs by id pair (the neighbour list is
+//! rebuilt at the first step after a resume; force sums run in id order, so
+//! the rebuild does not change any bit), the wall springs, the DEM step
+//! counters, the inserter's random stream and accumulator, the outlet
+//! counts, the gas fields (velocity, pressure, voidage at both levels, the
+//! coupling's deposited terms, species), the inflow values a pulse has set,
+//! the coupling's warnings, the run's and the analyses' time series and
+//! sums, and the ParaView collections. Work arrays, solver scratch and the
+//! coupling's per-particle terms are recomputed by the next step. Wall-clock
+//! timers restart.
+//!
+//! The format is bincode (serde) with a format number and the cfddem version;
+//! a checkpoint of another format is refused with a message.
+
+use crate::case::{Case, CaseError};
+use crate::closures::contact::Vec3;
+use crate::dem::particles::Particles;
+use crate::grid::{Field, PatchKind};
+use crate::rng::Rng;
+use crate::sampling::{Averages, ParticleSamples, RiserRow};
+use crate::simulation::{SeriesRow, Simulation};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Bumped whenever the layout changes.
+pub const FORMAT: u32 = 1;
+
+/// The file name inside a run's output folder.
+pub const FILE: &str = "checkpoint.bin";
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DemState {
+    pub particles: Particles,
+    pub wall_hist: Vec<Vec3>,
+    pub springs: Vec<((u64, u64), Vec3)>,
+    pub time: f64,
+    pub steps: u64,
+    pub particle_steps: u64,
+    pub skin: f64,
+    pub external_force: Vec<Vec3>,
+    pub initial_mobile: (u64, f64),
+    pub inserter: Option<InserterState>,
+    pub outlets_removed: Vec<u64>,
+    pub outlets_removed_mass: Vec<f64>,
+}
+
+/// The inserter's changing part: its stream, the particles owed, the counts.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct InserterState {
+    pub rng: Rng,
+    pub owed: f64,
+    pub inserted: u64,
+    /// kg
+    pub inserted_mass: f64,
+    pub deferred: u64,
+    pub rejected: u64,
+    pub warning: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct GasState {
+    pub u: [Field; 3],
+    pub p: Field,
+    pub eps: Field,
+    pub eps_next: Field,
+    pub drag_coef: [Field; 3],
+    pub force: [Field; 3],
+    /// Per species: w, sink_coef, sink_rate.
+    pub species: Vec<(Field, Field, Field)>,
+    /// Per patch: the inflow species values in force.
+    pub inflow_species: Vec<Option<Vec<f64>>>,
+    pub time: f64,
+    pub steps: u64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SamplerState {
+    pub series: Vec<RiserRow>,
+    pub avg: Averages,
+    pub clusters: Vec<crate::analysis::clusters::Cluster>,
+    pub snapshots: u64,
+    pub particles: ParticleSamples,
+    pub steps: u64,
+}
+
+/// A run's state between two outer steps.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub format: u32,
+    pub cfddem_version: String,
+    pub case_text: String,
+    pub base_dir: PathBuf,
+    pub time: f64,
+    pub steps_done: u64,
+    pub gas_steps: u64,
+    pub pressure_iterations: u64,
+    pub momentum_iterations: u64,
+    pub series: Vec<SeriesRow>,
+    pub dem: Option<DemState>,
+    pub gas: Option<GasState>,
+    pub coupling: Option<(Vec<String>, u64)>,
+    pub sampler: Option<SamplerState>,
+    /// The ParaView collections of `cfddem run`, if it keeps them.
+    pub vtk: Option<crate::output::vtk::Snapshots>,
+}
+
+impl Checkpoint {
+    /// The state of `sim` now.
+    pub fn of(sim: &Simulation, vtk: Option<&crate::output::vtk::Snapshots>) -> Checkpoint {
+        let dem = sim.dem.as_ref().map(|d| DemState {
+            particles: d.particles.clone(),
+            wall_hist: d.wall_hist.clone(),
+            springs: d.list.springs_by_id(&d.particles),
+            time: d.time,
+            steps: d.steps,
+            particle_steps: d.particle_steps,
+            skin: d.list.skin,
+            external_force: d.external_force.clone(),
+            initial_mobile: d.initial_mobile,
+            inserter: d.inserter.as_ref().map(|i| InserterState {
+                rng: i.rng.clone(),
+                owed: i.owed,
+                inserted: i.inserted,
+                inserted_mass: i.inserted_mass,
+                deferred: i.deferred,
+                rejected: i.rejected,
+                warning: i.warning.clone(),
+            }),
+            outlets_removed: d.outlets.removed.clone(),
+            outlets_removed_mass: d.outlets.removed_mass.clone(),
+        });
+        let gas = sim.gas.as_ref().map(|g| GasState {
+            u: g.u.clone(),
+            p: g.p.clone(),
+            eps: g.eps.clone(),
+            eps_next: g.eps_next.clone(),
+            drag_coef: g.drag_coef.clone(),
+            force: g.force.clone(),
+            species: g
+                .species
+                .iter()
+                .map(|s| (s.w.clone(), s.sink_coef.clone(), s.sink_rate.clone()))
+                .collect(),
+            inflow_species: g
+                .bc
+                .patches
+                .iter()
+                .map(|p| match &p.kind {
+                    PatchKind::Inflow { species, .. } => Some(species.clone()),
+                    PatchKind::Outflow { .. } => None,
+                })
+                .collect(),
+            time: g.time,
+            steps: g.steps,
+        });
+        let sampler = sim.sampler.as_ref().map(|s| SamplerState {
+            series: s.series.clone(),
+            avg: s.avg.clone(),
+            clusters: s.clusters.clone(),
+            snapshots: s.snapshots,
+            particles: s.particles.clone(),
+            steps: s.steps,
+        });
+        Checkpoint {
+            format: FORMAT,
+            cfddem_version: env!("CARGO_PKG_VERSION").to_string(),
+            case_text: sim.case.source.clone(),
+            base_dir: sim.case.base_dir.clone(),
+            time: sim.time,
+            steps_done: sim.steps_done,
+            gas_steps: sim.gas_steps,
+            pressure_iterations: sim.pressure_iterations,
+            momentum_iterations: sim.momentum_iterations,
+            series: sim.series.clone(),
+            dem,
+            gas,
+            coupling: sim.coupling.as_ref().map(|c| (c.warnings.clone(), c.floor_steps)),
+            sampler,
+            vtk: vtk.cloned(),
+        }
+    }
+
+    /// Write atomically to `path`.
+    pub fn write(&self, path: &Path) -> std::io::Result<()> {
+        let bytes = bincode::serialize(self).map_err(std::io::Error::other)?;
+        crate::output::write_atomic(path, &bytes)
+    }
+
+    /// Read a checkpoint file.
+    pub fn read(path: &Path) -> Result<Checkpoint, String> {
+        let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let cp: Checkpoint =
+            bincode::deserialize(&bytes).map_err(|e| format!("{} is not a cfddem checkpoint of format {FORMAT}: {e}", path.display()))?;
+        if cp.format != FORMAT {
+            return Err(format!(
+                "{} has checkpoint format {}, this cfddem reads format {FORMAT}",
+                path.display(),
+                cp.format
+            ));
+        }
+        Ok(cp)
+    }
+
+    /// Rebuild the simulation: the case from its text, then the saved state.
+    /// `duration` (s) replaces the case's, to extend a finished run.
+    pub fn restore(self, duration: Option<f64>) -> Result<(Simulation, Option<crate::output::vtk::Snapshots>), CaseError> {
+        let mut case = Case::from_toml(&self.case_text, &self.base_dir)?;
+        if let Some(t) = duration {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(CaseError::new(
+                    "--duration",
+                    format!("must be a positive number of seconds, got {t}"),
+                ));
+            }
+            case.simulation.duration = t;
+        }
+        let mut sim = Simulation::new(case)?;
+        let bad = |what: &str| CaseError::new("(checkpoint)", format!("the checkpoint's {what} does not match its case"));
+        sim.time = self.time;
+        sim.steps_done = self.steps_done;
+        sim.gas_steps = self.gas_steps;
+        sim.pressure_iterations = self.pressure_iterations;
+        sim.momentum_iterations = self.momentum_iterations;
+        sim.series = self.series;
+        match (&mut sim.dem, self.dem) {
+            (Some(d), Some(s)) => {
+                if s.wall_hist.len() != s.particles.len() * d.wall_stride() {
+                    return Err(bad("wall springs"));
+                }
+                d.particles = s.particles;
+                d.wall_hist = s.wall_hist;
+                d.list.restore_springs(&s.springs);
+                d.list.skin = s.skin;
+                d.time = s.time;
+                d.steps = s.steps;
+                d.particle_steps = s.particle_steps;
+                d.external_force = s.external_force;
+                d.initial_mobile = s.initial_mobile;
+                match (&mut d.inserter, s.inserter) {
+                    (Some(i), Some(st)) => {
+                        i.rng = st.rng;
+                        i.owed = st.owed;
+                        i.inserted = st.inserted;
+                        i.inserted_mass = st.inserted_mass;
+                        i.deferred = st.deferred;
+                        i.rejected = st.rejected;
+                        i.warning = st.warning;
+                    }
+                    (None, None) => {}
+                    _ => return Err(bad("insertion")),
+                }
+                if d.outlets.removed.len() != s.outlets_removed.len() {
+                    return Err(bad("outlets"));
+                }
+                d.outlets.removed = s.outlets_removed;
+                d.outlets.removed_mass = s.outlets_removed_mass;
+            }
+            (None, None) => {}
+            _ => return Err(bad("particles")),
+        }
+        match (&mut sim.gas, self.gas) {
+            (Some(g), Some(s)) => {
+                if s.p.len() != g.p.len() || s.species.len() != g.species.len() || s.inflow_species.len() != g.bc.patches.len() {
+                    return Err(bad("gas fields"));
+                }
+                g.u = s.u;
+                g.p = s.p;
+                g.eps = s.eps;
+                g.eps_next = s.eps_next;
+                g.drag_coef = s.drag_coef;
+                g.force = s.force;
+                for (sp, (w, c, r)) in g.species.iter_mut().zip(s.species) {
+                    sp.w = w;
+                    sp.sink_coef = c;
+                    sp.sink_rate = r;
+                }
+                for (p, v) in g.bc.patches.iter_mut().zip(s.inflow_species) {
+                    if let (PatchKind::Inflow { species, .. }, Some(v)) = (&mut p.kind, v) {
+                        *species = v;
+                    }
+                }
+                g.time = s.time;
+                g.steps = s.steps;
+            }
+            (None, None) => {}
+            _ => return Err(bad("gas")),
+        }
+        if let (Some(c), Some((w, f))) = (&mut sim.coupling, self.coupling) {
+            c.warnings = w;
+            c.floor_steps = f;
+        }
+        match (&mut sim.sampler, self.sampler) {
+            (Some(a), Some(s)) => {
+                a.series = s.series;
+                a.avg = s.avg;
+                a.clusters = s.clusters;
+                a.snapshots = s.snapshots;
+                a.particles = s.particles;
+                a.steps = s.steps;
+            }
+            (None, None) => {}
+            _ => return Err(bad("analyses")),
+        }
+        Ok((sim, self.vtk))
+    }
+}
