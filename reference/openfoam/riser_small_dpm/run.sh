@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Reruns the DPMFoam reduced riser from the committed dictionaries and
+# extracts the reference files (profiles.csv, series.csv, stats.json,
+# meta.json) into this folder.
+#
+#   reference/openfoam/riser_small_dpm/run.sh            # END_TIME=0.12 AVG_START=0.06
+#   EXTRACT_ONLY=1 reference/openfoam/riser_small_dpm/run.sh
+#
+# The run happens in reference/openfoam/_work/riser_small_dpm (git-ignored),
+# serial, under nice -n 10 (about 15-30 min of one core on a shared machine).
+set -euo pipefail
+
+HERE=$(cd "$(dirname "$0")" && pwd)
+OF=$(cd "$HERE/.." && pwd)
+WORK=${WORK:-$OF/_work}
+D="$WORK/riser_small_dpm"
+NICE=${NICE:-nice -n 10}
+END_TIME=${END_TIME:-0.12}
+AVG_START=${AVG_START:-0.06}
+V_REF=${V_REF:-0.5}
+
+if ! command -v DPMFoam >/dev/null 2>&1 || ! command -v blockMesh >/dev/null 2>&1; then
+    echo "OpenFOAM not found: installing the Debian package 'openfoam'"
+    apt-get update
+    DEBIAN_FRONTEND=noninteractive apt-get install -y openfoam
+fi
+export WM_PROJECT_DIR=/usr/share/openfoam   # Debian's etc/bashrc is broken
+
+CMDS=("python3 contact_mapping.py $V_REF (values set with foamDictionary)" "blockMesh" "topoSet" "createPatch -overwrite" "DPMFoam" "postProcess -func writeCellCentres -time 0")
+if [ -z "${EXTRACT_ONLY:-}" ]; then
+    rm -rf "$D"; mkdir -p "$D"
+    cp -r "$HERE/system" "$HERE/constant" "$HERE/0.orig" "$D/"
+    cp -r "$D/0.orig" "$D/0"
+    ( cd "$D"
+      python3 "$HERE/contact_mapping.py" "$V_REF" > contact_mapping.json
+      get() { python3 -c "import json,sys; print(repr(json.load(open('contact_mapping.json'))['$1']))"; }
+      K=constant/kinematicCloudProperties
+      foamDictionary -entry constantProperties.youngsModulus -set "$(get youngsModulus)" $K >/dev/null
+      foamDictionary -entry constantProperties.poissonsRatio -set "$(get poissonsRatio)" $K >/dev/null
+      P=subModels.pairCollisionCoeffs
+      foamDictionary -entry $P.pairSpringSliderDashpotCoeffs.alpha -set "$(get alpha_pair)" $K >/dev/null
+      foamDictionary -entry $P.pairSpringSliderDashpotCoeffs.b -set "$(get b)" $K >/dev/null
+      foamDictionary -entry $P.wallSpringSliderDashpotCoeffs.alpha -set "$(get alpha_wall)" $K >/dev/null
+      foamDictionary -entry $P.wallSpringSliderDashpotCoeffs.b -set "$(get b)" $K >/dev/null
+      foamDictionary -entry $P.wallSpringSliderDashpotCoeffs.youngsModulus -set "$(get wall_youngsModulus)" $K >/dev/null
+      foamDictionary -entry $P.wallSpringSliderDashpotCoeffs.poissonsRatio -set "$(get wall_poissonsRatio)" $K >/dev/null
+      foamDictionary -entry endTime -set "$END_TIME" system/controlDict >/dev/null
+      blockMesh > log.blockMesh 2>&1
+      topoSet > log.topoSet 2>&1
+      createPatch -overwrite > log.createPatch 2>&1
+      echo "[riser_small_dpm] DPMFoam to t = $END_TIME s (serial, $NICE)"
+      s0=$(date +%s)
+      $NICE DPMFoam > log.DPMFoam 2>&1
+      echo $(( $(date +%s) - s0 )) > wall_seconds.txt
+      postProcess -func writeCellCentres -time 0 > log.writeCellCentres 2>&1 )
+fi
+python3 "$HERE/extract_dpm.py" "$D" "$HERE" --avg-start "$AVG_START" \
+    --version "OpenFOAM v1912 (Debian package openfoam $(dpkg-query -W -f='${Version}' openfoam 2>/dev/null || echo unknown))" \
+    --commands "${CMDS[@]}"
