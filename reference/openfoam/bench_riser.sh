@@ -1,0 +1,103 @@
+#!/usr/bin/env bash
+# Timing benchmark: the reduced riser with particles (riser_small_dpm: 28 x 5
+# x 160 cells, gas dt 5e-5 s, DEM dt about 5e-6 s, 0.85 mm glass fed at
+# 0.01344 kg/s) in OpenFOAM v1912 DPMFoam and in cfddem, on 1 and 2 cores,
+# for the same simulated time from the same fresh (empty) start.
+#
+#   reference/openfoam/bench_riser.sh              # SIM_TIME=0.02 s
+#   SIM_TIME=0.05 reference/openfoam/bench_riser.sh
+#   NO_BUILD=1 ...  do not run 'cargo build --release' if the binary is missing
+#
+# Times are wall-clock seconds of the whole solver run (set-up included,
+# mesh generation and decomposition excluded), measured with date; the load
+# average is printed before and after each run. DPMFoam on 2 cores:
+# decomposePar (simple, (1 1 2)) + mpirun -np 2 DPMFoam -parallel.
+set -euo pipefail
+
+HERE=$(cd "$(dirname "$0")" && pwd)
+ROOT=$(cd "$HERE/../.." && pwd)
+SIM_TIME=${SIM_TIME:-0.02}
+CORES=(1 2)
+NICE=${NICE:-nice -n 10}
+CASE=$HERE/riser_small_dpm
+TARGET=${CARGO_TARGET_DIR:-$ROOT/target}
+BIN="$TARGET/release/cfddem"
+
+if ! command -v DPMFoam >/dev/null 2>&1 || ! command -v blockMesh >/dev/null 2>&1; then
+    apt-get update
+    DEBIAN_FRONTEND=noninteractive apt-get install -y openfoam
+fi
+export WM_PROJECT_DIR=/usr/share/openfoam
+
+TMP=$(mktemp -d /tmp/cfddem-bench-riser.XXXXXX)
+trap 'rm -rf "$TMP"' EXIT
+now() { date +%s.%N; }
+echo "load before: $(cut -d' ' -f1-3 /proc/loadavg) on $(nproc) cores"
+echo "bench: riser_small_dpm, $SIM_TIME s simulated from an empty riser, work folder $TMP"
+
+base="$TMP/base"
+mkdir -p "$base"
+cp -r "$CASE/system" "$CASE/constant" "$base/"
+cp -r "$CASE/0.orig" "$base/0"
+( cd "$base"
+  foamDictionary -entry endTime -set "$SIM_TIME" system/controlDict >/dev/null
+  foamDictionary -entry writeInterval -set 1000000 system/controlDict >/dev/null
+  foamDictionary -entry functions -remove system/controlDict >/dev/null
+  blockMesh > log.blockMesh 2>&1
+  topoSet > log.topoSet 2>&1
+  createPatch -overwrite > log.createPatch 2>&1 )
+
+declare -A OF_W CF_W
+for n in "${CORES[@]}"; do
+    d="$TMP/of_np$n"
+    cp -r "$base" "$d"
+    ( cd "$d"
+      if [ "$n" -gt 1 ]; then
+          foamDictionary -entry numberOfSubdomains -set "$n" system/decomposeParDict >/dev/null
+          foamDictionary -entry coeffs.n -set "(1 1 $n)" system/decomposeParDict >/dev/null
+          decomposePar > log.decomposePar 2>&1
+      fi )
+    t0=$(now)
+    ( cd "$d"
+      if [ "$n" -eq 1 ]; then
+          $NICE DPMFoam > log.DPMFoam 2>&1
+      else
+          $NICE mpirun --allow-run-as-root -np "$n" -x WM_PROJECT_DIR DPMFoam -parallel \
+              > log.DPMFoam 2>&1 </dev/null
+      fi )
+    t1=$(now)
+    OF_W[$n]=$(python3 -c "print('%.2f' % ($t1 - $t0))")
+    parc=$(grep "Current number of parcels" "$d/log.DPMFoam" | tail -1 | awk '{print $NF}')
+    subc=$(grep "move-collide subCycles" "$d/log.DPMFoam" | awk '{s+=$1; k++} END {if (k) printf "%.1f", s/k; else print "NA"}')
+    exe=$(grep "^ExecutionTime" "$d/log.DPMFoam" | tail -1 | awk '{print $3}')
+    echo "load after dpmfoam np=$n: $(cut -d' ' -f1-3 /proc/loadavg)"
+    echo "dpmfoam cores=$n wall_s=${OF_W[$n]} exec_s_rank0=$exe parcels_end=$parc mean_subcycles=$subc"
+done
+
+if [ ! -x "$BIN" ] && [ -z "${NO_BUILD:-}" ]; then
+    ( cd "$ROOT" && cargo build --release )
+fi
+if [ -x "$BIN" ]; then
+    sed "s/^duration = .*/duration = $SIM_TIME/" "$CASE/cfddem.toml" > "$TMP/cfddem.toml"
+    for n in "${CORES[@]}"; do
+        out="$TMP/cfddem_t$n"
+        t0=$(now)
+        ( cd "$ROOT" && $NICE "$BIN" run "$TMP/cfddem.toml" --threads "$n" --out "$out" > "$TMP/cfddem_t$n.log" 2>&1 )
+        t1=$(now)
+        CF_W[$n]=$(python3 -c "print('%.2f' % ($t1 - $t0))")
+        parts=$(grep -o "[0-9]* particles" "$TMP/cfddem_t$n.log" | tail -1 | awk '{print $1}')
+        echo "load after cfddem threads=$n: $(cut -d' ' -f1-3 /proc/loadavg)"
+        echo "cfddem threads=$n wall_s=${CF_W[$n]} particles_end=$parts"
+    done
+else
+    echo "cfddem: skipped, no binary at $BIN"
+fi
+
+for n in "${CORES[@]}"; do
+    if [ -n "${CF_W[$n]:-}" ]; then
+        r=$(python3 -c "print('%.3f' % (${OF_W[$n]} / ${CF_W[$n]}))")
+    else
+        r=NA
+    fi
+    echo "RATIO case=riser_small threads=$n peer=dpmfoam speedup=$r"
+done
