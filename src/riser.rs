@@ -7,7 +7,9 @@
 //! `profiles.csv` (axial profiles of the time averages), `local_k_ov.csv`,
 //! `clusters.csv` (one row per cluster and snapshot), `gamma_pdf.csv`,
 //! `gamma_vs_deq.csv`, `re_pdf.csv`, `kmt_pdf.csv`, `kmt_map.csv`,
-//! `tracer.csv`, and a chart `*.svg` beside each.
+//! `tracer.csv`, a chart `*.svg` beside each, and for ParaView
+//! `averages.vti` (time-averaged phi, w, gas and solids velocity per cell)
+//! and `kmt_map.vti` (the particle-averaged k_mt over x–z).
 //!
 //! Choices:
 //! - uncertainties of time series (holdup, pressure drop, outlet flux,
@@ -469,6 +471,38 @@ pub fn write(dir: &Path, s: &Sampler, r: &RiserReport) -> std::io::Result<()> {
         }
     }
     write_atomic(&dir.join("kmt_map.csv"), km.as_bytes())?;
+    // For ParaView: the time-averaged cell fields and the k_mt map.
+    let a = &s.avg;
+    let m = 1.0 / a.samples.max(1) as f64;
+    let nc = a.phi.len();
+    let mean = |v: &[f64]| v.iter().map(|x| x * m).collect::<Vec<f64>>();
+    let vec3 = |f: &dyn Fn(usize, usize) -> f64| {
+        (0..nc)
+            .flat_map(|c| (0..3).map(move |d| (c, d)))
+            .map(|(c, d)| f(c, d))
+            .collect::<Vec<f64>>()
+    };
+    let ug = vec3(&|c, d| a.ug[d][c] * m);
+    let vs = vec3(&|c, d| if a.vol_s[c] > 0.0 { a.vs[d][c] / a.vol_s[c] } else { f64::NAN });
+    crate::output::vtk::write_cell_image(
+        &dir.join("averages.vti"),
+        s.n,
+        s.h,
+        s.origin,
+        &[
+            ("phi", 1, &mean(&a.phi)),
+            ("w", 1, &mean(&a.w)),
+            ("gas_velocity", 3, &ug),
+            ("solids_velocity", 3, &vs),
+        ],
+    )?;
+    crate::output::vtk::write_cell_image(
+        &dir.join("kmt_map.vti"),
+        [s.n[0], 1, s.n[2]],
+        [s.h[0], s.h[1] * s.n[1] as f64, s.h[2]],
+        s.origin,
+        &[("k_mt", 1, &map)],
+    )?;
     charts(dir, s, r)
 }
 

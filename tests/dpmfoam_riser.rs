@@ -54,7 +54,12 @@ impl Row {
     fn new(name: &str, cf: (f64, f64), of: (f64, f64), allow: (f64, f64)) -> Row {
         let se = |s: f64| if s.is_finite() { s } else { 0.0 };
         let tol = K_SE * (se(cf.1).powi(2) + se(of.1).powi(2)).sqrt() + allow.0 * of.0.abs() + allow.1;
-        Row { name: name.into(), cf, of, tol }
+        Row {
+            name: name.into(),
+            cf,
+            of,
+            tol,
+        }
     }
     fn pass(&self) -> bool {
         (self.cf.0 - self.of.0).abs() <= self.tol
@@ -96,20 +101,41 @@ fn riser_small_against_dpmfoam() {
         res.expect("run");
         cfddem::riser::analyse(sim.sampler.as_ref().unwrap(), None)
     });
-    println!("cfddem: {:.4} s simulated, averages from {:.4} s, wall {:.1} s (1 thread)", report.end, report.start, t0.elapsed().as_secs_f64());
+    println!(
+        "cfddem: {:.4} s simulated, averages from {:.4} s, wall {:.1} s (1 thread)",
+        report.end,
+        report.start,
+        t0.elapsed().as_secs_f64()
+    );
     for w in &report.warnings {
         println!("cfddem {w}");
     }
-    assert!((num(&stats, &["avg_start"]) - report.start).abs() < 1e-9, "averaging windows differ");
+    assert!(
+        (num(&stats, &["avg_start"]) - report.start).abs() < 1e-9,
+        "averaging windows differ"
+    );
     assert!((num(&stats, &["end"]) - report.end).abs() < 1e-6, "simulated times differ");
 
     let mut rows = vec![
-        Row::new("holdup (-)", (report.holdup.mean, report.holdup.se), (num(&stats, &["holdup", "mean"]), num(&stats, &["holdup", "se"])), HOLDUP_ALLOW),
-        Row::new("dp bottom..row130 (Pa)", (report.dp.mean, report.dp.se), (num(&stats, &["dp_Pa", "mean"]), num(&stats, &["dp_Pa", "se"])), DP_ALLOW),
+        Row::new(
+            "holdup (-)",
+            (report.holdup.mean, report.holdup.se),
+            (num(&stats, &["holdup", "mean"]), num(&stats, &["holdup", "se"])),
+            HOLDUP_ALLOW,
+        ),
+        Row::new(
+            "dp bottom..row130 (Pa)",
+            (report.dp.mean, report.dp.se),
+            (num(&stats, &["dp_Pa", "mean"]), num(&stats, &["dp_Pa", "se"])),
+            DP_ALLOW,
+        ),
         Row::new(
             "outlet flux (kg/m2s)",
             (report.outlet_flux.mean, report.outlet_flux.se),
-            (num(&stats, &["outlet_flux_kg_m2s", "mean"]), num(&stats, &["outlet_flux_kg_m2s", "se"])),
+            (
+                num(&stats, &["outlet_flux_kg_m2s", "mean"]),
+                num(&stats, &["outlet_flux_kg_m2s", "se"]),
+            ),
             FLUX_ALLOW,
         ),
     ];
@@ -122,7 +148,12 @@ fn riser_small_against_dpmfoam() {
         let of_se = zone.iter().map(|r| r.2).sum::<f64>() / n;
         let cf = report.profiles[k0..k0 + zone.len()].iter().map(|r| r.phi).sum::<f64>() / n;
         let (z0, z1) = (zone[0].0 - 0.00125, zone[zone.len() - 1].0 + 0.00125);
-        rows.push(Row::new(&format!("phi z {z0:.3}..{z1:.3} m"), (cf, of_se), (of, of_se), PROFILE_ALLOW));
+        rows.push(Row::new(
+            &format!("phi z {z0:.3}..{z1:.3} m"),
+            (cf, of_se),
+            (of, of_se),
+            PROFILE_ALLOW,
+        ));
     }
     println!(
         "{:<26} {:>22} {:>22} {:>11} {:>10}  result   (tol = {K_SE} x combined se + allowance)",

@@ -102,8 +102,42 @@ pub fn write_gas_vti(path: &Path, grid: &Grid, time: f64, fields: &[CellField], 
     super::write_atomic(path, &finish(head, &ap.data))
 }
 
-/// Write the particles as `PolyData` points at `time` (s).
-pub fn write_particles_vtp(path: &Path, p: &Particles, time: f64) -> std::io::Result<()> {
+/// Write cell arrays already in interior order (`i + nx (j + ny k)`, each
+/// value `components` wide) as `ImageData` of `n` cells of size `h` (m)
+/// from `origin` (m): time averages and maps of the analyses.
+pub fn write_cell_image(
+    path: &Path,
+    n: [usize; 3],
+    h: [f64; 3],
+    origin: [f64; 3],
+    arrays: &[(&str, usize, &[f64])],
+) -> std::io::Result<()> {
+    let [nx, ny, nz] = n;
+    let mut ap = Appended::new();
+    for (name, comps, v) in arrays {
+        if v.len() != comps * nx * ny * nz {
+            return Err(std::io::Error::other(format!(
+                "array {name}: {} values for {} cells x {comps}",
+                v.len(),
+                nx * ny * nz
+            )));
+        }
+        ap.f64s(name, *comps, v.iter().copied());
+    }
+    let cell_arrays = ap.take_arrays();
+    let [hx, hy, hz] = h;
+    let [ox, oy, oz] = origin;
+    let head = format!(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n\
+  <ImageData WholeExtent=\"0 {nx} 0 {ny} 0 {nz}\" Origin=\"{ox:e} {oy:e} {oz:e}\" Spacing=\"{hx:e} {hy:e} {hz:e}\">\n\
+    <Piece Extent=\"0 {nx} 0 {ny} 0 {nz}\">\n      <CellData>\n{cell_arrays}      </CellData>\n    </Piece>\n  </ImageData>\n"
+    );
+    super::write_atomic(path, &finish(head, &ap.data))
+}
+
+/// Write the particles as `PolyData` points at `time` (s), with `extra`
+/// per-particle arrays in storage order (the coupling's diagnostics).
+pub fn write_particles_vtp(path: &Path, p: &Particles, time: f64, extra: &[(String, Vec<f64>)]) -> std::io::Result<()> {
     let n = p.len();
     let mut ap = Appended::new();
     ap.f64s("Points", 3, p.x.iter().flat_map(|x| [x[0], x[1], x[2]]));
@@ -117,6 +151,11 @@ pub fn write_particles_vtp(path: &Path, p: &Particles, time: f64) -> std::io::Re
     ap.entry("Int64", "material", 1, &mat);
     let act: Vec<u8> = p.active.iter().map(|&a| a as u8).collect();
     ap.entry("UInt8", "active", 1, &act);
+    for (name, v) in extra {
+        if v.len() == n {
+            ap.f64s(name, 1, v.iter().copied());
+        }
+    }
     let point_arrays = ap.take_arrays();
     ap.f64s("TimeValue", 1, std::iter::once(time));
     let field_arrays = ap.take_arrays();
@@ -128,6 +167,29 @@ pub fn write_particles_vtp(path: &Path, p: &Particles, time: f64) -> std::io::Re
       <Points>\n{points}      </Points>\n    </Piece>\n  </PolyData>\n"
     );
     super::write_atomic(path, &finish(head, &ap.data))
+}
+
+/// The coupling's per-particle diagnostics of the last gas step, in the
+/// particles' storage order (matched by id; NaN for a particle inserted
+/// since): `re_p`, and per species `k_mt_<name>` (m/s) and `w_p_<name>`.
+fn coupling_arrays(sim: &crate::simulation::Simulation) -> Vec<(String, Vec<f64>)> {
+    let (Some(c), Some(d), Some(g)) = (&sim.coupling, &sim.dem, &sim.gas) else {
+        return Vec::new();
+    };
+    let p = &d.particles;
+    let dg = &c.diag;
+    let slot: std::collections::HashMap<u64, usize> = dg.id.iter().enumerate().map(|(k, &id)| (id, k)).collect();
+    let pick = |v: &[f64]| -> Vec<f64> {
+        p.id.iter()
+            .map(|id| slot.get(id).and_then(|&k| v.get(k)).copied().unwrap_or(f64::NAN))
+            .collect()
+    };
+    let mut out = vec![("re_p".to_string(), pick(&dg.re))];
+    for (s, sp) in g.species.iter().enumerate() {
+        out.push((format!("k_mt_{}", sp.name), pick(&dg.k_mt[s])));
+        out.push((format!("w_p_{}", sp.name), pick(&dg.w_p[s])));
+    }
+    out
 }
 
 /// A `.pvd` collection: the snapshots of one series with their times.
@@ -213,7 +275,7 @@ impl Snapshots {
         }
         if let Some(dem) = &sim.dem {
             let name = format!("particles_{:05}.vtp", self.particles.len());
-            write_particles_vtp(&self.dir.join(&name), &dem.particles, sim.time)?;
+            write_particles_vtp(&self.dir.join(&name), &dem.particles, sim.time, &coupling_arrays(sim))?;
             self.particles.add(sim.time, &name)?;
         }
         Ok(())
