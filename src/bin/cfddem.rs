@@ -284,8 +284,11 @@ fn drive(mut sim: Simulation, vtk: Option<cfddem::output::vtk::Snapshots>, out: 
     let mut next_checkpoint = next_after(checkpoint_interval, sim.time);
     let checkpoint_path = out.join(cfddem::checkpoint::FILE);
     let mut checkpoint_error: Option<String> = None;
+    let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let steps0 = sim.steps_done;
+    let frac0 = (sim.time / sim.case.simulation.duration).min(1.0);
     let t0 = std::time::Instant::now();
-    let mut last_print = 0.0;
+    let mut last_print = f64::NEG_INFINITY;
     let (mut summary, result) = sim.run(|s, frac| {
         if vtk_interval > 0.0 && s.time >= next_vtk * (1.0 - 1e-12) && frac < 1.0 {
             snap(s, &mut snapshots);
@@ -305,17 +308,33 @@ fn drive(mut sim: Simulation, vtk: Option<cfddem::output::vtk::Snapshots>, out: 
             return;
         }
         let el = t0.elapsed().as_secs_f64();
-        if el - last_print >= 1.0 || frac >= 1.0 {
+        // On a terminal one line redrawn in place; in a log a line every 5 s.
+        let every = if tty { 0.25 } else { 5.0 };
+        if el - last_print >= every || frac >= 1.0 {
             last_print = el;
-            let eta = if frac > 0.0 { el * (1.0 - frac) / frac } else { 0.0 };
+            let rate = (frac - frac0) / el.max(1e-9);
+            let eta = if rate > 0.0 { (1.0 - frac) / rate } else { 0.0 };
+            let steps_per_s = (s.steps_done - steps0) as f64 / el.max(1e-9);
             let n = s.dem.as_ref().map(|d| d.particles.len()).unwrap_or(0);
-            eprintln!(
-                "t = {:.4e} s  {:5.1} %  {n} particles  elapsed {el:.1} s  ETA {eta:.1} s",
+            let p_its = s.last_gas.as_ref().map(|g| format!("  p-its {}", g.pressure.iterations)).unwrap_or_default();
+            let line = format!(
+                "t = {:.4e} s {:5.1} %  {steps_per_s:.0} steps/s  {n} particles{p_its}  elapsed {el:.0} s  ETA {eta:.0} s",
                 s.time,
                 100.0 * frac
             );
+            if tty {
+                eprint!("\r{line:<100}");
+                if frac >= 1.0 {
+                    eprintln!();
+                }
+            } else {
+                eprintln!("{line}");
+            }
         }
     });
+    if tty && !quiet && result.is_err() {
+        eprintln!();
+    }
     if let Err(e) = &result {
         summary.error = Some(e.to_string());
     }
