@@ -316,7 +316,11 @@ fn drive(mut sim: Simulation, vtk: Option<cfddem::output::vtk::Snapshots>, out: 
             let eta = if rate > 0.0 { (1.0 - frac) / rate } else { 0.0 };
             let steps_per_s = (s.steps_done - steps0) as f64 / el.max(1e-9);
             let n = s.dem.as_ref().map(|d| d.particles.len()).unwrap_or(0);
-            let p_its = s.last_gas.as_ref().map(|g| format!("  p-its {}", g.pressure.iterations)).unwrap_or_default();
+            let p_its = s
+                .last_gas
+                .as_ref()
+                .map(|g| format!("  p-its {}", g.pressure.iterations))
+                .unwrap_or_default();
             let line = format!(
                 "t = {:.4e} s {:5.1} %  {steps_per_s:.0} steps/s  {n} particles{p_its}  elapsed {el:.0} s  ETA {eta:.0} s",
                 s.time,

@@ -23,6 +23,7 @@ pub mod dem;
 pub mod gas;
 pub mod registry;
 pub mod riser;
+pub mod stability;
 
 /// The kind of a tolerance; kinds are never mixed in one quantity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -12,6 +12,7 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
     v.extend(crate::verify::gas::checks());
     v.extend(crate::verify::coupling::checks());
     v.extend(crate::verify::riser::checks());
+    v.extend(crate::verify::stability::checks());
     v
 }
 
