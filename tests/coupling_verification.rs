@@ -5,5 +5,5 @@ mod common;
 
 #[test]
 fn coupling_verification_fast_tier() {
-    common::fast_tier("coupling", "COUPLING");
+    common::fast_tier("coupling", "COUPLING", false);
 }

@@ -5,5 +5,5 @@ mod common;
 
 #[test]
 fn gas_verification_fast_tier() {
-    common::fast_tier("gas", "GAS");
+    common::fast_tier("gas", "GAS", false);
 }

@@ -5,5 +5,5 @@ mod common;
 
 #[test]
 fn riser_verification_fast_tier() {
-    common::fast_tier("riser", "RISER");
+    common::fast_tier("riser", "RISER", false);
 }

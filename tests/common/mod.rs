@@ -3,11 +3,13 @@
 use cfddem::verify::{discover, registry, run_case, CheckContext};
 use std::path::Path;
 
-/// Run the fast tier of `area` (every quantity must pass, open items too).
+/// Run the fast tier of `area`: every quantity must pass; with `allow_open`
+/// a known, reported shortfall (`open` in expected.toml) is printed and
+/// does not fail.
 /// With `<PREFIX>_CHECK=<name>` only that check runs and prints what it
 /// measured (`<PREFIX>_FULL` for its full-tier variant); `<PREFIX>_CASE`
 /// narrows the cases by name.
-pub fn fast_tier(area: &str, prefix: &str) {
+pub fn fast_tier(area: &str, prefix: &str, allow_open: bool) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("verification");
     let out = std::env::temp_dir().join(format!("cfddem_{area}_verify"));
     if let Ok(name) = std::env::var(format!("{prefix}_CHECK")) {
@@ -42,7 +44,7 @@ pub fn fast_tier(area: &str, prefix: &str) {
                 if r.pass { "ok" } else { "FAIL" },
                 r.case_seconds
             );
-            if !r.pass {
+            if if allow_open { r.fails_run() } else { !r.pass } {
                 failed.push(format!("{} {}: {}", r.case, r.quantity, r.reason));
             }
         }
