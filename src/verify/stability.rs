@@ -5,8 +5,9 @@
 //!
 //! ## DEM step on a dense packing (`stability_dem_step`)
 //! A simple cubic lattice of 8 x 8 x 8 undamped (e_n = e_t = 1) spheres of
-//! 1 mm, pre-compressed by 1 % of a diameter between neighbours and half of
-//! that against the six walls, no gravity, small random velocities. Every
+//! 1 mm, pre-compressed by 1 % of a diameter between neighbours and against
+//! the six walls (in equilibrium: every contact carries the same force), no
+//! gravity, small random velocities (1 mm/s). Every
 //! particle keeps its six contacts. Without friction the lattice is three
 //! families of chains of masses `m` and springs `k_n` held between walls,
 //! whose highest mode is `omega_max = 2 sqrt(k/m) sin(N pi / (2 (N + 1)))`
@@ -53,17 +54,20 @@ fn t_c() -> f64 {
 }
 
 /// The lattice with friction `mu` and integration `scheme`, stepped at `f t_c`.
-fn lattice(mu: f64, scheme: &str, f: f64) -> Result<Simulation, String> {
+fn lattice(mu: f64, scheme: &str, f: f64, wall: f64) -> Result<Simulation, String> {
+    // Neighbours overlap by D - s; the walls by `wall` times that (1: every
+    // contact carries the same force and the lattice starts in equilibrium).
     let s = 0.99 * D;
-    let first = 0.5 * D - 0.5 * (D - s) / 2.0;
+    let first = 0.5 * D - wall * (D - s);
     let l = 2.0 * first + (N - 1) as f64 * s;
     let text = format!(
         "[simulation]\nduration = 1.0\nseed = 5\n[particles]\ndt = {:e}\ninitial_overlap = 0.03\nmax_overlap = 0.5\ncontact_integration = \"{scheme}\"\n\
          contact = {{ model = \"linear_spring_dashpot\", k_n = {K_N}, e_n = 1.0, e_t = 1.0, mu = {mu} }}\n\
          walls = [{{ kind = \"box\", min = [0.0, 0.0, 0.0], max = [{l:e}, {l:e}, {l:e}] }}]\n\
-         [[particles.init]]\nkind = \"lattice\"\nmin = [{m:e}, {m:e}, {m:e}]\nmax = [{l:e}, {l:e}, {l:e}]\nspacing = {s:e}\ndiameter = {s:e}\n",
+         [[particles.init]]\nkind = \"lattice\"\nmin = [{m:e}, {m:e}, {m:e}]\nmax = [{mx:e}, {mx:e}, {mx:e}]\nspacing = {s:e}\ndiameter = {s:e}\n",
         0.05 * t_c(),
         m = first - 0.5 * s,
+        mx = first - 0.5 * s + N as f64 * s * (1.0 + 1e-9),
     );
     let case = Case::from_toml(&text, Path::new(".")).map_err(|e| e.to_string())?;
     let mut sim = Simulation::new(case).map_err(|e| e.to_string())?;
@@ -87,8 +91,8 @@ fn lattice(mu: f64, scheme: &str, f: f64) -> Result<Simulation, String> {
 }
 
 /// Whether the lattice run at `f t_c` stays bounded.
-fn stable(mu: f64, scheme: &str, f: f64) -> Result<bool, String> {
-    let mut sim = lattice(mu, scheme, f)?;
+fn stable(mu: f64, scheme: &str, f: f64, wall: f64) -> Result<bool, String> {
+    let mut sim = lattice(mu, scheme, f, wall)?;
     let dem = sim.dem.as_mut().unwrap();
     let mut ref_ke: f64 = 0.0;
     for step in 0..3000 {
@@ -109,16 +113,16 @@ fn stable(mu: f64, scheme: &str, f: f64) -> Result<bool, String> {
 }
 
 /// Bisection of the stable `dt / t_c` in `[lo, hi]` (lo stable, hi not).
-fn limit(mu: f64, scheme: &str, mut lo: f64, mut hi: f64) -> Result<f64, String> {
-    if !stable(mu, scheme, lo)? {
+fn limit(mu: f64, scheme: &str, wall: f64, mut lo: f64, mut hi: f64) -> Result<f64, String> {
+    if !stable(mu, scheme, lo, wall)? {
         return Err(format!("dt = {lo} t_c is already unstable (mu {mu}, {scheme})"));
     }
-    if stable(mu, scheme, hi)? {
+    if stable(mu, scheme, hi, wall)? {
         return Err(format!("dt = {hi} t_c is still stable (mu {mu}, {scheme})"));
     }
     while hi - lo > 0.005 * lo {
         let mid = 0.5 * (lo + hi);
-        if stable(mu, scheme, mid)? {
+        if stable(mu, scheme, mid, wall)? {
             lo = mid;
         } else {
             hi = mid;
@@ -147,7 +151,7 @@ fn dem_step(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let mut guard: f64 = f64::INFINITY;
     for (mu, theory, tag) in [(0.0, theory_frictionless, "frictionless"), (0.3, theory_friction, "friction")] {
         for scheme in ["windowed", "classic"] {
-            let found = limit(mu, scheme, 0.2, 0.8)?;
+            let found = limit(mu, scheme, 1.0, 0.2, 0.8)?;
             let _ = writeln!(csv, "{mu},{scheme},{found:.5},{theory:.5}");
             out.measured.push(Measured::against(
                 format!("dem_step_limit_{tag}_{scheme}"),
@@ -157,6 +161,21 @@ fn dem_step(ctx: &CheckContext) -> Result<CheckOutput, String> {
             ));
             guard = guard.min(found);
         }
+    }
+    // The same lattice out of equilibrium (walls overlapped by a quarter of
+    // the neighbours' overlap): it oscillates with amplitudes near the
+    // neighbours' overlap, so contacts come close to opening; the linear
+    // theory is unchanged.
+    for scheme in ["windowed", "classic"] {
+        let found = limit(0.0, scheme, 0.25, 0.2, 0.8)?;
+        let _ = writeln!(csv, "0 (oscillating),{scheme},{found:.5},{theory_frictionless:.5}");
+        out.measured.push(Measured::against(
+            format!("dem_step_limit_oscillating_{scheme}"),
+            found,
+            theory_frictionless,
+            "velocity Verlet on the chains' highest mode: 2/omega_max over t_c",
+        ));
+        guard = guard.min(found);
     }
     out.measured.push(Measured::value("guard_margin", guard / MAX_DT_OVER_TC));
     let path = ctx.out.join("dem_step_limits.csv");
