@@ -72,7 +72,8 @@ enum Command {
         threads: Option<usize>,
     },
     /// Make the release validation report: run the verification tree and
-    /// write OUT/report.html (tables, open shortfalls, plots) and OUT/records.json.
+    /// write OUT/report.html (tables, open shortfalls, plots), OUT/report.json
+    /// (= OUT/records.json) and OUT/report.csv, one record per quantity.
     Validate {
         /// Include the long cases (the release report).
         #[arg(long)]
@@ -201,6 +202,8 @@ fn main() -> ExitCode {
                 t0.elapsed().as_secs_f64(),
             );
             let written = cfddem::output::write_json(&out.join("records.json"), &records)
+                .and_then(|_| cfddem::output::write_json(&out.join("report.json"), &records))
+                .and_then(|_| cfddem::output::write_csv(&out.join("report.csv"), &records))
                 .and_then(|_| cfddem::output::report::write_report(&out, &prov, &cases, &records, |c| verify::case_out_dir(&cases_out, c)));
             match written {
                 Ok(p) => {
