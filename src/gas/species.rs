@@ -26,8 +26,26 @@ pub struct SpeciesFluxes {
     pub clipped: f64,
 }
 
+/// Whether species `s` is zero in every cell, has no explicit source and
+/// enters with zero mass fraction on every inflow patch.
+fn is_dormant(gas: &Gas, s: usize) -> bool {
+    let sp = &gas.species[s];
+    let inflow_zero = gas.bc.patches.iter().all(|p| match &p.kind {
+        PatchKind::Inflow { species, .. } => species.get(s).copied().unwrap_or(0.0) == 0.0,
+        PatchKind::Outflow { .. } => true,
+    });
+    inflow_zero && sp.w.iter().all(|&v| v == 0.0) && sp.sink_rate.iter().all(|&v| v == 0.0)
+}
+
 /// Solve species `s` over the step; `gas.flux` holds `eps_f^{n+1} u^{n+1}`.
 pub(super) fn solve(gas: &mut Gas, g: &Grid, s: usize) -> Result<SolverInfo, SolverError> {
+    // A species that is zero everywhere, with no source and zero inflow
+    // values, stays exactly zero (the system has a zero right-hand side):
+    // skip the solve (a tracer before its pulse).
+    if is_dormant(gas, s) {
+        gas.species[s].last_fluxes = SpeciesFluxes::default();
+        return Ok(SolverInfo::default());
+    }
     let rho = gas.params.rho;
     let dt = gas.params.dt;
     let periodic = gas.bc.periodic;
