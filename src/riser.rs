@@ -276,6 +276,14 @@ pub fn analyse(s: &Sampler, solids: Option<SolidsBudget>) -> RiserReport {
     if s.reactant.is_some() && a.samples > 0 && fit.is_none() {
         warnings.push("warning: no K_ov fit (fewer than 3 rows in the fit window, or no solids there)".into());
     }
+    if let Some(f) = &fit {
+        if !(f.r2 >= 0.9) {
+            warnings.push(format!(
+                "warning: the K_ov fit is poor (R2 = {:.3}): ln w is not linear in Phi/U over the fit window; the reactant profile may not be developed yet (start the averages later) or the window may include the entry or exit regions",
+                f.r2
+            ));
+        }
+    }
     let height = s.h[2] * nz as f64;
     let gamma_pf = fit.map(|f| plugflow::gamma_pf(f.k_ov, s.k_r));
     let damkohler = plugflow::damkohler(s.k_r, mean_phi, height, s.u);

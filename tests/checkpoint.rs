@@ -11,11 +11,11 @@ fn riser(duration: f64) -> Simulation {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(root.join("cases/riser_small.toml")).unwrap();
     let text = text
-        .replace("duration = 0.25", &format!("duration = {duration}"))
+        .replace("duration = 0.15", &format!("duration = {duration}"))
         .replace("series_interval = 0.005", "series_interval = 0.0005")
-        .replace("[analysis]\nstart = 0.1", "[analysis]\nstart = 0.001\nsample_every = 3")
+        .replace("[analysis]\nstart = 0.08", "[analysis]\nstart = 0.001\nsample_every = 3")
         .replace("snapshot_every = 20", "snapshot_every = 7")
-        .replace("start = 0.12\nwidth = 0.01", "start = 0.0015\nwidth = 0.001");
+        .replace("start = 0.08\nwidth = 0.01", "start = 0.0015\nwidth = 0.001");
     Simulation::new(Case::from_toml(&text, root).unwrap()).unwrap()
 }
 

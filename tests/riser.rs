@@ -15,9 +15,9 @@ fn short_riser() -> Simulation {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(root.join("cases/riser_small.toml")).expect("riser case");
     let text = text
-        .replace("duration = 0.25", "duration = 0.01")
-        .replace("[analysis]\nstart = 0.1", "[analysis]\nstart = 0.005")
-        .replace("start = 0.12\nwidth = 0.01", "start = 0.002\nwidth = 0.002");
+        .replace("duration = 0.15", "duration = 0.01")
+        .replace("[analysis]\nstart = 0.08", "[analysis]\nstart = 0.005")
+        .replace("start = 0.08\nwidth = 0.01", "start = 0.002\nwidth = 0.002");
     assert!(text.contains("duration = 0.01") && text.contains("start = 0.005") && text.contains("start = 0.002"));
     let mut case = Case::from_toml(&text, root).expect("case parses");
     case.gas.as_mut().unwrap().budgets = true;

@@ -39,10 +39,10 @@ fn paraview_files_read_back_with_vtk() {
     std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(root.join("cases/riser_small.toml")).unwrap();
     let text = text
-        .replace("duration = 0.25", "duration = 0.003")
+        .replace("duration = 0.15", "duration = 0.003")
         .replace("vtk_interval = 0.0", "vtk_interval = 0.001\nfinal_particles = true")
         .replace("series_interval = 0.005", "series_interval = 0.0005")
-        .replace("[analysis]\nstart = 0.1", "[analysis]\nstart = 0.0");
+        .replace("[analysis]\nstart = 0.08", "[analysis]\nstart = 0.0");
     assert!(text.contains("final_particles = true"));
     let case = dir.join("case.toml");
     std::fs::write(&case, text).unwrap();

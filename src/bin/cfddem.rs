@@ -99,7 +99,7 @@ const DEFAULT_CASE: &str = "riser_small";
 const BUILTIN: &[(&str, &str, &str)] = &[
     (
         "riser_small",
-        "default: the reduced riser (0.4 m, fed at 32 kg/(m2 s), U = 5.95 m/s, ozone at k_r = 100 1/s, tracer pulse) for 0.25 s, with the riser analyses",
+        "default: the reduced riser (0.4 m, fed at 32 kg/(m2 s), U = 5.95 m/s, ozone at k_r = 100 1/s, tracer pulse) for 0.15 s, with the riser analyses",
         include_str!("../../cases/riser_small.toml"),
     ),
     (

@@ -110,9 +110,9 @@ fn short(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let base = root.parent().ok_or("repository root")?;
     let text = std::fs::read_to_string(base.join("cases/riser_small.toml")).map_err(e2s)?;
     let text = text
-        .replace("duration = 0.25", "duration = 0.01")
-        .replace("[analysis]\nstart = 0.1", "[analysis]\nstart = 0.005")
-        .replace("start = 0.12\nwidth = 0.01", "start = 0.002\nwidth = 0.002");
+        .replace("duration = 0.15", "duration = 0.01")
+        .replace("[analysis]\nstart = 0.08", "[analysis]\nstart = 0.005")
+        .replace("start = 0.08\nwidth = 0.01", "start = 0.002\nwidth = 0.002");
     let mut case = Case::from_toml(&text, base).map_err(e2s)?;
     case.gas.as_mut().ok_or("riser has gas")?.budgets = true;
     let mut sim = Simulation::new(case).map_err(e2s)?;

@@ -151,7 +151,7 @@ def write(path, text):
 
 
 write(ROOT / "cases/riser_small.toml",
-      case("riser_small", SMALL_H, 5.95, 100.0, 0.25, 0.1, 0.12,
+      case("riser_small", SMALL_H, 5.95, 100.0, 0.15, 0.08, 0.08,
            note="\n# The built-in default of `cfddem run`: a few minutes on 2 cores; too\n"
                 "# short for steady statistics (the report says so): see\n"
                 "# verification/riser/small_*.toml for the long runs."))
