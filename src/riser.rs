@@ -277,7 +277,7 @@ pub fn analyse(s: &Sampler, solids: Option<SolidsBudget>) -> RiserReport {
         warnings.push("warning: no K_ov fit (fewer than 3 rows in the fit window, or no solids there)".into());
     }
     if let Some(f) = &fit {
-        if !(f.r2 >= 0.9) {
+        if f.r2.is_nan() || f.r2 < 0.9 {
             warnings.push(format!(
                 "warning: the K_ov fit is poor (R2 = {:.3}): ln w is not linear in Phi/U over the fit window; the reactant profile may not be developed yet (start the averages later) or the window may include the entry or exit regions",
                 f.r2
