@@ -460,10 +460,7 @@ pub fn write(dir: &Path, s: &Sampler, r: &RiserReport) -> std::io::Result<()> {
         &dir.join("kmt_pdf.csv"),
         hist_csv(&[("all", &ps.kmt_all), ("dense", &ps.kmt_dense), ("dilute", &ps.kmt_dilute)]).as_bytes(),
     )?;
-    let mut gh = Histogram::new(0.0, 1.5, 30);
-    for c in &s.clusters {
-        gh.add(c.gamma_cl);
-    }
+    let gh = gamma_histogram(&s.clusters);
     write_atomic(&dir.join("gamma_pdf.csv"), gh.to_csv().as_bytes())?;
     let mut gd = String::from("d_eq_m,gamma_mean,gamma_se,n\n");
     for (d, m) in &r.clusters.gamma_vs_deq {
@@ -511,14 +508,23 @@ pub fn write(dir: &Path, s: &Sampler, r: &RiserReport) -> std::io::Result<()> {
         s.origin,
         &[("k_mt", 1, &map)],
     )?;
-    charts(dir, s, r)
+    charts(dir, s, r, &gh)
+}
+
+/// The pdf of the cluster contact efficiency, 0 to 1.5 in 30 bins.
+fn gamma_histogram(clusters: &[Cluster]) -> Histogram {
+    let mut h = Histogram::new(0.0, 1.5, 30);
+    for c in clusters {
+        h.add(c.gamma_cl);
+    }
+    h
 }
 
 fn finite(pts: impl IntoIterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
     pts.into_iter().filter(|(a, b)| a.is_finite() && b.is_finite()).collect()
 }
 
-fn charts(dir: &Path, s: &Sampler, r: &RiserReport) -> std::io::Result<()> {
+fn charts(dir: &Path, s: &Sampler, r: &RiserReport, gh: &Histogram) -> std::io::Result<()> {
     let area = s.cross_section();
     Plot::new("Solids holdup", "t [s]", "mobile solids volume fraction [-]")
         .with(Series::new(
@@ -588,10 +594,6 @@ fn charts(dir: &Path, s: &Sampler, r: &RiserReport) -> std::io::Result<()> {
         .with(Series::new("dense", pdf(&ps.kmt_dense), Style::Line))
         .with(Series::new("dilute", pdf(&ps.kmt_dilute), Style::Line))
         .write(&dir.join("kmt_pdf.svg"))?;
-    let mut gh = Histogram::new(0.0, 1.5, 30);
-    for c in &s.clusters {
-        gh.add(c.gamma_cl);
-    }
     Plot::new("Cluster contact efficiency", "gamma_cl [-]", "pdf")
         .with(Series::new("clusters", finite(gh.density()), Style::LineMarkers))
         .write(&dir.join("gamma_pdf.svg"))?;

@@ -94,6 +94,12 @@ pub struct ParticleSamples {
     pub kmt_map: CellMeanMap,
 }
 
+/// The interior cell of a grid (`origin`, `h` in m, `n` cells) holding `x`,
+/// clamped to the grid.
+fn cell_of(origin: [f64; 3], h: [f64; 3], n: [usize; 3], x: &[f64; 3]) -> [usize; 3] {
+    std::array::from_fn(|d| (((x[d] - origin[d]) / h[d]).floor().max(0.0) as usize).min(n[d] - 1))
+}
+
 /// The sampler of a run.
 #[derive(Debug, Clone)]
 pub struct Sampler {
@@ -227,7 +233,7 @@ impl Sampler {
 
     /// The interior cell holding `x` (clamped to the grid).
     fn cell_of(&self, x: &[f64; 3]) -> [usize; 3] {
-        std::array::from_fn(|d| (((x[d] - self.origin[d]) / self.h[d]).floor().max(0.0) as usize).min(self.n[d] - 1))
+        cell_of(self.origin, self.h, self.n, x)
     }
 
     /// Record a finished gas step (call before particles are inserted or
@@ -376,27 +382,14 @@ impl Sampler {
         };
         let diag = &cp.diag;
         let p = &d.particles;
-        // The diagnostics are in the storage order of the mapping; the DEM
-        // sub-steps may have re-sorted the store since, so match by id.
-        let same_order = diag.id.len() == p.len() && diag.id == p.id;
-        let pos_of: std::collections::HashMap<u64, usize> = if same_order {
-            Default::default()
-        } else {
-            p.id.iter().enumerate().map(|(i, &id)| (id, i)).collect()
-        };
+        let slots = diag.slots(&p.id);
         let dense_phi = self.spec.dense_phi;
+        let (origin, h, cells) = (self.origin, self.h, self.n);
         let ps = &mut self.particles;
         let mut sums = [[0.0f64; 2]; 3]; // [all, dense, dilute] x [k_mt, n]
         let mut sums_re = [0.0f64; 3];
-        for (n, &id) in diag.id.iter().enumerate() {
-            let i = if same_order {
-                n
-            } else {
-                match pos_of.get(&id) {
-                    Some(&i) => i,
-                    None => continue,
-                }
-            };
+        for (i, slot) in slots.iter().enumerate() {
+            let Some(n) = *slot else { continue };
             if p.is_frozen(i) {
                 continue;
             }
@@ -419,8 +412,7 @@ impl Sampler {
                 sums_re[q] += re;
             }
             let x = p.x[i];
-            let ci = (((x[0] - self.origin[0]) / self.h[0]).floor().max(0.0) as usize).min(nx - 1);
-            let ck = (((x[2] - self.origin[2]) / self.h[2]).floor().max(0.0) as usize).min(nz - 1);
+            let [ci, _, ck] = cell_of(origin, h, cells, &[x[0], x[1], x[2]]);
             ps.kmt_map.add(ci, ck, k);
         }
         let mean = |a: f64, n: f64| if n > 0.0 { a / n } else { f64::NAN };

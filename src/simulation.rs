@@ -195,7 +195,7 @@ impl Simulation {
             let t = std::time::Instant::now();
             dem.exchange(gas.params.dt);
             self.timers.add("insertion", t.elapsed());
-            self.count_gas_step(&info);
+            self.count_gas_step(info);
             return Ok(());
         }
         if let Some(dem) = &mut self.dem {
@@ -214,18 +214,18 @@ impl Simulation {
                 s.after_gas_step(gas, self.dem.as_ref(), None, info.cfl);
                 self.timers.add("analyses", t.elapsed());
             }
-            self.count_gas_step(&info);
+            self.count_gas_step(info);
         }
         Ok(())
     }
 
     /// Count a finished gas step: steps, solver iterations, time.
-    fn count_gas_step(&mut self, info: &GasStepInfo) {
+    fn count_gas_step(&mut self, info: GasStepInfo) {
         self.gas_steps += 1;
         self.pressure_iterations += info.pressure.iterations as u64;
         self.momentum_iterations += info.momentum.iter().map(|m| m.iterations as u64).sum::<u64>();
         self.time = info.time;
-        self.last_gas = Some(info.clone());
+        self.last_gas = Some(info);
     }
 
     fn sample(&mut self) {

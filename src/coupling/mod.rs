@@ -115,6 +115,20 @@ pub struct Diagnostics {
     pub consumed: Vec<Vec<f64>>,
 }
 
+impl Diagnostics {
+    /// For each particle id of `ids` (a store's current order), the slot of
+    /// its diagnostics: they are in the storage order of the mapping, and the
+    /// DEM sub-steps may have re-sorted the store since (`None`: inserted
+    /// since the mapping).
+    pub fn slots(&self, ids: &[u64]) -> Vec<Option<usize>> {
+        if self.id == ids {
+            return (0..ids.len()).map(Some).collect();
+        }
+        let slot: std::collections::HashMap<u64, usize> = self.id.iter().enumerate().map(|(k, &id)| (id, k)).collect();
+        ids.iter().map(|id| slot.get(id).copied()).collect()
+    }
+}
+
 /// The two sides of each exchange over the last gas step (with
 /// [`CouplingParams::budgets`]).
 #[derive(Debug, Clone, Default, PartialEq)]

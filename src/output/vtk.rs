@@ -176,12 +176,12 @@ fn coupling_arrays(sim: &crate::simulation::Simulation) -> Vec<(String, Vec<f64>
     let (Some(c), Some(d), Some(g)) = (&sim.coupling, &sim.dem, &sim.gas) else {
         return Vec::new();
     };
-    let p = &d.particles;
     let dg = &c.diag;
-    let slot: std::collections::HashMap<u64, usize> = dg.id.iter().enumerate().map(|(k, &id)| (id, k)).collect();
+    let slots = dg.slots(&d.particles.id);
     let pick = |v: &[f64]| -> Vec<f64> {
-        p.id.iter()
-            .map(|id| slot.get(id).and_then(|&k| v.get(k)).copied().unwrap_or(f64::NAN))
+        slots
+            .iter()
+            .map(|k| k.and_then(|k| v.get(k)).copied().unwrap_or(f64::NAN))
             .collect()
     };
     let mut out = vec![("re_p".to_string(), pick(&dg.re))];
