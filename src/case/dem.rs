@@ -297,13 +297,9 @@ pub enum InitSpec {
         /// Whether these particles can react (default true). A fixed bend is
         /// usually inert; the case's `coupling.active_fraction` draw applies
         /// only to reactive particles.
-        #[serde(default = "yes")]
+        #[serde(default = "super::yes")]
         reactive: bool,
     },
-}
-
-fn yes() -> bool {
-    true
 }
 
 fn default_material_name() -> String {

@@ -162,7 +162,7 @@ pub struct WallsSpec {
 pub struct VoidageSpec {
     #[serde(default = "one")]
     pub initial: f64,
-    #[serde(default = "yes")]
+    #[serde(default = "super::yes")]
     pub frozen: bool,
 }
 
@@ -177,9 +177,6 @@ impl Default for VoidageSpec {
 
 fn one() -> f64 {
     1.0
-}
-fn yes() -> bool {
-    true
 }
 
 /// A species.

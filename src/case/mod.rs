@@ -62,6 +62,11 @@ pub fn check_range(key: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Resul
     Ok(())
 }
 
+/// A serde default of `true`.
+pub(crate) fn yes() -> bool {
+    true
+}
+
 /// Check `value > 0` and finite.
 pub fn check_positive(key: &str, value: f64, unit: &str) -> Result<(), CaseError> {
     if !(value.is_finite() && value > 0.0) {
