@@ -6,22 +6,12 @@
 //! change of the riser's results shows up in review. The long runs that the
 //! trends need are `cfddem verify --full riser` (see verification/riser/).
 
-use cfddem::case::Case;
 use cfddem::simulation::Simulation;
 use serde::Serialize;
 use std::path::Path;
 
 fn short_riser() -> Simulation {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("cases/riser_small.toml")).expect("riser case");
-    let text = text
-        .replace("duration = 0.15", "duration = 0.01")
-        .replace("[analysis]\nstart = 0.08", "[analysis]\nstart = 0.005")
-        .replace("start = 0.08\nwidth = 0.01", "start = 0.002\nwidth = 0.002");
-    assert!(text.contains("duration = 0.01") && text.contains("start = 0.005") && text.contains("start = 0.002"));
-    let mut case = Case::from_toml(&text, root).expect("case parses");
-    case.gas.as_mut().unwrap().budgets = true;
-    Simulation::new(case).expect("builds")
+    cfddem::verify::riser::short_riser(Path::new(env!("CARGO_MANIFEST_DIR"))).expect("short riser builds")
 }
 
 /// Significant digits, for a snapshot that survives round-off.

@@ -5,7 +5,7 @@
 //! run through [`Simulation`] exactly as `cfddem run` would.
 
 use super::registry::CheckFn;
-use super::{CheckContext, CheckOutput, Measured};
+use super::{particle_list, CheckContext, CheckOutput, Measured};
 use crate::case::Case;
 use crate::closures::contact::Vec3;
 use crate::closures::drag::{DragInput, DragModel};
@@ -46,21 +46,6 @@ const D_AB: f64 = 1.6e-5;
 fn build(text: &str) -> Result<Simulation, String> {
     let case = Case::from_toml(text, Path::new(".")).map_err(e2s)?;
     Simulation::new(case).map_err(e2s)
-}
-
-/// A `[[particles.init]]` list of frozen or mobile particles of diameter `d`.
-fn particle_list(xs: &[[f64; 3]], vs: Option<&[[f64; 3]]>, d: f64, frozen: bool) -> String {
-    let mut s = format!("[[particles.init]]\nkind = \"list\"\nfrozen = {frozen}\nparticles = [\n");
-    for (i, x) in xs.iter().enumerate() {
-        let v = vs.map(|v| v[i]).unwrap_or([0.0; 3]);
-        let _ = writeln!(
-            s,
-            "  {{ x = [{:e}, {:e}, {:e}], v = [{:e}, {:e}, {:e}], d = {d:e} }},",
-            x[0], x[1], x[2], v[0], v[1], v[2]
-        );
-    }
-    s.push_str("]\n");
-    s
 }
 
 /// A soft linear contact whose contact time is `10 dt` for mass `m` (kg):

@@ -229,6 +229,22 @@ pub fn discover(root: &Path, filter: Option<&str>, full: bool) -> Result<Vec<Cas
     Ok(cases)
 }
 
+/// A `[[particles.init]]` list of frozen or mobile particles of diameter `d`.
+pub(crate) fn particle_list(xs: &[[f64; 3]], vs: Option<&[[f64; 3]]>, d: f64, frozen: bool) -> String {
+    use std::fmt::Write as _;
+    let mut s = format!("[[particles.init]]\nkind = \"list\"\nfrozen = {frozen}\nparticles = [\n");
+    for (i, x) in xs.iter().enumerate() {
+        let v = vs.map(|v| v[i]).unwrap_or([0.0; 3]);
+        let _ = writeln!(
+            s,
+            "  {{ x = [{:e}, {:e}, {:e}], v = [{:e}, {:e}, {:e}], d = {d:e} }},",
+            x[0], x[1], x[2], v[0], v[1], v[2]
+        );
+    }
+    s.push_str("]\n");
+    s
+}
+
 /// The folder under `out` where a case writes its artifacts.
 pub fn case_out_dir(out: &Path, case: &CaseEntry) -> PathBuf {
     out.join(case.name.replace('/', "__"))

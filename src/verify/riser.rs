@@ -104,18 +104,33 @@ fn analyses(_ctx: &CheckContext) -> Result<CheckOutput, String> {
 // ---------------------------------------------------------------------------
 // 2. The short reduced riser.
 
-/// The built-in reduced riser for 200 gas steps with budgets.
+/// The built-in reduced riser (`cases/riser_small.toml` under `repo`) cut
+/// to 0.01 s (200 gas steps), analyses from 5 ms, a 2 ms tracer pulse at
+/// 2 ms, gas and species budgets on: the short tier of the riser
+/// (`riser/short` and `tests/riser.rs`).
+pub fn short_riser(repo: &Path) -> Result<Simulation, String> {
+    let mut text = std::fs::read_to_string(repo.join("cases/riser_small.toml")).map_err(e2s)?;
+    for (from, to) in [
+        ("duration = 0.15", "duration = 0.01"),
+        ("[analysis]\nstart = 0.08", "[analysis]\nstart = 0.005"),
+        ("start = 0.08\nwidth = 0.01", "start = 0.002\nwidth = 0.002"),
+    ] {
+        if !text.contains(from) {
+            return Err(format!(
+                "cases/riser_small.toml no longer holds {from:?}: update the short riser tier"
+            ));
+        }
+        text = text.replacen(from, to, 1);
+    }
+    let mut case = Case::from_toml(&text, repo).map_err(e2s)?;
+    case.gas.as_mut().ok_or("riser has gas")?.budgets = true;
+    Simulation::new(case).map_err(e2s)
+}
+
+/// The short reduced riser's budgets.
 fn short(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let root = ctx.dir.parent().and_then(Path::parent).ok_or("verification root")?;
-    let base = root.parent().ok_or("repository root")?;
-    let text = std::fs::read_to_string(base.join("cases/riser_small.toml")).map_err(e2s)?;
-    let text = text
-        .replace("duration = 0.15", "duration = 0.01")
-        .replace("[analysis]\nstart = 0.08", "[analysis]\nstart = 0.005")
-        .replace("start = 0.08\nwidth = 0.01", "start = 0.002\nwidth = 0.002");
-    let mut case = Case::from_toml(&text, base).map_err(e2s)?;
-    case.gas.as_mut().ok_or("riser has gas")?.budgets = true;
-    let mut sim = Simulation::new(case).map_err(e2s)?;
+    let mut sim = short_riser(root.parent().ok_or("repository root")?)?;
     let n = (sim.case.simulation.duration / sim.dt()).round() as usize;
     let (mut gas_res, mut sp_res): (f64, f64) = (0.0, 0.0);
     let mut pulse = 0;

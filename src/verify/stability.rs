@@ -28,7 +28,6 @@
 use super::registry::CheckFn;
 use super::{CheckContext, CheckOutput, Measured};
 use crate::case::Case;
-use crate::closures::contact::Vec3;
 use crate::dem::MAX_DT_OVER_TC;
 use crate::simulation::Simulation;
 use std::f64::consts::PI;
@@ -60,31 +59,27 @@ fn lattice(mu: f64, scheme: &str, f: f64, wall: f64) -> Result<Simulation, Strin
     let s = 0.99 * D;
     let first = 0.5 * D - wall * (D - s);
     let l = 2.0 * first + (N - 1) as f64 * s;
+    let mut rng = crate::rng::Rng::new(11);
+    let (mut xs, mut vs) = (Vec::new(), Vec::new());
+    for k in 0..N {
+        for j in 0..N {
+            for i in 0..N {
+                xs.push([i, j, k].map(|c| first + c as f64 * s));
+                vs.push([(); 3].map(|_| rng.range(-1e-3, 1e-3)));
+            }
+        }
+    }
     let text = format!(
         "[simulation]\nduration = 1.0\nseed = 5\n[particles]\ndt = {:e}\ninitial_overlap = 0.03\nmax_overlap = 0.5\ncontact_integration = \"{scheme}\"\n\
          contact = {{ model = \"linear_spring_dashpot\", k_n = {K_N}, e_n = 1.0, e_t = 1.0, mu = {mu} }}\n\
-         walls = [{{ kind = \"box\", min = [0.0, 0.0, 0.0], max = [{l:e}, {l:e}, {l:e}] }}]\n\
-         [[particles.init]]\nkind = \"lattice\"\nmin = [{m:e}, {m:e}, {m:e}]\nmax = [{mx:e}, {mx:e}, {mx:e}]\nspacing = {s:e}\ndiameter = {s:e}\n",
+         walls = [{{ kind = \"box\", min = [0.0, 0.0, 0.0], max = [{l:e}, {l:e}, {l:e}] }}]\n{}",
         0.05 * t_c(),
-        m = first - 0.5 * s,
-        mx = first - 0.5 * s + N as f64 * s * (1.0 + 1e-9),
+        super::particle_list(&xs, Some(&vs), D, false),
     );
     let case = Case::from_toml(&text, Path::new(".")).map_err(|e| e.to_string())?;
     let mut sim = Simulation::new(case).map_err(|e| e.to_string())?;
     let dem = sim.dem.as_mut().ok_or("lattice has particles")?;
-    if dem.particles.len() != N * N * N {
-        return Err(format!("lattice holds {} particles, not {}", dem.particles.len(), N * N * N));
-    }
-    // The lattice placed particles of the spacing as diameter: give them D.
-    let mut rng = crate::rng::Rng::new(11);
-    for i in 0..dem.particles.len() {
-        dem.particles.radius[i] = 0.5 * D;
-        let m = mass();
-        dem.particles.mass[i] = m;
-        dem.particles.inv_mass[i] = 1.0 / m;
-        dem.particles.inv_inertia[i] = 1.0 / (0.4 * m * 0.25 * D * D);
-        dem.particles.v[i] = Vec3::new(rng.range(-1e-3, 1e-3), rng.range(-1e-3, 1e-3), rng.range(-1e-3, 1e-3));
-    }
+    // Past the case guard (t_c/5) on purpose: the limit itself is sought.
     dem.dt = f * t_c();
     dem.prime();
     Ok(sim)
@@ -136,7 +131,7 @@ fn dem_step(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let m = mass();
     let tc = t_c();
     let chain = 2.0 * (K_N / m).sqrt() * (N as f64 * PI / (2.0 * (N as f64 + 1.0))).sin();
-    let theory_frictionless = 2.0 / chain / tc;
+    let theory = 2.0 / chain / tc;
     // With friction the counter-rotation mode (omega^2 = 20 k_t / m) would
     // be the highest while the contacts stick; at 1 % pre-compression the
     // Coulomb limit mu F_n caps its shear long before it can grow (the
@@ -145,14 +140,17 @@ fn dem_step(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let k_t = crate::closures::contact::LinearSpringDashpot::new(K_N, 1.0, 1.0, 0.3).k_t;
     let rot = (20.0 * k_t / m).sqrt();
     let sticking_rotation = 2.0 / chain.max(rot) / tc;
-    let theory_friction = theory_frictionless;
     let mut csv =
-        format!("# sticking counter-rotation estimate: {sticking_rotation:.5} t_c\nfriction,integration,limit_dt_over_tc,theory\n");
+        format!("# sticking counter-rotation estimate: {sticking_rotation:.5} t_c\nsetting,integration,limit_dt_over_tc,theory\n");
     let mut guard: f64 = f64::INFINITY;
-    for (mu, theory, tag) in [(0.0, theory_frictionless, "frictionless"), (0.3, theory_friction, "friction")] {
+    // (friction, wall overlap over the neighbours' overlap, name). The last
+    // is the lattice out of equilibrium (walls overlapped by a quarter as
+    // much): it oscillates with amplitudes near the overlaps, so contacts
+    // come close to opening; the linear theory is unchanged.
+    for (mu, wall, tag) in [(0.0, 1.0, "frictionless"), (0.3, 1.0, "friction"), (0.0, 0.25, "oscillating")] {
         for scheme in ["windowed", "classic"] {
-            let found = limit(mu, scheme, 1.0, 0.2, 0.8)?;
-            let _ = writeln!(csv, "{mu},{scheme},{found:.5},{theory:.5}");
+            let found = limit(mu, scheme, wall, 0.2, 0.8)?;
+            let _ = writeln!(csv, "{tag},{scheme},{found:.5},{theory:.5}");
             out.measured.push(Measured::against(
                 format!("dem_step_limit_{tag}_{scheme}"),
                 found,
@@ -161,21 +159,6 @@ fn dem_step(ctx: &CheckContext) -> Result<CheckOutput, String> {
             ));
             guard = guard.min(found);
         }
-    }
-    // The same lattice out of equilibrium (walls overlapped by a quarter of
-    // the neighbours' overlap): it oscillates with amplitudes near the
-    // neighbours' overlap, so contacts come close to opening; the linear
-    // theory is unchanged.
-    for scheme in ["windowed", "classic"] {
-        let found = limit(0.0, scheme, 0.25, 0.2, 0.8)?;
-        let _ = writeln!(csv, "0 (oscillating),{scheme},{found:.5},{theory_frictionless:.5}");
-        out.measured.push(Measured::against(
-            format!("dem_step_limit_oscillating_{scheme}"),
-            found,
-            theory_frictionless,
-            "velocity Verlet on the chains' highest mode: 2/omega_max over t_c",
-        ));
-        guard = guard.min(found);
     }
     out.measured.push(Measured::value("guard_margin", guard / MAX_DT_OVER_TC));
     let path = ctx.out.join("dem_step_limits.csv");
