@@ -22,6 +22,9 @@ pub struct Series {
     pub name: String,
     pub points: Vec<(f64, f64)>,
     pub style: Style,
+    /// Optional text beside each point (same order as `points`; empty: none),
+    /// e.g. the setting of a work–precision point.
+    pub labels: Vec<String>,
 }
 
 impl Series {
@@ -30,7 +33,14 @@ impl Series {
             name: name.into(),
             points,
             style,
+            labels: Vec::new(),
         }
+    }
+
+    /// The same series with a label beside each point.
+    pub fn labelled(mut self, labels: Vec<String>) -> Self {
+        self.labels = labels;
+        self
     }
 }
 
@@ -212,13 +222,25 @@ impl Plot {
         // Series and legend.
         for (n, ser) in self.series.iter().enumerate() {
             let c = COLOURS[n % COLOURS.len()];
-            let p: Vec<(f64, f64)> = ser
-                .points
+            let kept: Vec<usize> = (0..ser.points.len())
+                .filter(|&i| usable(ser.points[i].0, ser.points[i].1))
+                .collect();
+            let p: Vec<(f64, f64)> = kept
                 .iter()
-                .copied()
-                .filter(|&(x, y)| usable(x, y))
+                .map(|&i| ser.points[i])
                 .map(|(x, y)| (px(tx(x, self.x_log)), py(tx(y, self.y_log))))
                 .collect();
+            for (&i, (x, y)) in kept.iter().zip(&p) {
+                if let Some(label) = ser.labels.get(i).filter(|l| !l.is_empty()) {
+                    let _ = writeln!(
+                        s,
+                        "<text x=\"{:.1}\" y=\"{:.1}\" font-size=\"9\" fill=\"{c}\">{}</text>",
+                        x + 5.0,
+                        y - 5.0,
+                        esc(label)
+                    );
+                }
+            }
             let line = matches!(ser.style, Style::Line | Style::LineMarkers | Style::Dashed);
             let marks = matches!(ser.style, Style::Markers | Style::LineMarkers);
             if line && p.len() > 1 {
@@ -289,5 +311,19 @@ mod tests {
         assert!(s.contains(">upwind</text>") && s.contains(">slope 2</text>"));
         assert_eq!(s.matches("<circle").count(), 2, "the x = 0 point has no place on a log axis");
         assert!(!s.contains("NaN"));
+    }
+
+    #[test]
+    fn labels_follow_their_points() {
+        let p = Plot::new("wp", "wall time [s]", "error").log_log().with(
+            Series::new("a", vec![(1.0, 1.0), (0.0, 1.0), (2.0, 0.5)], Style::LineMarkers).labelled(vec![
+                "dt=t_c/10".into(),
+                "skipped".into(),
+                "dt=t_c/20".into(),
+            ]),
+        );
+        let s = p.svg();
+        assert!(s.contains(">dt=t_c/10</text>") && s.contains(">dt=t_c/20</text>"));
+        assert!(!s.contains(">skipped</text>"), "a point off the log axis has no label");
     }
 }

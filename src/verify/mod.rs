@@ -24,6 +24,7 @@ pub mod gas;
 pub mod registry;
 pub mod riser;
 pub mod stability;
+pub mod work_precision;
 
 /// The kind of a tolerance; kinds are never mixed in one quantity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
