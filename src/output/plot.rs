@@ -1,7 +1,10 @@
 //! Small SVG charts (x-y lines and markers, linear or log axes) for the
-//! verification cases and the validation report. No dependencies: the SVG
-//! is written by hand and opens in any browser, ParaView's neighbours, and
-//! the report's HTML.
+//! verification cases, the riser analyses and the validation report. The
+//! SVG is written by hand and opens in any browser and in the report's HTML;
+//! [`Plot::write`] puts a PNG beside it (twice the SVG's pixel size),
+//! rasterised by `resvg` with a bundled font (Ubuntu Light from
+//! `epaint_default_fonts`), so the PNG looks the same on a machine without
+//! any system fonts.
 
 use std::fmt::Write;
 use std::path::Path;
@@ -90,7 +93,12 @@ fn fmt_tick(v: f64) -> String {
     if v == 0.0 {
         "0".into()
     } else if v.abs() >= 1e4 || v.abs() < 1e-2 {
-        format!("{v:.0e}")
+        // The fewest mantissa digits that still tell the tick apart
+        // (1.5e-3 stays 1.5e-3, not 2e-3).
+        (0..4)
+            .map(|p| format!("{v:.p$e}"))
+            .find(|t| t.parse::<f64>().is_ok_and(|x| (x - v).abs() <= 1e-9 * v.abs()))
+            .unwrap_or_else(|| format!("{v:.3e}"))
     } else {
         let s = format!("{v:.3}");
         s.trim_end_matches('0').trim_end_matches('.').to_string()
@@ -279,10 +287,46 @@ impl Plot {
         s
     }
 
-    /// Write the SVG atomically.
+    /// Write the SVG at `path` and the PNG beside it (`path` with the
+    /// extension `png`), both atomically.
     pub fn write(&self, path: &Path) -> std::io::Result<()> {
-        super::write_atomic(path, self.svg().as_bytes())
+        let svg = self.svg();
+        super::write_atomic(path, svg.as_bytes())?;
+        super::write_atomic(&path.with_extension("png"), &png(&svg)?)
     }
+}
+
+/// The fonts the rasteriser knows: the bundled one only, as every family.
+fn fonts() -> std::sync::Arc<resvg::usvg::fontdb::Database> {
+    static DB: std::sync::OnceLock<std::sync::Arc<resvg::usvg::fontdb::Database>> = std::sync::OnceLock::new();
+    DB.get_or_init(|| {
+        let mut db = resvg::usvg::fontdb::Database::new();
+        db.load_font_data(epaint_default_fonts::UBUNTU_LIGHT.to_vec());
+        let family = db
+            .faces()
+            .next()
+            .and_then(|f| f.families.first().map(|(name, _)| name.clone()))
+            .unwrap_or_else(|| "Ubuntu".into());
+        db.set_sans_serif_family(family.clone());
+        db.set_serif_family(family.clone());
+        db.set_monospace_family(family);
+        std::sync::Arc::new(db)
+    })
+    .clone()
+}
+
+/// PNG bytes of an SVG document, rendered at twice its size.
+pub fn png(svg: &str) -> std::io::Result<Vec<u8>> {
+    use resvg::{tiny_skia, usvg};
+    let opt = usvg::Options {
+        fontdb: fonts(),
+        ..Default::default()
+    };
+    let tree = usvg::Tree::from_str(svg, &opt).map_err(std::io::Error::other)?;
+    let size = tree.size().to_int_size();
+    let mut pixmap = tiny_skia::Pixmap::new(2 * size.width(), 2 * size.height()).ok_or_else(|| std::io::Error::other("empty chart"))?;
+    resvg::render(&tree, tiny_skia::Transform::from_scale(2.0, 2.0), &mut pixmap.as_mut());
+    pixmap.encode_png().map_err(std::io::Error::other)
 }
 
 #[cfg(test)]
@@ -311,6 +355,26 @@ mod tests {
         assert!(s.contains(">upwind</text>") && s.contains(">slope 2</text>"));
         assert_eq!(s.matches("<circle").count(), 2, "the x = 0 point has no place on a log axis");
         assert!(!s.contains("NaN"));
+    }
+
+    #[test]
+    fn small_ticks_keep_the_digits_that_tell_them_apart() {
+        assert_eq!(fmt_tick(1.5e-3), "1.5e-3");
+        assert_eq!(fmt_tick(2e-3), "2e-3");
+        assert_eq!(fmt_tick(0.25), "0.25");
+    }
+
+    #[test]
+    fn png_is_drawn_with_its_text() {
+        let base = Plot::new("", "", "").with(Series::new("", vec![(0.0, 0.0), (1.0, 1.0)], Style::Line));
+        let titled =
+            Plot::new("Plug-flow fit", "Phi / U [s]", "ln w [-]").with(Series::new("ln w", vec![(0.0, 0.0), (1.0, 1.0)], Style::Line));
+        let decode = |bytes: Vec<u8>| resvg::tiny_skia::Pixmap::decode_png(&bytes).unwrap();
+        let (a, b) = (decode(png(&base.svg()).unwrap()), decode(png(&titled.svg()).unwrap()));
+        assert_eq!((a.width(), a.height()), (2 * W as u32, 2 * H as u32));
+        let dark = |p: &resvg::tiny_skia::Pixmap| p.pixels().iter().filter(|c| c.red() < 128).count();
+        // The bundled font draws the title and labels: many more dark pixels.
+        assert!(dark(&b) > dark(&a) + 500, "text drawn: {} against {}", dark(&b), dark(&a));
     }
 
     #[test]
