@@ -25,6 +25,7 @@ pub mod registry;
 pub mod riser;
 pub mod stability;
 pub mod work_precision;
+pub mod wp_riser;
 
 /// The kind of a tolerance; kinds are never mixed in one quantity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -13,6 +13,7 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
     v.extend(crate::verify::coupling::checks());
     v.extend(crate::verify::riser::checks());
     v.extend(crate::verify::stability::checks());
+    v.extend(crate::verify::wp_riser::checks());
     v
 }
 
