@@ -8,8 +8,8 @@
 //! access refused, and the test checks that
 //! - the page loads with no console error and no failed resource (the
 //!   report is self-contained: its charts are inline SVG),
-//! - the rendered DOM holds the report's title, both cases and their
-//!   embedded chart,
+//! - the rendered DOM holds the report's title, the version, commit,
+//!   machine and date, both cases and their embedded chart,
 //! - a screenshot of the page is not blank.
 
 use std::path::{Path, PathBuf};

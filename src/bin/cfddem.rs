@@ -355,17 +355,16 @@ fn drive(mut sim: Simulation, vtk: Option<cfddem::output::vtk::Snapshots>, out: 
     // The final checkpoint: after a clean end it extends the run
     // (`cfddem resume DIR --duration T`); after an error the state is the
     // failed one, kept apart for inspection, and checkpoint.bin stays the
-    // last good state.
+    // last good state. Written whatever the checkpoint interval: a failed
+    // run keeps what it had for inspection (nothing already computed is lost).
     let final_cp = if result.is_ok() {
         checkpoint_path.clone()
     } else {
         out.join("checkpoint_at_error.bin")
     };
-    if checkpoint_interval > 0.0 || result.is_ok() {
-        if let Err(e) = cfddem::checkpoint::Checkpoint::of(&sim, Some(&snapshots)).write(&final_cp) {
-            eprintln!("cannot write {}: {e}", final_cp.display());
-            ok = false;
-        }
+    if let Err(e) = cfddem::checkpoint::Checkpoint::of(&sim, Some(&snapshots)).write(&final_cp) {
+        eprintln!("cannot write {}: {e}", final_cp.display());
+        ok = false;
     }
     if let Some(e) = &vtk_error {
         eprintln!("{e}");

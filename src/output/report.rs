@@ -15,6 +15,8 @@ pub struct Provenance {
     pub version: String,
     pub commit: String,
     pub date_utc: String,
+    /// The machine: host name, CPU model and operating system.
+    pub machine: String,
     pub cores: usize,
     pub threads: usize,
     pub tier: String,
@@ -38,6 +40,23 @@ impl Provenance {
             version: env!("CARGO_PKG_VERSION").into(),
             commit: cmd("git", &["rev-parse", "--short", "HEAD"]),
             date_utc: cmd("date", &["-u", "+%Y-%m-%dT%H:%M:%SZ"]),
+            machine: {
+                let cpu = std::fs::read_to_string("/proc/cpuinfo")
+                    .ok()
+                    .and_then(|t| {
+                        t.lines()
+                            .find(|l| l.starts_with("model name"))
+                            .and_then(|l| l.split(':').nth(1))
+                            .map(|m| m.trim().to_string())
+                    })
+                    .unwrap_or_else(|| "unknown CPU".into());
+                format!(
+                    "{} ({cpu}, {} {})",
+                    cmd("hostname", &[]),
+                    std::env::consts::OS,
+                    std::env::consts::ARCH
+                )
+            },
             cores: std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
             threads,
             tier: tier.into(),
@@ -86,11 +105,12 @@ pub fn write_report(
     let _ = writeln!(h, "<h1>cfddem validation report</h1>");
     let _ = writeln!(
         h,
-        "<p>cfddem {} (commit {}), {} tier, run {} on {} cores with {} threads, {:.0} s.</p>",
+        "<p>cfddem {} (commit {}), {} tier, run {} on {}, {} cores with {} threads, {:.0} s.</p>",
         esc(&prov.version),
         esc(&prov.commit),
         esc(&prov.tier),
         esc(&prov.date_utc),
+        esc(&prov.machine),
         prov.cores,
         prov.threads,
         prov.wall_seconds
