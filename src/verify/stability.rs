@@ -34,8 +34,14 @@ use std::f64::consts::PI;
 use std::fmt::Write;
 use std::path::Path;
 
+// The work–precision studies (issue 7), in their own file.
+#[path = "wp_dem.rs"]
+mod wp_dem;
+
 pub fn checks() -> Vec<(&'static str, CheckFn)> {
-    vec![("stability_dem_step", dem_step as CheckFn)]
+    let mut v = vec![("stability_dem_step", dem_step as CheckFn)];
+    v.extend(wp_dem::checks());
+    v
 }
 
 const D: f64 = 1e-3;

@@ -1,0 +1,958 @@
+//! Work–precision studies of the DEM step, the coupling kernel and the DEM
+//! sub-steps and stiffness softening (issue 7, charts 1, 4 and 5). Each
+//! check makes every point of its charts from real runs, times them with
+//! [`timed`] (median wall time) and writes the studies with
+//! [`Study::write`].
+//!
+//! ## DEM step and contact law (`wp_dem_step`)
+//! A batch of `P` independent head-on binary collisions in one scene (pairs
+//! of 0.85 mm glass beads, 2500 kg/m3, 1 m/s closing speed, no gravity, no
+//! friction, pairs 3 diameters apart so that no two pairs ever touch; the
+//! particle sort is off so that the indices stay the pairs'). The pairs start
+//! at gaps spread over one step of travel, so the contacts begin at `P`
+//! phases of the step grid; each point's error is the worst over the phases
+//! (as `dem_head_on` does with 8 phases). One batch is one timed run, so the
+//! wall time is measurable and scales with the number of collisions.
+//! - Laws: the linear spring-dashpot (k_n = 1600 N/m, e_n = 0.9) and
+//!   Hertz–Mindlin (E = 5e7 Pa, nu = 0.45, e_n = 0.9); integrations:
+//!   `windowed` and `classic`. Four lines.
+//! - Steps: t_c/5, t_c/10, t_c/20, t_c/50, t_c/100, with t_c the linear
+//!   law's exact damped contact time, `sqrt(m_ab (pi^2 + ln^2 e_n) / k_n)`,
+//!   and Hertz's undamped estimate `2.87 (m*^2/(R* E*^2 v))^(1/5)` at 1 m/s
+//!   (the value the step guard uses).
+//! - References: the linear law's exact restitution (the input e_n) and its
+//!   exact contact time t_c. For Hertz with the Tsuji-type damping there is
+//!   no closed form of either (the damping `2 sqrt(5/6) beta sqrt(S_n m*)`
+//!   only approximates e_n): the reference is the law's own converged
+//!   solution, the classic integration at t_c/2000, the mean over 16 phases
+//!   (choice: this makes the Hertz lines pure step error; the law's offset
+//!   from its input e_n and from Johnson's undamped duration is recorded
+//!   separately).
+//! - Errors: relative, `|e - e_ref| / e_ref` and `|t - t_ref| / t_ref`, the
+//!   worst phase. The observed order is the least-squares slope of
+//!   `ln error` against `ln dt` over the line's points.
+//! - The cheapest adequate setting: the cheapest point whose worst-phase
+//!   restitution error is at most 1 % (and, for the duration chart, whose
+//!   duration error is at most 1 %).
+
+use crate::case::Case;
+use crate::closures::contact::{ContactLaw, HertzMindlin, LinearSpringDashpot};
+use crate::closures::drag::{DragInput, DragModel};
+use crate::dem::Dem;
+use crate::simulation::Simulation;
+use crate::verify::registry::CheckFn;
+use crate::verify::work_precision::{timed, Study};
+use crate::verify::{particle_list, CheckContext, CheckOutput, Measured};
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The work–precision checks, by name.
+pub fn checks() -> Vec<(&'static str, CheckFn)> {
+    vec![
+        ("wp_dem_step", dem_step as CheckFn),
+        ("wp_kernel", kernel as CheckFn),
+        ("wp_substeps_stiffness", substeps_stiffness as CheckFn),
+    ]
+}
+
+fn e2s<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
+// ---------------------------------------------------------------------------
+// 1. DEM step and contact law.
+
+const D: f64 = 0.85e-3;
+const RHO_P: f64 = 2500.0;
+const K_N: f64 = 1600.0;
+const E_N: f64 = 0.9;
+const YOUNG: f64 = 5e7;
+const POISSON: f64 = 0.45;
+/// Closing speed of every pair, m/s.
+const V_REL: f64 = 1.0;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum LawKind {
+    Linear,
+    Hertz,
+}
+
+impl LawKind {
+    fn name(self) -> &'static str {
+        match self {
+            LawKind::Linear => "linear",
+            LawKind::Hertz => "hertz",
+        }
+    }
+    fn toml(self) -> String {
+        match self {
+            LawKind::Linear => {
+                format!("{{ model = \"linear_spring_dashpot\", k_n = {K_N}, e_n = {E_N}, e_t = 0.9, mu = 0.0 }}")
+            }
+            LawKind::Hertz => format!(
+                "{{ model = \"hertz_mindlin\", youngs_modulus = {YOUNG:e}, poisson_ratio = {POISSON}, e_n = {E_N}, mu = 0.0, characteristic_velocity = {V_REL} }}"
+            ),
+        }
+    }
+    /// The contact time the step is scaled with, s (module docs).
+    fn t_c(self) -> f64 {
+        let m_ab = 0.5 * RHO_P * PI / 6.0 * D.powi(3);
+        match self {
+            LawKind::Linear => LinearSpringDashpot::new(K_N, E_N, 0.9, 0.0).contact_time(m_ab, 0.0, V_REL),
+            LawKind::Hertz => HertzMindlin::new(YOUNG, POISSON, E_N, 0.0).contact_time(m_ab, 0.25 * D, V_REL),
+        }
+    }
+}
+
+/// Worst-phase and mean results of one batch of collisions.
+#[derive(Debug, Clone, Copy)]
+struct Batch {
+    /// Restitution and duration of every pair: (min, max, mean).
+    e: [f64; 3],
+    t: [f64; 3],
+    /// Wall time of the stepping alone (the scene's set-up excluded), s.
+    step_s: f64,
+}
+
+/// `pairs` head-on collisions with the law `law`, integration `scheme`, step
+/// `dt` (s); the pair `p` starts with a gap of `(0.5 + p / pairs)` steps of
+/// travel.
+fn batch(law: LawKind, scheme: &str, dt: f64, pairs: usize) -> Result<Batch, String> {
+    let r = 0.5 * D;
+    let side = (pairs as f64).sqrt().ceil() as usize;
+    let (mut xs, mut vs) = (Vec::with_capacity(2 * pairs), Vec::with_capacity(2 * pairs));
+    for p in 0..pairs {
+        let gap = (0.5 + p as f64 / pairs as f64) * V_REL * dt;
+        let (y, z) = ((p % side) as f64 * 3.0 * D, (p / side) as f64 * 3.0 * D);
+        xs.push([-(r + 0.5 * gap), y, z]);
+        vs.push([0.5 * V_REL, 0.0, 0.0]);
+        xs.push([r + 0.5 * gap, y, z]);
+        vs.push([-0.5 * V_REL, 0.0, 0.0]);
+    }
+    let text = format!(
+        "[simulation]\nduration = 1.0\n[particles]\ndt = {dt:e}\nsort_interval = 0\ncontact_integration = \"{scheme}\"\ncontact = {}\n{}",
+        law.toml(),
+        particle_list(&xs, Some(&vs), D, false)
+    );
+    let case = Case::from_toml(&text, Path::new(".")).map_err(e2s)?;
+    let mut dem = Dem::from_case(case.particles.as_ref().ok_or("no particles")?, &case.base_dir, 1).map_err(e2s)?;
+    let gap = |dem: &Dem, p: usize| {
+        let x = &dem.particles.x;
+        (x[2 * p + 1] - x[2 * p]).norm() - 2.0 * r
+    };
+    let mut g_prev: Vec<f64> = (0..pairs).map(|p| gap(&dem, p)).collect();
+    let mut start = vec![f64::NAN; pairs];
+    let mut end = vec![f64::NAN; pairs];
+    let mut open = pairs;
+    let mut after = 0;
+    let max_steps = (20.0 * law.t_c() / dt) as usize + 100;
+    let t0 = std::time::Instant::now();
+    for _ in 0..max_steps {
+        let t_prev = dem.time;
+        dem.step().map_err(e2s)?;
+        for p in 0..pairs {
+            let g = gap(&dem, p);
+            let gp = g_prev[p];
+            if start[p].is_nan() && gp > 0.0 && g <= 0.0 {
+                start[p] = t_prev + dt * gp / (gp - g);
+            } else if !start[p].is_nan() && end[p].is_nan() && gp <= 0.0 && g > 0.0 {
+                end[p] = t_prev + dt * (-gp) / (g - gp);
+                open -= 1;
+            }
+            g_prev[p] = g;
+        }
+        // Two more steps after the last separation: the window may still act.
+        if open == 0 {
+            after += 1;
+            if after > 2 {
+                break;
+            }
+        }
+    }
+    let step_s = t0.elapsed().as_secs_f64();
+    if open > 0 {
+        return Err(format!("{open} of {pairs} contacts did not end within {max_steps} steps"));
+    }
+    let v = &dem.particles.v;
+    let mut e = [f64::INFINITY, f64::NEG_INFINITY, 0.0];
+    let mut t = [f64::INFINITY, f64::NEG_INFINITY, 0.0];
+    for p in 0..pairs {
+        let ep = (v[2 * p + 1].x - v[2 * p].x) / V_REL;
+        let tp = end[p] - start[p];
+        for (acc, val) in [(&mut e, ep), (&mut t, tp)] {
+            acc[0] = acc[0].min(val);
+            acc[1] = acc[1].max(val);
+            acc[2] += val / pairs as f64;
+        }
+    }
+    Ok(Batch { e, t, step_s })
+}
+
+/// The accuracy of an adequate DEM setting: 1 % relative error.
+const ADEQUATE: f64 = 0.01;
+
+/// Median of `v` (sorted in place).
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// The worst relative deviation of a (min, max, mean) triple from `reference`.
+fn worst(v: [f64; 3], reference: f64) -> f64 {
+    ((v[0] - reference).abs()).max((v[1] - reference).abs()) / reference.abs()
+}
+
+/// Least-squares slope of `ln y` against `ln x`.
+fn slope(pts: &[(f64, f64)]) -> f64 {
+    let n = pts.len() as f64;
+    let (mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0);
+    for &(x, y) in pts {
+        let (lx, ly) = (x.ln(), y.ln());
+        sx += lx;
+        sy += ly;
+        sxx += lx * lx;
+        sxy += lx * ly;
+    }
+    (n * sxy - sx * sy) / (n * sxx - sx * sx)
+}
+
+fn dem_step(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let mut out = CheckOutput::default();
+    // Fast: 500 phases, the median of 3 timings; full: 2000 phases, 5 timings.
+    let (pairs, repeats) = if ctx.full { (2000, 5) } else { (500, 3) };
+    let divisors = [5.0, 10.0, 20.0, 50.0, 100.0];
+    let mut rest = Study::new(
+        format!("DEM step and contact law: restitution ({pairs} head-on collisions per run)"),
+        "worst relative restitution error",
+    );
+    let mut dur = Study::new(
+        format!("DEM step and contact law: contact duration ({pairs} head-on collisions per run)"),
+        "worst relative contact-duration error",
+    );
+    for law in [LawKind::Linear, LawKind::Hertz] {
+        let tc = law.t_c();
+        let (e_ref, t_ref) = match law {
+            LawKind::Linear => (E_N, tc),
+            LawKind::Hertz => {
+                let b = batch(law, "classic", tc / 2000.0, 16)?;
+                // The law's own offsets from its input e_n and from Johnson's
+                // undamped duration (2.868 (m*^2/(R* E*^2 v))^(1/5)).
+                let johnson = tc * 2.868 / 2.87;
+                out.measured.push(Measured::against(
+                    "hertz_converged_restitution",
+                    b.e[2],
+                    E_N,
+                    "the input e_n of the Tsuji-damped Hertz law",
+                ));
+                out.measured
+                    .push(Measured::value("hertz_converged_duration_over_johnson", b.t[2] / johnson));
+                (b.e[2], b.t[2])
+            }
+        };
+        for scheme in ["windowed", "classic"] {
+            let method = format!("{} {scheme}", law.name());
+            let (mut pe, mut pt) = (Vec::new(), Vec::new());
+            for n in divisors {
+                let dt = tc / n;
+                // The cost is the median stepping time of the repeats.
+                let mut times = Vec::new();
+                let (b, _) = timed(repeats, || {
+                    let b = batch(law, scheme, dt, pairs)?;
+                    times.push(b.step_s);
+                    Ok(b)
+                })?;
+                let cost = median(&mut times);
+                let (ee, et) = (worst(b.e, e_ref), worst(b.t, t_ref));
+                let label = format!("t_c/{n}");
+                let p = rest.push(&method, label.clone(), cost, ee);
+                p.extra.push(("dt_over_tc".into(), 1.0 / n));
+                p.extra.push(("duration_error".into(), et));
+                let p = dur.push(&method, label, cost, et);
+                p.extra.push(("dt_over_tc".into(), 1.0 / n));
+                p.extra.push(("restitution_error".into(), ee));
+                pe.push((1.0 / n, ee.max(1e-16)));
+                pt.push((1.0 / n, et.max(1e-16)));
+                if n == 50.0 {
+                    out.measured
+                        .push(Measured::value(format!("restitution_error_tc50_{}_{scheme}", law.name()), ee));
+                    out.measured
+                        .push(Measured::value(format!("duration_error_tc50_{}_{scheme}", law.name()), et));
+                }
+                eprintln!("{method} t_c/{n}: e err {ee:.3e} t err {et:.3e} cost {cost:.4} s");
+            }
+            // The largest step (the cheapest of the line) within 1 % on both.
+            let largest = pe
+                .iter()
+                .zip(&pt)
+                .filter(|(a, b)| a.1 <= ADEQUATE && b.1 <= ADEQUATE)
+                .map(|(a, _)| a.0)
+                .fold(0.0, f64::max);
+            out.measured.push(Measured::value(
+                format!("largest_dt_over_tc_within_1pct_{}_{scheme}", law.name()),
+                largest,
+            ));
+            out.measured
+                .push(Measured::value(format!("order_restitution_{}_{scheme}", law.name()), slope(&pe)));
+            out.measured
+                .push(Measured::value(format!("order_duration_{}_{scheme}", law.name()), slope(&pt)));
+        }
+    }
+    // The cheapest adequate setting over all lines: both errors within 1 %.
+    let cheapest = rest
+        .lines
+        .iter()
+        .flat_map(|l| l.points.iter().map(move |p| (l.method.as_str(), p)))
+        .filter(|(_, p)| {
+            let dur_err = p.extra.iter().find(|e| e.0 == "duration_error").map_or(f64::INFINITY, |e| e.1);
+            p.error <= ADEQUATE && dur_err <= ADEQUATE
+        })
+        .min_by(|a, b| a.1.cost_s.total_cmp(&b.1.cost_s))
+        .ok_or("no setting within 1 %")?;
+    eprintln!(
+        "cheapest within 1 %: {} {} ({:.3e} s)",
+        cheapest.0, cheapest.1.setting, cheapest.1.cost_s
+    );
+    let dt_over_tc = cheapest.1.extra.iter().find(|e| e.0 == "dt_over_tc").map_or(f64::NAN, |e| e.1);
+    out.measured.push(Measured::value("cheapest_within_1pct_dt_over_tc", dt_over_tc));
+    out.artifacts.extend(rest.write(ctx.out, "wp_dem_step_restitution")?);
+    out.artifacts.extend(dur.write(ctx.out, "wp_dem_step_duration")?);
+    Ok(out)
+}
+
+// ---------------------------------------------------------------------------
+// Shared by charts 4 and 5: air and glass (SCENES.md), SI.
+
+const MU: f64 = 2e-5;
+const RHO: f64 = 1.2;
+const G: f64 = 9.81;
+
+fn build(text: &str) -> Result<Simulation, String> {
+    let case = Case::from_toml(text, Path::new(".")).map_err(e2s)?;
+    Simulation::new(case).map_err(e2s)
+}
+
+/// A soft linear contact whose contact time is `10 dt` for mass `m` (kg):
+/// the settling scene has no contacts, the law only meets the step guard.
+fn soft_contact(m: f64, dt: f64) -> String {
+    let e: f64 = 0.9;
+    let tc = 10.0 * dt;
+    let k_n = 0.5 * m * (PI * PI + e.ln().powi(2)) / (tc * tc);
+    format!("contact = {{ model = \"linear_spring_dashpot\", k_n = {k_n:e}, e_n = {e}, e_t = 0.9, mu = 0.0 }}\n")
+}
+
+/// The `[coupling]` method keys of a setting: `None` is the centroid method,
+/// `Some(a)` the kernel of half-width `a` diameters.
+fn method_keys(width: Option<f64>) -> String {
+    match width {
+        None => "method = \"centroid\"\n".into(),
+        Some(a) => format!("method = \"kernel\"\nkernel_half_width = {a}\n"),
+    }
+}
+
+fn width_label(width: Option<f64>) -> String {
+    match width {
+        None => "centroid".into(),
+        Some(a) => format!("a={a}d"),
+    }
+}
+
+// ---------------------------------------------------------------------------
+// 4. Coupling kernel width and method.
+
+/// Random sequential addition of spheres of diameter `d` into the cube
+/// `[0, l]^3` (walls: centres at least `d/2` inside) up to solid fraction
+/// `phi`: a random, homogeneous, non-overlapping arrangement.
+fn random_arrangement(d: f64, l: f64, phi: f64, seed: u64) -> Vec<[f64; 3]> {
+    let n = (phi * l.powi(3) / (PI / 6.0 * d.powi(3))).round() as usize;
+    let mut rng = crate::rng::Rng::new(seed);
+    // Linked cells of size d: a candidate is checked against its 27 neighbours.
+    let nc = (l / d).floor().max(1.0) as usize;
+    let cell = |x: f64| ((x / l * nc as f64) as usize).min(nc - 1);
+    let mut bins: Vec<Vec<usize>> = vec![Vec::new(); nc * nc * nc];
+    let mut xs: Vec<[f64; 3]> = Vec::with_capacity(n);
+    let mut tries = 0usize;
+    while xs.len() < n && tries < 1000 * n {
+        tries += 1;
+        let x = [(); 3].map(|_| rng.range(0.5 * d, l - 0.5 * d));
+        let c = x.map(cell);
+        let mut free = true;
+        'search: for dk in -1i64..=1 {
+            for dj in -1i64..=1 {
+                for di in -1i64..=1 {
+                    let q = [c[0] as i64 + di, c[1] as i64 + dj, c[2] as i64 + dk];
+                    if q.iter().any(|&v| v < 0 || v >= nc as i64) {
+                        continue;
+                    }
+                    let b = (q[2] as usize * nc + q[1] as usize) * nc + q[0] as usize;
+                    for &o in &bins[b] {
+                        let y: [f64; 3] = xs[o];
+                        let r2 = (0..3).map(|a| (x[a] - y[a]).powi(2)).sum::<f64>();
+                        if r2 < d * d {
+                            free = false;
+                            break 'search;
+                        }
+                    }
+                }
+            }
+        }
+        if free {
+            bins[(c[2] * nc + c[1]) * nc + c[0]].push(xs.len());
+            xs.push(x);
+        }
+    }
+    xs
+}
+
+/// A frozen-particle scene on a closed `n^3` grid of cells `h` wide.
+fn voidage_scene(xs: &[[f64; 3]], d: f64, n: usize, h: f64, width: Option<f64>) -> Result<Simulation, String> {
+    let l = n as f64 * h;
+    let text = format!(
+        "[simulation]\nduration = 1e-4\n[particles]\ndt = 5e-6\ninitial_overlap = 0.01\n\
+         contact = {{ model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.9, e_t = 0.9, mu = 0.0 }}\n{}\
+         [gas]\ncells = [{n}, {n}, {n}]\nextent = [{l:e}, {l:e}, {l:e}]\nrho = {RHO}\nmu = {MU}\ndt = 5e-5\nwalls = {{ default = \"no_slip\" }}\n\
+         [coupling]\nsub_steps = 10\n{}voidage_floor = 0.001\n",
+        particle_list(xs, None, d, true),
+        method_keys(width)
+    );
+    build(&text)
+}
+
+/// Map the particles again (weights, voidage, drag) and return the cell
+/// voidage the gas will see (before any floor: the floor is 0.001 here).
+fn remap(sim: &mut Simulation) -> Result<Vec<f64>, String> {
+    let (c, gas, dem) = (
+        sim.coupling.as_mut().ok_or("coupled")?,
+        sim.gas.as_mut().ok_or("gas")?,
+        sim.dem.as_ref().ok_or("particles")?,
+    );
+    c.map(gas, dem).map_err(e2s)?;
+    Ok(gas.eps_next.to_vec())
+}
+
+/// Terminal velocity of a sphere in still air with Schiller–Naumann
+/// (no voidage dependence of the force), m/s, by bisection.
+fn terminal_velocity_sn(d: f64) -> f64 {
+    let weight = PI * d.powi(3) / 6.0 * (RHO_P - RHO) * G;
+    let (mut lo, mut hi) = (1e-12, 200.0);
+    for _ in 0..200 {
+        let v = 0.5 * (lo + hi);
+        let f = DragModel::SchillerNaumann1935.f(DragInput {
+            eps: 1.0,
+            re: RHO * v * d / MU,
+        });
+        if 3.0 * PI * MU * d * f * v > weight {
+            hi = v;
+        } else {
+            lo = v;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// One sphere released at its terminal velocity near the top of a column
+/// periodic across (8 x 8 cells of 3 d), no-slip floor, outflow on top,
+/// Schiller–Naumann drag; returns the mean settling velocity over the last
+/// drag response time and its swing (max - min) there, m/s.
+fn settle_with(width: Option<f64>, d: f64, v_t: f64) -> Result<(f64, f64), String> {
+    let h = 3.0 * d;
+    let (nxy, nz) = (8usize, 24usize);
+    let (lxy, lz) = (nxy as f64 * h, nz as f64 * h);
+    let tau = RHO_P * d * d / (18.0 * MU);
+    let dt_gas = tau / 100.0;
+    let dt = dt_gas / 10.0;
+    let m = RHO_P * PI * d.powi(3) / 6.0;
+    let x0 = [3.3 * h, 4.6 * h, lz - 3.0 * h];
+    let text = format!(
+        "[simulation]\nduration = 1.0\n[particles]\ndt = {dt:e}\ngravity = [0.0, 0.0, -{G}]\n{}{}\
+         [gas]\ncells = [{nxy}, {nxy}, {nz}]\nextent = [{lxy:e}, {lxy:e}, {lz:e}]\nrho = {RHO}\nmu = {MU}\ndt = {dt_gas:e}\ngravity = [0.0, 0.0, -{G}]\n\
+         walls = {{ default = \"no_slip\", x_lo = \"periodic\", x_hi = \"periodic\", y_lo = \"periodic\", y_hi = \"periodic\" }}\npressure_tolerance = 1e-10\n\
+         [[gas.patches]]\nkind = \"outflow\"\nname = \"top\"\nside = \"z_hi\"\nlo = [0.0, 0.0]\nhi = [{lxy:e}, {lxy:e}]\npressure = 0.0\n\
+         [coupling]\ndrag = {{ model = \"schiller_naumann1935\" }}\nsub_steps = 10\n{}",
+        soft_contact(m, dt),
+        particle_list(&[x0], Some(&[[0.0, 0.0, -v_t]]), d, false),
+        method_keys(width)
+    );
+    let mut sim = build(&text)?;
+    let n = (3.0 * tau / dt_gas).round() as usize;
+    let last = (tau / dt_gas).round() as usize;
+    let (mut sum, mut lo, mut hi) = (0.0, f64::INFINITY, f64::NEG_INFINITY);
+    for s in 0..n {
+        sim.step().map_err(e2s)?;
+        if s >= n - last {
+            let v = -sim.dem.as_ref().unwrap().particles.v[0].z;
+            sum += v;
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    Ok((sum / last as f64, hi - lo))
+}
+
+/// Settling-velocity error allowed for an adequate setting, relative.
+const SETTLING_TOL: f64 = 0.10;
+/// Cell-voidage standard deviation allowed for an adequate setting.
+const SMOOTH_TOL: f64 = 0.05;
+
+fn kernel(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let mut out = CheckOutput::default();
+    let repeats = if ctx.full { 5 } else { 3 };
+    let settings: Vec<Option<f64>> = vec![None, Some(0.5), Some(0.75), Some(1.0), Some(1.5), Some(2.0), Some(3.0)];
+    // (a) Voidage smoothness: a random arrangement at solid fraction 0.2 of
+    // 0.85 mm spheres on 16^3 cells one diameter wide; statistics over the
+    // cells at least three cells from the walls (beyond the widest kernel).
+    let d = 0.85e-3;
+    let (n, h) = (16usize, 0.85e-3);
+    let xs = random_arrangement(d, n as f64 * h, 0.2, 7);
+    let mut smooth = Study::new(
+        format!(
+            "Coupling kernel: cell-voidage fluctuation ({} random spheres, cells of 1 d)",
+            xs.len()
+        ),
+        "standard deviation of the cell voidage",
+    );
+    let mut smooth_by: Vec<(Option<f64>, f64, f64)> = Vec::new();
+    for &w in &settings {
+        let mut sim = voidage_scene(&xs, d, n, h, w)?;
+        let reps = 10;
+        let (eps, cost) = timed(repeats, || {
+            let mut e = Vec::new();
+            for _ in 0..reps {
+                e = remap(&mut sim)?;
+            }
+            Ok(e)
+        })?;
+        let g = sim.gas.as_ref().unwrap().grid.clone();
+        let (mut s1, mut s2, mut cnt) = (0.0, 0.0, 0.0);
+        g.for_each_cell(|i, j, k, c| {
+            if [i, j, k].iter().all(|&q| q >= 3 && q < n as isize - 3) {
+                s1 += eps[c];
+                s2 += eps[c] * eps[c];
+                cnt += 1.0;
+            }
+        });
+        let mean = s1 / cnt;
+        let std = (s2 / cnt - mean * mean).max(0.0).sqrt();
+        // One particle moved across two cells in steps of h/20: the largest
+        // change of any cell's voidage over one step.
+        let mut one = voidage_scene(&[[5.0 * h, 8.37 * h, 8.61 * h]], d, n, h, w)?;
+        let mut prev = remap(&mut one)?;
+        let mut jump: f64 = 0.0;
+        for s in 1..=40 {
+            one.dem.as_mut().unwrap().particles.x[0].x = 5.0 * h + s as f64 * h / 20.0;
+            let e = remap(&mut one)?;
+            jump = jump.max(e.iter().zip(&prev).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+            prev = e;
+        }
+        let method = if w.is_none() { "centroid" } else { "kernel" };
+        let p = smooth.push(method, width_label(w), cost / reps as f64, std);
+        p.extra.push(("mean_voidage".into(), mean));
+        p.extra.push(("max_cell_jump_per_h20".into(), jump));
+        smooth_by.push((w, std, jump));
+        eprintln!(
+            "{}: std {std:.4e} mean {mean:.4} jump {jump:.4e} cost {:.3e}",
+            width_label(w),
+            cost / reps as f64
+        );
+    }
+    // (b) Settling: Re_t = 0.1 (d = 29.33 um), cells of 3 d.
+    let ds = 2.933e-5;
+    let v_t = terminal_velocity_sn(ds);
+    let mut settle = Study::new(
+        "Coupling kernel: settling-velocity error (Re_t = 0.1, cells of 3 d)",
+        "relative error of the settling velocity",
+    );
+    let s_settings: Vec<Option<f64>> = if ctx.full {
+        vec![None, Some(0.75), Some(1.5), Some(3.0), Some(4.5), Some(6.0), Some(9.0)]
+    } else {
+        vec![None, Some(1.5), Some(3.0), Some(6.0)]
+    };
+    let s_repeats = if ctx.full { 3 } else { 1 };
+    let mut settle_by: Vec<(Option<f64>, f64, f64)> = Vec::new();
+    for &w in &s_settings {
+        let ((v, swing), cost) = timed(s_repeats, || settle_with(w, ds, v_t))?;
+        let err = (v - v_t).abs() / v_t;
+        let method = if w.is_none() { "centroid" } else { "kernel" };
+        let p = settle.push(method, width_label(w), cost, err);
+        p.extra.push(("v_settle_m_s".into(), v));
+        p.extra.push(("swing_over_v_t".into(), swing / v_t));
+        settle_by.push((w, v, err));
+        eprintln!(
+            "{}: v {v:.5e} vs {v_t:.5e} err {err:.4e} swing {:.3e} cost {cost:.3}",
+            width_label(w),
+            swing / v_t
+        );
+    }
+    let tag = |w: Option<f64>| match w {
+        None => "centroid".to_string(),
+        Some(a) => format!("kernel_{}", a.to_string().replace('.', "p")),
+    };
+    for &(w, std, jump) in &smooth_by {
+        if matches!(w, Some(1.5) | Some(3.0)) {
+            out.measured.push(Measured::value(format!("eps_std_{}", tag(w)), std));
+        }
+        if w == Some(1.5) {
+            out.measured.push(Measured::value(format!("eps_jump_{}", tag(w)), jump));
+        }
+        if w.is_none() {
+            // The centroid moves a whole particle volume between two cells.
+            let vp_over_vc = PI / 6.0 * (d / h).powi(3);
+            out.measured.push(Measured::against(
+                "eps_jump_centroid",
+                jump,
+                vp_over_vc,
+                "one particle volume over one cell volume, (pi/6) (d/h)^3",
+            ));
+        }
+    }
+    for &(w, v, _) in &settle_by {
+        if matches!(w, None | Some(1.5) | Some(3.0) | Some(6.0)) {
+            out.measured.push(Measured::against(
+                format!("v_settle_{}", tag(w)),
+                v,
+                v_t,
+                "terminal velocity from the force balance with Schiller-Naumann in unbounded still air",
+            ));
+        }
+    }
+    // The cheapest adequate settings (stated tolerances).
+    let cheap_s = smooth.cheapest_within(0.0, 0.0, SMOOTH_TOL).map(|(_, p)| p.setting.clone());
+    let cheap_v = settle.cheapest_within(0.0, 0.0, SETTLING_TOL).map(|(_, p)| p.setting.clone());
+    eprintln!("cheapest smooth (std <= {SMOOTH_TOL}): {cheap_s:?}; cheapest settling (err <= {SETTLING_TOL}): {cheap_v:?}");
+    let narrowest =
+        |v: &[(Option<f64>, f64, f64)], tol: f64| v.iter().filter(|s| s.1 <= tol).filter_map(|s| s.0).fold(f64::INFINITY, f64::min);
+    out.measured.push(Measured::value(
+        "narrowest_adequate_width_smoothness",
+        narrowest(&smooth_by, SMOOTH_TOL),
+    ));
+    let settle_err: Vec<(Option<f64>, f64, f64)> = settle_by.iter().map(|s| (s.0, s.2, s.1)).collect();
+    out.measured.push(Measured::value(
+        "narrowest_adequate_width_settling",
+        narrowest(&settle_err, SETTLING_TOL),
+    ));
+    out.artifacts.extend(smooth.write(ctx.out, "wp_kernel_smoothness")?);
+    out.artifacts.extend(settle.write(ctx.out, "wp_kernel_settling")?);
+    Ok(out)
+}
+
+// ---------------------------------------------------------------------------
+// 5. DEM sub-steps per gas step and stiffness softening.
+
+/// Column cross-section (m, 2 x 2 gas cells of 2.5 mm) and height (m, 24 cells).
+const BED_L: f64 = 5e-3;
+const BED_LZ: f64 = 60e-3;
+const BED_NZ: usize = 24;
+const BED_E_N: f64 = 0.96;
+
+/// The linear law's pair contact time at stiffness `k_n` (N/m), 0.85 mm glass, s.
+fn bed_t_c(k_n: f64) -> f64 {
+    let m_ab = 0.5 * RHO_P * PI / 6.0 * D.powi(3);
+    LinearSpringDashpot::new(k_n, BED_E_N, 0.33, 0.15).contact_time(m_ab, 0.0, 0.0)
+}
+
+/// The fluidisation column with the particles `init` (a `[[particles.init]]`
+/// block), stiffness `k_n`, DEM step `dt` and `sub_steps` per gas step.
+fn bed_scene(init: &str, k_n: f64, dt: f64, sub_steps: usize) -> Result<Simulation, String> {
+    let dt_gas = dt * sub_steps as f64;
+    let (l, lz, nz) = (BED_L, BED_LZ, BED_NZ);
+    let text = format!(
+        "[simulation]\nduration = 10.0\nseed = 2\n[particles]\ndt = {dt:e}\ngravity = [0.0, 0.0, -{G}]\ninitial_overlap = 0.05\n\
+         contact = {{ model = \"linear_spring_dashpot\", k_n = {k_n}, e_n = {BED_E_N}, e_t = 0.33, mu = 0.15 }}\n\
+         wall_contact = {{ model = \"linear_spring_dashpot\", k_n = {k_n}, e_n = 0.86, e_t = 0.33, mu = 0.0 }}\n\
+         walls = [{{ kind = \"box\", min = [0.0, 0.0, 0.0], max = [{l}, {l}, {lz}] }}]\n{init}\
+         [gas]\ncells = [2, 2, {nz}]\nextent = [{l}, {l}, {lz}]\nrho = {RHO}\nmu = {MU}\ndt = {dt_gas:e}\ngravity = [0.0, 0.0, -{G}]\n\
+         walls = {{ default = \"free_slip\" }}\n\
+         [[gas.patches]]\nkind = \"inflow\"\nname = \"inlet\"\nside = \"z_lo\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\nsuperficial_velocity = 0.0\n\
+         [[gas.patches]]\nkind = \"outflow\"\nname = \"outlet\"\nside = \"z_hi\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\npressure = 0.0\n\
+         [coupling]\nsub_steps = {sub_steps}\nkernel_half_width = 1.5\n"
+    );
+    build(&text)
+}
+
+fn set_inflow(sim: &mut Simulation, u: f64) {
+    let gas = sim.gas.as_mut().unwrap();
+    if let crate::grid::PatchKind::Inflow { velocity, .. } = &mut gas.bc.patches[0].kind {
+        *velocity = u;
+    }
+}
+
+/// The poured bed every setting starts from.
+struct Poured {
+    xs: Vec<[f64; 3]>,
+    eps_bed: f64,
+    /// Bed weight per area less buoyancy, Pa.
+    weight: f64,
+    /// Ergun's U_mf at `eps_bed`, m/s.
+    u_ergun: f64,
+    h_bed: f64,
+    cost_s: f64,
+}
+
+/// Pour `n` beads from a loose lattice at the riser's stiffness (1600 N/m,
+/// t_c/10, 10 sub-steps) and let them settle for 0.15 s without flow.
+fn pour(n: usize) -> Result<Poured, String> {
+    let t0 = std::time::Instant::now();
+    let k_n = 1600.0;
+    let dt = bed_t_c(k_n) / 10.0;
+    let init = format!(
+        "[[particles.init]]\nkind = \"lattice\"\nmin = [0.0, 0.0, 0.0]\nmax = [{BED_L}, {BED_L}, {BED_LZ}]\nspacing = 1.0e-3\ndiameter = {D:e}\njitter = 0.5\ncount = {n}\n"
+    );
+    let mut sim = bed_scene(&init, k_n, dt, 10)?;
+    if sim.dem.as_ref().unwrap().particles.len() != n {
+        return Err("the lattice did not hold the particles".into());
+    }
+    let steps = (0.15 / (10.0 * dt)).round() as usize;
+    for _ in 0..steps {
+        sim.step().map_err(e2s)?;
+    }
+    let p = &sim.dem.as_ref().unwrap().particles;
+    let xs: Vec<[f64; 3]> = p.x.iter().map(|x| [x.x, x.y, x.z]).collect();
+    let mut tops: Vec<f64> = p.x.iter().map(|x| x.z + 0.5 * D).collect();
+    tops.sort_by(f64::total_cmp);
+    let h_bed = tops[tops.len() - 1 - n / 100]; // the 1 % highest ignored
+    let vol_p: f64 = p.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
+    let eps_bed = 1.0 - vol_p / (BED_L * BED_L * h_bed);
+    let m_p: f64 = p.mass.iter().sum();
+    let weight = m_p * G * (1.0 - RHO / RHO_P) / (BED_L * BED_L);
+    let phi = 1.0 - eps_bed;
+    let (ea, eb, ec) = (
+        1.75 * phi * RHO / (eps_bed.powi(3) * D),
+        150.0 * phi * phi * MU / (eps_bed.powi(3) * D * D),
+        phi * (RHO_P - RHO) * G,
+    );
+    let u_ergun = (-eb + (eb * eb + 4.0 * ea * ec).sqrt()) / (2.0 * ea);
+    Ok(Poured {
+        xs,
+        eps_bed,
+        weight,
+        u_ergun,
+        h_bed,
+        cost_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// What one fluidisation run gave.
+struct Fluid {
+    /// Packed-bed error: mean relative deviation of the interior pressure
+    /// gradient from the drag law's, over the samples with U in
+    /// [0.3, 0.6] U_mf (Ergun).
+    dp_error: f64,
+    /// U_mf from the curve: the fixed-bed fit meets the fluidised plateau, m/s.
+    u_mf: f64,
+    /// The plateau (mean dp for U in [1.4, 2.0] U_mf), Pa.
+    plateau: f64,
+    curve: Vec<(f64, f64)>,
+}
+
+/// From the poured bed: stiffness `k_n`, `sub_steps`, DEM step t_c/10;
+/// 0.02 s at rest to re-settle at the new stiffness, then the superficial
+/// inflow rises linearly from 0 to 2.1 U_mf (Ergun) over 0.3 s.
+fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64) -> Result<Fluid, String> {
+    let init = particle_list(&bed.xs, None, D, false);
+    let mut sim = bed_scene(&init, k_n, dt, sub_steps)?;
+    let dt_gas = dt * sub_steps as f64;
+    for _ in 0..(0.02 / dt_gas).round() as usize {
+        sim.step().map_err(e2s)?;
+    }
+    let (t_ramp, u_max) = (0.3, 2.1 * bed.u_ergun);
+    let n_ramp = (t_ramp / dt_gas).round() as usize;
+    let sample = 5e-4;
+    let mut next = sample;
+    let h = BED_LZ / BED_NZ as f64;
+    // Interior planes: the cell centres k1 = 1 and k2 at 70 % of the bed height.
+    let (k1, k2) = (1isize, ((0.7 * bed.h_bed / h - 0.5).floor() as isize).max(2));
+    let mut curve = Vec::new();
+    let (mut dp_err_sum, mut dp_err_n) = (0.0, 0.0);
+    for s in 0..n_ramp {
+        let u = u_max * (s + 1) as f64 / n_ramp as f64;
+        set_inflow(&mut sim, u);
+        sim.step().map_err(e2s)?;
+        let t = (s + 1) as f64 * dt_gas;
+        if t + 1e-12 < next {
+            continue;
+        }
+        next += sample;
+        let gas = sim.gas.as_ref().unwrap();
+        let g = &gas.grid;
+        let mean_p = |k: isize| {
+            (0..2)
+                .flat_map(|j| (0..2).map(move |i| (i, j)))
+                .map(|(i, j)| gas.p[g.idx(i, j, k)])
+                .sum::<f64>()
+                / 4.0
+        };
+        // Bed pressure drop: bottom cell minus outlet, less the gas column.
+        let dp = mean_p(0) - RHO * G * (BED_LZ - 0.5 * h);
+        curve.push((u, dp));
+        if u >= 0.3 * bed.u_ergun && u <= 0.6 * bed.u_ergun {
+            let dpdz = (mean_p(k1) - mean_p(k2)) / ((k2 - k1) as f64 * h) - RHO * G;
+            let (mut se, mut ne) = (0.0, 0.0);
+            g.for_each_cell(|_, _, k, c| {
+                if k >= k1 && k <= k2 {
+                    se += gas.eps[c];
+                    ne += 1.0;
+                }
+            });
+            let eps = se / ne;
+            let f = DragModel::Beetstra2007.f(DragInput { eps, re: RHO * u * D / MU });
+            let law = 18.0 * MU * (1.0 - eps) * f * u / (eps * D * D);
+            dp_err_sum += (dpdz - law) / law;
+            dp_err_n += 1.0;
+        }
+    }
+    // Fixed-bed branch: least squares dp = a U + b U^2 over the samples
+    // before dp first reaches 0.7 W/A.
+    let n_fixed = curve.iter().position(|s| s.1 >= 0.7 * bed.weight).unwrap_or(curve.len());
+    let (mut s22, mut s23, mut s33, mut s2y, mut s3y) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for &(u, dp) in &curve[..n_fixed] {
+        s22 += u * u;
+        s23 += u * u * u;
+        s33 += u * u * u * u;
+        s2y += u * dp;
+        s3y += u * u * dp;
+    }
+    let det = s22 * s33 - s23 * s23;
+    let a = (s2y * s33 - s3y * s23) / det;
+    let b = (s22 * s3y - s23 * s2y) / det;
+    let pl: Vec<f64> = curve
+        .iter()
+        .filter(|s| s.0 >= 1.4 * bed.u_ergun && s.0 <= 2.0 * bed.u_ergun)
+        .map(|s| s.1)
+        .collect();
+    if pl.is_empty() || dp_err_n == 0.0 {
+        return Err("no plateau or packed-bed samples".into());
+    }
+    let plateau = pl.iter().sum::<f64>() / pl.len() as f64;
+    let u_mf = if b.abs() > 1e-12 {
+        (-a + (a * a + 4.0 * b * plateau).sqrt()) / (2.0 * b)
+    } else {
+        plateau / a
+    };
+    Ok(Fluid {
+        dp_error: (dp_err_sum / dp_err_n).abs(),
+        u_mf,
+        plateau,
+        curve,
+    })
+}
+
+/// One fluidisation run: cost (s), packed-bed error, U_mf (m/s), plateau
+/// (Pa), the curve (U, dp).
+type RunResult = (f64, f64, f64, f64, Vec<(f64, f64)>);
+
+/// Relative error allowed of an adequate setting beyond the finest's error.
+const BED_TOL: f64 = 0.05;
+
+fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
+    let mut out = CheckOutput::default();
+    // Full: 800 beads (a bed about 18 mm deep), four stiffnesses and four
+    // sub-step counts; fast: 400 beads (about 9 mm), two stiffnesses and
+    // two sub-step counts, one setting shared.
+    let (n, stiff, subs): (usize, Vec<f64>, Vec<usize>) = if ctx.full {
+        (800, vec![400.0, 1600.0, 6400.0, 25600.0], vec![1, 5, 10, 50])
+    } else {
+        (400, vec![400.0, 1600.0], vec![10, 50])
+    };
+    let bed = pour(n)?;
+    eprintln!(
+        "poured {n}: eps {:.4} h {:.4e} W/A {:.2} U_ergun {:.4} ({:.1} s)",
+        bed.eps_bed, bed.h_bed, bed.weight, bed.u_ergun, bed.cost_s
+    );
+    let mut dp_study = Study::new(
+        format!("Sub-steps and stiffness: packed-bed pressure gradient ({n} beads, from one poured bed)"),
+        "relative error against the drag law",
+    );
+    let mut mf_study = Study::new(
+        format!("Sub-steps and stiffness: U_mf from the fluidisation curve ({n} beads)"),
+        "relative error of U_mf against Ergun",
+    );
+    let mut csv = String::from("setting,U_m_s,dp_Pa\n");
+    // (line, label, k_n, sub-steps). The stiffness line at a fixed gas step
+    // (t_c(400 N/m)/2): sub-steps 5, 10, 20, 40 keep the DEM step at t_c/10
+    // as k_n rises by 4. The sub-step line at the riser's k_n = 1600 N/m, DEM
+    // step t_c/10 (its n = 10 is the stiffness line's k_n = 1600: run once).
+    let mut settings: Vec<(&str, String, f64, usize)> = Vec::new();
+    for &k_n in &stiff {
+        let sub = (5.0 * (k_n / 400.0).sqrt()).round() as usize;
+        settings.push(("stiffness", format!("k_n={k_n}"), k_n, sub));
+    }
+    for &sub in &subs {
+        settings.push(("sub-steps", format!("n={sub}"), 1600.0, sub));
+    }
+    // (line, label, cost, packed-bed error, U_mf error, plateau error)
+    let mut runs: Vec<(String, String, f64, f64, f64, f64)> = Vec::new();
+    let mut done: Vec<((f64, usize), RunResult)> = Vec::new();
+    for (line, label, k_n, sub) in settings {
+        let (cost, dp_error, u_mf, plateau, curve) = match done.iter().find(|d| d.0 == (k_n, sub)) {
+            Some(d) => d.1.clone(),
+            None => {
+                let dt = bed_t_c(k_n) / 10.0;
+                let (f, cost) = timed(1, || fluidise(&bed, k_n, sub, dt))?;
+                let r = (cost, f.dp_error, f.u_mf, f.plateau, f.curve);
+                done.push(((k_n, sub), r.clone()));
+                r
+            }
+        };
+        let mf_err = (u_mf - bed.u_ergun).abs() / bed.u_ergun;
+        let pl_err = (plateau - bed.weight) / bed.weight;
+        eprintln!(
+            "{line} {label}: dp err {dp_error:.4e} U_mf {u_mf:.4} ({mf_err:.4e}) plateau {plateau:.2} ({pl_err:+.3e}) cost {cost:.2} s"
+        );
+        for &(u, dp) in &curve {
+            let _ = writeln!(csv, "{line} {label},{u:.5},{dp:.4}");
+        }
+        let p = dp_study.push(line, label.clone(), cost, dp_error);
+        p.extra.push(("k_n".into(), k_n));
+        p.extra.push(("sub_steps".into(), sub as f64));
+        let p = mf_study.push(line, label.clone(), cost, mf_err);
+        p.extra.push(("k_n".into(), k_n));
+        p.extra.push(("sub_steps".into(), sub as f64));
+        p.extra.push(("u_mf".into(), u_mf));
+        p.extra.push(("plateau_error".into(), pl_err));
+        runs.push((line.into(), label, cost, dp_error, mf_err, pl_err));
+    }
+    // The finest: the stiffest bed (a DEM step of t_c/10 at 25,600 N/m is
+    // the smallest step of the sweep); fast tier: k_n = 1600, 10 sub-steps.
+    let finest = runs
+        .iter()
+        .find(|r| r.1 == "k_n=25600")
+        .or_else(|| runs.iter().find(|r| r.1 == "k_n=1600"))
+        .cloned()
+        .ok_or("no finest run")?;
+    let dp_max = runs.iter().map(|r| r.3).fold(0.0, f64::max);
+    let mf_max = runs.iter().map(|r| r.4).fold(0.0, f64::max);
+    let dp_spread = runs.iter().map(|r| (r.3 - finest.3).abs()).fold(0.0, f64::max);
+    let mf_spread = runs.iter().map(|r| (r.4 - finest.4).abs()).fold(0.0, f64::max);
+    let cheap_dp = dp_study
+        .cheapest_within(finest.3, 0.0, BED_TOL)
+        .map(|(l, p)| format!("{l} {}", p.setting));
+    let cheap_mf = mf_study
+        .cheapest_within(finest.4, 0.0, BED_TOL)
+        .map(|(l, p)| format!("{l} {}", p.setting));
+    eprintln!(
+        "finest {} {}: cheapest dp {cheap_dp:?}, cheapest U_mf {cheap_mf:?}",
+        finest.0, finest.1
+    );
+    out.measured.push(Measured::value("packed_bed_error_max", dp_max));
+    out.measured.push(Measured::value("u_mf_error_max", mf_max));
+    out.measured.push(Measured::value("packed_bed_error_spread", dp_spread));
+    out.measured.push(Measured::value("u_mf_error_spread", mf_spread));
+    let pl_max = runs.iter().map(|r| r.5.abs()).fold(0.0, f64::max);
+    out.measured.push(Measured::value("plateau_error_max", pl_max));
+    // The softest bed's cost against the finest's.
+    if let Some(soft) = runs.iter().find(|r| r.1 == "k_n=400") {
+        out.measured
+            .push(Measured::value("cost_ratio_softest_to_finest", soft.2 / finest.2));
+    }
+    out.artifacts.extend(dp_study.write(ctx.out, "wp_substeps_stiffness_packed_bed")?);
+    out.artifacts.extend(mf_study.write(ctx.out, "wp_substeps_stiffness_u_mf")?);
+    let path = ctx.out.join("wp_substeps_stiffness_curves.csv");
+    crate::output::write_atomic(&path, csv.as_bytes()).map_err(e2s)?;
+    out.artifacts.push(path);
+    Ok(out)
+}
