@@ -34,6 +34,56 @@
 //! - The cheapest adequate setting: the cheapest point whose worst-phase
 //!   restitution error is at most 1 % (and, for the duration chart, whose
 //!   duration error is at most 1 %).
+//!
+//! ## Coupling kernel width and method (`wp_kernel`)
+//! - Smoothness: 1,565 frozen 0.85 mm spheres placed by random sequential
+//!   addition (no overlaps) at solid fraction 0.2 in a closed box of 16^3
+//!   cells one diameter wide; the error is the standard deviation of the
+//!   cell voidage over the cells at least 3 cells from the walls (beyond the
+//!   widest kernel, so the mirror at the walls plays no part). A second
+//!   measure: one particle moved across two cells in steps of h/20, the
+//!   largest change of any cell's voidage in one step (the centroid moves
+//!   `V_p / V_cell` at once). Cost: one `Coupling::map` (weights, voidage,
+//!   drag coefficients), the median of repeated timings of 10 maps.
+//! - Settling: a 29.33 um glass sphere (Schiller–Naumann, whose force does
+//!   not depend on the voidage, so only the gas velocity the particle sees
+//!   matters; Re_t = 0.1, the Stokes regime where the self-induced gas
+//!   velocity of unresolved CFD–DEM is largest) released at the analytic v_t
+//!   near the top of 8 x 8 x 24 cells of 3 d, periodic across, no-slip
+//!   floor, outflow on top; gas step tau_p/100, 10 sub-steps, 3 tau_p; the
+//!   error is the mean velocity over the last tau_p against v_t. Cost: the
+//!   whole coupled run (the gas solve dominates).
+//! - Adequate: voidage std at most 0.05; settling within 10 % (stated
+//!   tolerances; "within 5 % of the finest" has no meaning for a smoothness
+//!   that keeps falling with the width). Timings of the map are noisy and
+//!   nearly flat for the settling run, so the quantities name the narrowest
+//!   adequate width (deterministic), the cheapest by construction.
+//!
+//! ## Sub-steps and stiffness softening (`wp_substeps_stiffness`)
+//! A reduced bed (stated): 800 (full) or 400 (fast) beads of 0.85 mm in a
+//! 5 x 5 x 60 mm column (gas 2 x 2 x 24 cells of 2.5 mm, free-slip walls,
+//! superficial inflow below, outflow on top), riser contact parameters.
+//! The beads are poured once from a loose lattice (k_n = 1600 N/m, 0.15 s);
+//! every setting restarts from that bed (choice: the cost is that of the
+//! measurement, not of the pour; the softer beds' packing differs only by
+//! their overlaps), rests 0.02 s at its own stiffness, then the inflow rises
+//! linearly from 0 to 2.1 U_mf (Ergun at the poured voidage) over 0.3 s.
+//! - Packed-bed error: the interior pressure gradient (between the cell
+//!   centres k = 1 and 70 % of the bed height) against the Beetstra law's
+//!   `18 mu phi F U/(eps d^2)` at those cells' voidage, the mean relative
+//!   deviation over the samples with U in [0.3, 0.6] U_mf.
+//! - Fluidisation-curve error: U_mf where the fixed-bed fit
+//!   `dp = a U + b U^2` (samples below 0.7 W/A) meets the measured plateau
+//!   (mean dp for U in [1.4, 2.0] U_mf), against Ergun at the poured
+//!   voidage. dp is the inlet-face pressure (extrapolated from the two
+//!   lowest cell centres) minus the outlet's, less the gas column: the
+//!   half cell below the first centre holds a tenth of a shallow bed.
+//! - Lines: stiffness k_n = 400, 1600, 6400, 25,600 N/m with the DEM step
+//!   at t_c/10 and the gas step fixed (t_c(400)/2), i.e. 5, 10, 20, 40
+//!   sub-steps; sub-steps 1, 5, 10, 50 at k_n = 1600 N/m and t_c/10 (the
+//!   gas step varies). One timing per run (each costs tens of seconds).
+//! - The finest setting is the stiffest bed (smallest step); adequate is
+//!   within 5 percentage points of its error.
 
 use crate::case::Case;
 use crate::closures::contact::{ContactLaw, HertzMindlin, LinearSpringDashpot};
@@ -786,8 +836,12 @@ fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64) -> Result<Fluid, 
                 .sum::<f64>()
                 / 4.0
         };
-        // Bed pressure drop: bottom cell minus outlet, less the gas column.
-        let dp = mean_p(0) - RHO * G * (BED_LZ - 0.5 * h);
+        // Bed pressure drop: the pressure at the inlet face (extrapolated
+        // linearly from the two lowest cell centres: the beads below the
+        // first centre, half a cell, carry a good part of a shallow bed's
+        // weight) minus the outlet's, less the gas column.
+        let p_inlet = 1.5 * mean_p(0) - 0.5 * mean_p(1);
+        let dp = p_inlet - RHO * G * BED_LZ;
         curve.push((u, dp));
         if u >= 0.3 * bed.u_ergun && u <= 0.6 * bed.u_ergun {
             let dpdz = (mean_p(k1) - mean_p(k2)) / ((k2 - k1) as f64 * h) - RHO * G;
@@ -944,10 +998,10 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
     out.measured.push(Measured::value("u_mf_error_spread", mf_spread));
     let pl_max = runs.iter().map(|r| r.5.abs()).fold(0.0, f64::max);
     out.measured.push(Measured::value("plateau_error_max", pl_max));
-    // The softest bed's cost against the finest's.
+    // The softest bed's cost against the finest's: printed, not checked
+    // (timings on a shared machine are too noisy for a test).
     if let Some(soft) = runs.iter().find(|r| r.1 == "k_n=400") {
-        out.measured
-            .push(Measured::value("cost_ratio_softest_to_finest", soft.2 / finest.2));
+        eprintln!("cost ratio softest/finest: {:.3}", soft.2 / finest.2);
     }
     out.artifacts.extend(dp_study.write(ctx.out, "wp_substeps_stiffness_packed_bed")?);
     out.artifacts.extend(mf_study.write(ctx.out, "wp_substeps_stiffness_u_mf")?);
