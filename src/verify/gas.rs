@@ -245,7 +245,9 @@ fn mms_source(x: [f64; 4]) -> f64 {
     conv - diff + MMS_SINK * mms_w(x)
 }
 
-fn species_mms_error(n: usize, scheme: Scheme) -> Result<f64, String> {
+/// Mean absolute error of the steady species MMS on `n^3` cells with `scheme`
+/// (also the scheme work–precision chart of `verification/stability/`).
+pub(crate) fn species_mms_error(n: usize, scheme: Scheme) -> Result<f64, String> {
     let l = 2.0 * PI;
     let params = GasParams {
         rho: 1.0,
@@ -475,14 +477,16 @@ fn vm_source(x: [f64; 4], i: usize) -> f64 {
     s
 }
 
-/// Run the VANS MMS to `t_end`; returns the face velocities of the final state.
-fn vans_run(n: usize, dt: f64, t_end: f64) -> Result<(Gas, Vec<f64>), String> {
+/// Run the VANS MMS to `t_end` with `scheme`; returns the final state and the
+/// face-velocity errors (also the scheme work–precision chart of
+/// `verification/stability/`).
+pub(crate) fn vans_run(n: usize, dt: f64, t_end: f64, scheme: Scheme) -> Result<(Gas, Vec<f64>), String> {
     let l = 2.0 * PI;
     let params = GasParams {
         rho: 1.0,
         mu: VM_MU,
         dt,
-        scheme: Scheme::Barton,
+        scheme,
         cfl_max: 5.0,
         pressure: tight(1e-12),
         ..Default::default()
@@ -544,7 +548,7 @@ fn vans_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let grids: &[usize] = if ctx.full { &[16, 32, 64] } else { &[8, 16, 32] };
     let mut es = Vec::new();
     for &n in grids {
-        let (_, e) = vans_run(n, 5e-4, t_end)?;
+        let (_, e) = vans_run(n, 5e-4, t_end, Scheme::Barton)?;
         es.push(rms(&e));
     }
     let m = es.len();
@@ -552,7 +556,7 @@ fn vans_mms(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let n = if ctx.full { 32 } else { 16 };
     let mut sol = Vec::new();
     for dt in [0.01, 0.005, 0.0025] {
-        let (gas, _) = vans_run(n, dt, t_end)?;
+        let (gas, _) = vans_run(n, dt, t_end, Scheme::Barton)?;
         sol.push(gas.u.clone());
     }
     let diff = |a: &[Vec<f64>; 3], b: &[Vec<f64>; 3]| -> f64 {
