@@ -191,10 +191,10 @@ struct Run {
 
 impl Run {
     fn unstable(&self) -> bool {
-        !(self.sustained <= 1.01)
+        self.sustained.is_nan() || self.sustained > 1.01
     }
     fn unbounded(&self) -> bool {
-        !(self.overshoot <= 1e-3)
+        self.overshoot.is_nan() || self.overshoot > 1e-3
     }
     const FAILED: Run = Run {
         sustained: f64::INFINITY,
@@ -580,8 +580,9 @@ fn wp_scheme(ctx: &CheckContext) -> Result<CheckOutput, String> {
 // --- work–precision: pressure tolerance ---------------------------------------
 
 /// The reacting column; returns (global budget residual max, local
-/// continuity residual max, time-mean outlet reactant).
-fn column_run(ptol: f64) -> Result<(f64, f64, f64), String> {
+/// continuity residual max, time-mean outlet reactant, pressure CG
+/// iterations of the run).
+fn column_run(ptol: f64) -> Result<(f64, f64, f64, usize), String> {
     let n = [8, 3, 40];
     let ext = [0.02, 0.0075, 0.1];
     let g = Grid::new(n, ext, [0.0; 3]);
@@ -631,6 +632,7 @@ fn column_run(ptol: f64) -> Result<(f64, f64, f64), String> {
     });
     let steps = 150;
     let (mut gmax, mut lmax, mut wsum, mut wn): (f64, f64, f64, usize) = (0.0, 0.0, 0.0, 0);
+    let mut iters = 0;
     let per = gas.bc.periodic;
     for s in 0..steps {
         let t1 = (s + 1) as f64 * dt;
@@ -638,16 +640,17 @@ fn column_run(ptol: f64) -> Result<(f64, f64, f64), String> {
         g.fill_ghosts_mirror(&mut eo, per);
         g.for_each_cell(|i, j, k, c| gas.eps_next[c] = field(g.cell_centre(i, j, k), t1));
         let info = gas.step().map_err(e2s)?;
+        iters += info.pressure.iterations;
         gmax = gmax.max(info.budget.ok_or("no budget")?.relative);
         // Local continuity residual with the new voidage (ghosts mirrored by the step).
         let en = &gas.eps;
         let u = &gas.u;
         g.for_each_cell(|_, _, _, c| {
             let mut div = 0.0;
-            for d in 0..3 {
+            for (d, ud) in u.iter().enumerate() {
                 let sd = g.stride(d);
                 let ef = |f: usize| 0.5 * (en[f - sd] + en[f]);
-                div += (ef(c + sd) * u[d][c + sd] - ef(c) * u[d][c]) / g.h[d];
+                div += (ef(c + sd) * ud[c + sd] - ef(c) * ud[c]) / g.h[d];
             }
             lmax = lmax.max(((div + (en[c] - eo[c]) / dt) * dt / en[c]).abs());
         });
@@ -656,7 +659,7 @@ fn column_run(ptol: f64) -> Result<(f64, f64, f64), String> {
             wn += 1;
         }
     }
-    Ok((gmax, lmax, wsum / wn as f64))
+    Ok((gmax, lmax, wsum / wn as f64, iters))
 }
 
 fn wp_pressure(ctx: &CheckContext) -> Result<CheckOutput, String> {
@@ -681,25 +684,32 @@ fn wp_pressure(ctx: &CheckContext) -> Result<CheckOutput, String> {
         "Pressure tolerance: continuity error against wall time",
         "max local continuity residual |div(eps u) + d eps/dt| dt / eps",
     );
-    for &(tol, (gmax, lmax, w), t) in &runs {
+    for &(tol, (gmax, lmax, w, it), t) in &runs {
         let err = (w - w_ref).abs() / w_ref;
         let label = format!("{tol:.0e}");
         let p = sp.push("pcg + multigrid", label.clone(), t, err);
         p.extra.push(("outlet_w".into(), w));
         p.extra.push(("budget_rel_residual".into(), gmax));
         p.extra.push(("local_continuity".into(), lmax));
+        p.extra.push(("pressure_iterations".into(), it as f64));
         co.push("local residual", label.clone(), t, lmax);
         co.push("global budget residual", label, t, gmax);
     }
-    // Loosest tolerance whose species error is within 1 % of the tightest.
+    // The cheapest tolerance (median wall time) whose species error is
+    // within 1 % of the tightest, and the loosest such tolerance (the same
+    // when the cost falls with the tolerance; by wall time the choice
+    // among tolerances of nearly equal cost is noise, so the recorded
+    // quantity is the loosest adequate one, with its pressure iterations).
     let (m, p) = sp.cheapest_within(0.0, 0.0, 0.01).ok_or("no tolerance within 1 %")?;
-    let cheapest_tol: f64 = p.setting.parse().map_err(e2s)?;
+    let loosest = runs
+        .iter()
+        .find(|r| (r.1 .2 - w_ref).abs() / w_ref <= 0.01)
+        .ok_or("no tolerance within 1 %")?;
+    let tightest = runs.last().unwrap();
     let note = format!(
-        "cheapest within 1 % outlet reactant of tol 1e-10: {m} tol {} ({:.3e} s, error {:.3e}); tightest {:.3e} s\n",
-        p.setting,
-        p.cost_s,
-        p.error,
-        runs.last().unwrap().2
+        "cheapest (median wall time) within 1 % outlet reactant of tol 1e-10: {m} tol {} ({:.3e} s, error {:.3e}); \
+         loosest within 1 %: tol {:.0e} ({:.3e} s, {} pressure iterations); tightest {:.3e} s, {} iterations\n",
+        p.setting, p.cost_s, p.error, loosest.0, loosest.2, loosest.1 .3, tightest.2, tightest.1 .3
     );
     eprint!("{note}");
     // Continuity residual against tolerance: least-squares slope in log-log
@@ -711,8 +721,11 @@ fn wp_pressure(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let sxy = pts.iter().map(|p| p.0 * p.1).sum::<f64>();
     let slope = (nx * sxy - sx * sy) / (nx * sxx - sx * sx);
     let first = &runs[0];
-    out.measured
-        .push(Measured::value("cheapest_adequate_log10_tol", cheapest_tol.log10()));
+    out.measured.push(Measured::value("loosest_adequate_log10_tol", loosest.0.log10()));
+    out.measured.push(Measured::value(
+        "iterations_ratio_loosest_adequate",
+        loosest.1 .3 as f64 / tightest.1 .3 as f64,
+    ));
     out.measured
         .push(Measured::value("species_rel_error_loosest", (first.1 .2 - w_ref).abs() / w_ref));
     out.measured.push(Measured::value("continuity_slope", slope));
