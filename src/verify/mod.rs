@@ -24,7 +24,9 @@ pub mod gas;
 pub mod registry;
 pub mod riser;
 pub mod stability;
+pub mod stability_gas;
 pub mod work_precision;
+pub mod wp_dem;
 pub mod wp_riser;
 
 /// The kind of a tolerance; kinds are never mixed in one quantity.

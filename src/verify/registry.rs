@@ -13,6 +13,9 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
     v.extend(crate::verify::coupling::checks());
     v.extend(crate::verify::riser::checks());
     v.extend(crate::verify::stability::checks());
+    // Issue 7: stability maps and work–precision studies.
+    v.extend(crate::verify::stability_gas::checks());
+    v.extend(crate::verify::wp_dem::checks());
     v.extend(crate::verify::wp_riser::checks());
     v
 }

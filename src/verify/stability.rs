@@ -25,6 +25,7 @@
 //! its kinetic energy exceeds 100 times the largest value of its first 200
 //! steps within 3000 steps; the bisection brackets the limit to 0.5 %.
 
+
 use super::registry::CheckFn;
 use super::{CheckContext, CheckOutput, Measured};
 use crate::case::Case;
@@ -34,14 +35,8 @@ use std::f64::consts::PI;
 use std::fmt::Write;
 use std::path::Path;
 
-// The work–precision studies (issue 7), in their own file.
-#[path = "wp_dem.rs"]
-mod wp_dem;
-
 pub fn checks() -> Vec<(&'static str, CheckFn)> {
-    let mut v = vec![("stability_dem_step", dem_step as CheckFn)];
-    v.extend(wp_dem::checks());
-    v
+    vec![("stability_dem_step", dem_step as CheckFn)]
 }
 
 const D: f64 = 1e-3;
