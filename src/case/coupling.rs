@@ -11,6 +11,7 @@
 //! voidage_floor = 0.3                      # the gas never sees a voidage below this
 //! active_fraction = 1.0                    # fraction of reactive particles, drawn once
 //! budgets = false                          # exchange budgets every step
+//! particle_drag = "explicit"               # "explicit" | "semi_implicit" (see coupling)
 //! [[coupling.reactions]]
 //! species = "reactant"
 //! k_r = 100.0                              # 1/s, per unit particle volume, active particles only
@@ -28,6 +29,20 @@ pub enum MethodSpec {
     #[default]
     Kernel,
     Centroid,
+}
+
+/// How the particle side of the drag is integrated over the DEM sub-steps
+/// (see [`crate::coupling`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ParticleDragSpec {
+    /// `K_p (u^{n+1}(r_p) - v_p^n)` held fixed over the sub-steps; needs
+    /// `m_p / K_p > gas.dt`.
+    #[default]
+    Explicit,
+    /// `K_p (u^{n+1}(r_p) - v_p)` integrated exactly in the particle
+    /// velocity in every DEM kick; no limit on `K_p gas.dt / m_p`.
+    SemiImplicit,
 }
 
 /// A first-order surface reaction of one gas species.
@@ -66,6 +81,9 @@ pub struct CouplingSection {
     pub budgets: bool,
     #[serde(default)]
     pub reactions: Vec<ReactionSpec>,
+    /// Particle side of the drag.
+    #[serde(default)]
+    pub particle_drag: ParticleDragSpec,
 }
 
 fn default_half_width() -> f64 {
@@ -104,6 +122,16 @@ impl CouplingSection {
             ));
         }
         check_range(&format!("{key}.kernel_half_width"), self.kernel_half_width, 0.1, 20.0, "diameters")?;
+        let min = crate::coupling::kernel::MIN_HALF_WIDTH_DIAMETERS;
+        if self.method == MethodSpec::Kernel && self.kernel_half_width < min {
+            return Err(CaseError::new(
+                format!("{key}.kernel_half_width"),
+                format!(
+                    "{} diameters is below the limit {min} (= 15/24): narrower, the kernel's voidage changes with the particle position faster (15/(16 a) per m) than the particle's own volume fraction in a cell can (3/(2 d)), and the voidage spikes as particles cross cells",
+                    self.kernel_half_width
+                ),
+            ));
+        }
         check_range(&format!("{key}.voidage_floor"), self.voidage_floor, 1e-3, 0.99, "")?;
         check_range(&format!("{key}.active_fraction"), self.active_fraction, 0.0, 1.0, "")?;
         let mut seen = std::collections::BTreeSet::new();

@@ -36,6 +36,45 @@
 //! ## Centroid method
 //! Weight one on the (staggered) volume that holds the particle centre.
 
+/// The smallest kernel half-width a case may ask for, particle diameters
+/// (`coupling.kernel_half_width`; stability/kernel_width measures it).
+///
+/// A cell's weight changes with the particle position at most at
+/// `max |delta(lo - x_p) - delta(hi - x_p)|`, which is the kernel's peak
+/// `15/(16 a)` when the kernel is narrower than the cell (`2 a <= h`). A sphere
+/// of diameter `d` crossing a cell face changes its own volume fraction in
+/// the cell at most at its largest cross-section over its volume,
+/// `(pi d^2/4) / (pi d^3/6) = 3/(2 d)`. The kernel is sharper than the
+/// particle itself, so the voidage spikes as particles cross cells, when
+/// `15/(16 a) > 3/(2 d)`, i.e. `a < (15/24) d`. For cells narrower than the
+/// kernel (`h < 2 a`, i.e. `h < 1.25 d` at the limit) the two kernel edges
+/// overlap and the true limit is lower: the bound is then conservative.
+pub const MIN_HALF_WIDTH_DIAMETERS: f64 = 15.0 / 24.0;
+
+/// The largest rate of change, 1/m, of a cell's 1D weight with the particle
+/// position: `max_x |delta(x) - delta(x - h)|` for a kernel of half-width
+/// `a` (m) and cells of `h` (m); `15/(16 a)` when `2 a <= h`, otherwise
+/// found on a fine scan (the kernel is a polynomial: smooth, and 20,000 points
+/// resolve its maximum to 1e-8 relative).
+pub fn max_weight_slope(a: f64, h: f64) -> f64 {
+    if 2.0 * a <= h {
+        return 15.0 / (16.0 * a);
+    }
+    let n = 20_000;
+    (0..=n)
+        .map(|k| {
+            let x = -a + (2.0 * a + h) * k as f64 / n as f64;
+            (delta(x, a) - delta(x - h, a)).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The largest weight one cell receives from one particle along one axis
+/// (the particle centred in the cell): `2 P(h / (2 a))`.
+pub fn max_cell_weight(a: f64, h: f64) -> f64 {
+    2.0 * p_int(h / (2.0 * a))
+}
+
 /// Largest number of control volumes along one axis that a particle touches.
 pub const MAX_W: usize = 8;
 

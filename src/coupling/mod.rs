@@ -41,13 +41,39 @@
 //! says where and when). The gas sees the voidage of the positions at the
 //! start of its step (one gas step of lag).
 //!
-//! The particle side is explicit in the particle velocity over a gas step, so
-//! a mobile particle's drag response time `m_p / K_p` must exceed the gas
-//! step: the stage stops with an error otherwise.
+//! ## The particle side of the drag (`particle_drag`, a case choice)
+//! - `explicit` (default): the drag `K_p (u^{n+1}(r_p) - v_p^n)` is held
+//!   fixed over the sub-steps, explicit in the particle velocity. A uniform
+//!   bed's slip `w = u - v` then evolves over a gas step as
+//!   `w' = w (1 - x) / (1 + b)` with `x = K_p dt / m_p` and
+//!   `b = beta dt / (eps rho)` (the gas implicit, with its own inertia
+//!   `eps rho / dt`), and the particles' velocity differences (those that put
+//!   no net momentum on the gas, as many as particles exceed gas unknowns) as
+//!   `(1 - x)`: stable for `x < 2`, monotone for `x <= 1`
+//!   (stability/drag measures it). The stage stops with an error when a
+//!   mobile particle's response time `m_p / K_p` is shorter than the gas
+//!   step (`x > 1`, half the stable limit: beyond it the slip overshoots
+//!   and changes sign every step).
+//! - `semi_implicit`: the drag `K_p (u^{n+1}(r_p) - v_p)` acts in every DEM
+//!   half kick, integrated exactly in the particle velocity
+//!   ([`crate::dem::integrate::drag_kick`]), with `u^{n+1}(r_p)` and `K_p`
+//!   held over the gas step; the external force is then the pressure force
+//!   alone. L-stable: no limit on `x`, no guard. Exponential rather than
+//!   backward Euler `1/(1 + h K/m)`: the same cost (one `exp_m1` per
+//!   particle and half kick), exact for a constant force, and free of the
+//!   first-order lag in the slip. What it costs: the two `drag_kick`
+//!   passes over the particles per DEM step, and conservation: the gas lost
+//!   `dt K_p (u^{n+1} - v_p^n)` (it was solved with `v^n`), the particles
+//!   gain `K_p` times the integral of `u - v` over the sub-steps, in which
+//!   `v` moves towards `u`. [`ExchangeReport::drag_particles`] and
+//!   [`Coupling::f_drag`] are the particles' actual gain (mean force over
+//!   the step) in this mode, so the report shows the difference; at a
+//!   steady slip the two agree, in a transient they differ by up to the
+//!   slip's change times `m_p` (stability/drag measures the momentum drift).
 
 pub mod kernel;
 
-use crate::case::coupling::MethodSpec;
+use crate::case::coupling::{MethodSpec, ParticleDragSpec};
 use crate::case::{CaseError, CouplingSection, GasSection};
 use crate::closures::contact::Vec3;
 use crate::closures::drag::{self, DragInput, DragLaw, DragModel};
@@ -73,6 +99,8 @@ pub struct CouplingParams {
     pub k_r: Vec<f64>,
     /// Fill [`ExchangeReport`] every step.
     pub budgets: bool,
+    /// Particle side of the drag: implicit in the particle velocity.
+    pub implicit_particle_drag: bool,
 }
 
 impl CouplingParams {
@@ -90,6 +118,7 @@ impl CouplingParams {
             voidage_floor: c.voidage_floor,
             k_r: c.k_r(gas),
             budgets: c.budgets,
+            implicit_particle_drag: c.particle_drag == ParticleDragSpec::SemiImplicit,
         }
     }
 }
@@ -174,11 +203,13 @@ impl std::error::Error for CouplingError {}
 pub struct Coupling {
     pub params: CouplingParams,
     axes: [Axis; 3],
-    weights: Vec<ParticleWeights>,
+    pub(crate) weights: Vec<ParticleWeights>,
     /// Drag coefficient `K_p`, kg/s.
     pub k_drag: Vec<f64>,
     /// The particle velocity the deposition used, m/s.
-    v_dep: Vec<Vec3>,
+    pub(crate) v_dep: Vec<Vec3>,
+    /// The gas velocity `u^{n+1}` at each particle, m/s.
+    pub(crate) u_p: Vec<Vec3>,
     /// Drag force of the last step on each particle, N.
     pub f_drag: Vec<Vec3>,
     /// Pressure-gradient force of the last step on each particle, N.
@@ -191,6 +222,9 @@ pub struct Coupling {
     pub warnings: Vec<String>,
     /// Gas steps in which the floor acted.
     pub floor_steps: u64,
+    /// The explicit drag's response-time guard (on; stability checks turn
+    /// it off to find the limit itself).
+    pub response_guard: bool,
 }
 
 /// Wrap or clamp nothing: the axes of a grid.
@@ -246,6 +280,7 @@ impl Coupling {
             weights: Vec::new(),
             k_drag: Vec::new(),
             v_dep: Vec::new(),
+            u_p: Vec::new(),
             f_drag: Vec::new(),
             f_pressure: Vec::new(),
             alpha: vec![Vec::new(); ns],
@@ -259,6 +294,7 @@ impl Coupling {
             last: ExchangeReport::default(),
             warnings: Vec::new(),
             floor_steps: 0,
+            response_guard: true,
         };
         c.resize(dem.particles.len());
         c.compute_weights(dem);
@@ -274,6 +310,7 @@ impl Coupling {
         self.weights.resize(n, ParticleWeights::default());
         self.k_drag.resize(n, 0.0);
         self.v_dep.resize(n, Vec3::zeros());
+        self.u_p.resize(n, Vec3::zeros());
         self.f_drag.resize(n, Vec3::zeros());
         self.f_pressure.resize(n, Vec3::zeros());
         for v in self.alpha.iter_mut() {
@@ -374,7 +411,9 @@ impl Coupling {
             DragModel::KochHill2001 => self.drag_coefficients(drag::KochHill2001, gas, dem),
             DragModel::SchillerNaumann1935 => self.drag_coefficients(drag::SchillerNaumann1935, gas, dem),
         }
-        self.check_response_time(gas, dem)?;
+        if self.response_guard && !self.params.implicit_particle_drag {
+            self.check_response_time(gas, dem)?;
+        }
         self.deposit_drag(gas, dem);
         match self.params.mass_transfer {
             MassTransferModel::Gunn1978 => self.species_sinks(mass_transfer::Gunn1978, gas, dem),
@@ -542,9 +581,9 @@ impl Coupling {
         };
         self.f_drag
             .par_iter_mut()
-            .zip(self.f_pressure.par_iter_mut())
+            .zip(self.f_pressure.par_iter_mut().zip(self.u_p.par_iter_mut()))
             .enumerate()
-            .for_each(|(i, (fd, fp))| {
+            .for_each(|(i, (fd, (fp, up)))| {
                 let w = &ws[i];
                 let ug = Vec3::new(
                     Self::interp(g, w, Some(0), &u[0]),
@@ -552,6 +591,7 @@ impl Coupling {
                     Self::interp(g, w, Some(2), &u[2]),
                 );
                 *fd = kd[i] * (ug - vd[i]);
+                *up = ug;
                 let mut grad = Vec3::zeros();
                 for_each_weight(w.axes(None), |a, b, c, wt| {
                     let cell = g.idx(a, b, c);
@@ -565,8 +605,21 @@ impl Coupling {
         if dem.external_force.len() != n {
             dem.external_force.resize(n, Vec3::zeros());
         }
-        for i in 0..n {
-            dem.external_force[i] = self.f_drag[i] + self.f_pressure[i];
+        if self.params.implicit_particle_drag {
+            // The drag acts in the DEM kicks; the external force is the pressure's.
+            dem.implicit_drag.resize(n, crate::dem::ImplicitDrag::default());
+            for i in 0..n {
+                dem.external_force[i] = self.f_pressure[i];
+                dem.implicit_drag[i] = crate::dem::ImplicitDrag {
+                    rate: self.k_drag[i] * p.inv_mass[i],
+                    u: self.u_p[i],
+                    impulse: Vec3::zeros(),
+                };
+            }
+        } else {
+            for i in 0..n {
+                dem.external_force[i] = self.f_drag[i] + self.f_pressure[i];
+            }
         }
         // Species consumed per particle, with the gas's new mass fractions.
         for s in 0..gas.species.len() {
@@ -625,6 +678,32 @@ impl Coupling {
         r.species_gas = gas.species.iter().map(|s| s.last_fluxes.consumed).collect();
     }
 
+    /// With the implicit particle drag: the drag the particles received over
+    /// the sub-steps becomes `f_drag` (its mean over the gas step) and the
+    /// report's `drag_particles`. Frozen particles keep the explicit value
+    /// (they do not move, so it is what they take).
+    fn implicit_drag_received(&mut self, gas: &Gas, dem: &Dem) {
+        let dt = gas.params.dt;
+        let p = &dem.particles;
+        let slots = self.diag.slots(&p.id);
+        for (i, s) in slots.iter().enumerate() {
+            if let Some(k) = *s {
+                if p.inv_mass[i] > 0.0 {
+                    self.f_drag[k] = dem.implicit_drag[i].impulse / dt;
+                }
+            }
+        }
+        if self.params.budgets {
+            let r = &mut self.last;
+            r.drag_particles = [0.0; 3];
+            for f in &self.f_drag {
+                for d in 0..3 {
+                    r.drag_particles[d] += dt * f[d];
+                }
+            }
+        }
+    }
+
     /// One coupled gas step: map, gas, forces, `sub_steps` DEM steps.
     pub fn step(
         &mut self,
@@ -644,6 +723,9 @@ impl Coupling {
         timers.add("coupling_forces", t2.elapsed());
         for _ in 0..self.params.sub_steps {
             dem.step().map_err(RunError::Dem)?;
+        }
+        if self.params.implicit_particle_drag {
+            self.implicit_drag_received(gas, dem);
         }
         Ok(info)
     }

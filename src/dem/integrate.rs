@@ -23,6 +23,23 @@
 //!   step (head-on and wall collisions agree to 1e-14).
 //!
 //! `I = (2/5) m R^2`; frozen particles (`inv_mass = 0`) do not move.
+//!
+//! ## Implicit drag ([`drag_kick`])
+//! With the coupling's `particle_drag = "semi_implicit"` the drag
+//! `K (u - v)` (`u` the gas velocity at the particle, held over the gas
+//! step) is not in the force `F`: each half kick of length `h` integrates
+//! `dv/dt = (u - v) K/m + F/m` exactly with `F` held over the half kick,
+//! ```text
+//! v' = v + c1 (u - v) + c2 F/m,    c1 = 1 - exp(-h K/m),   c2 = c1 m/K   (-> h as K -> 0)
+//! ```
+//! (exponential Euler: L-stable, so any `h K/m` relaxes without overshoot,
+//! exact for a constant `F`, so the terminal slip `F/K` is exact, and
+//! `h F/m + h (K/m)(u - v) + O(h^2)` for small `h K/m`, i.e. consistent with
+//! the explicit kick). The first half kick is applied as the effective force
+//! `(v' - v) m/h` in place of `F` (so the contact pass's velocity prediction
+//! sees it too); the second is redone after the force pass: the velocity
+//! before it is recovered as `v - h F/m` (round-off only). Each kick adds its
+//! drag impulse `m (v' - v) - h F` to [`super::ImplicitDrag::impulse`].
 
 use super::particles::Particles;
 use crate::closures::contact::{Vec3, V3};
@@ -89,6 +106,45 @@ pub fn kick_drift(p: &mut Particles, dt: f64, predict: bool, x_ref: &[Vec3]) -> 
         max_disp2: d2,
         max_speed: sp.sqrt(),
     }
+}
+
+/// Which half kick [`drag_kick`] does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DragKick {
+    /// Before `kick_drift`: replace `F` by the effective force.
+    First,
+    /// After the force pass (which kicked with `F` alone): redo the kick with the drag.
+    Second,
+}
+
+/// A half kick with the implicit drag (see the module docs).
+pub fn drag_kick(p: &mut Particles, drag: &mut [super::ImplicitDrag], dt: f64, which: DragKick) {
+    let h = 0.5 * dt;
+    let (im, m) = (&p.inv_mass, &p.mass);
+    p.f.par_iter_mut()
+        .zip(p.v.par_iter_mut())
+        .zip(drag.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, ((f, v), d))| {
+            if im[i] == 0.0 {
+                return;
+            }
+            let fv = V3::from(&*f);
+            let v0 = match which {
+                DragKick::First => V3::from(&*v),
+                DragKick::Second => V3::from(&*v) - (h * im[i]) * fv,
+            };
+            let x = h * d.rate;
+            let c1 = -(-x).exp_m1();
+            let c2 = if d.rate > 0.0 { c1 / d.rate } else { h };
+            let dv = c1 * (V3::from(&d.u) - v0) + (c2 * im[i]) * fv;
+            let imp = m[i] * dv - h * fv;
+            d.impulse = (V3::from(&d.impulse) + imp).into();
+            match which {
+                DragKick::First => *f = ((m[i] / h) * dv).into(),
+                DragKick::Second => *v = (v0 + dv).into(),
+            }
+        });
 }
 
 /// Second half kick of one particle (fused into the force pass, see

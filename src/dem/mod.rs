@@ -94,6 +94,19 @@ impl std::fmt::Display for DemError {
 
 impl std::error::Error for DemError {}
 
+/// The drag on one particle, integrated implicitly (exactly) in its velocity
+/// in every half kick ([`integrate::drag_kick`]): the coupling's
+/// `particle_drag = "semi_implicit"`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ImplicitDrag {
+    /// `K_p / m_p`, 1/s (0: no drag).
+    pub rate: f64,
+    /// The gas velocity at the particle, m/s.
+    pub u: Vec3,
+    /// Drag impulse received since it was set, N s.
+    pub impulse: Vec3,
+}
+
 /// What a step reports.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct DemStepInfo {
@@ -126,6 +139,9 @@ pub struct Dem {
     pub max_overlap: f64,
     /// Extra per-particle force (fluid forces), N; empty when none.
     pub external_force: Vec<Vec3>,
+    /// Drag integrated implicitly in the particle velocity (not part of
+    /// `external_force`); empty when none.
+    pub implicit_drag: Vec<ImplicitDrag>,
     pub timers: StageTimers,
     /// Statistics of the last step.
     pub last: DemStepInfo,
@@ -181,6 +197,7 @@ impl Dem {
             sort_interval: s.sort_interval,
             max_overlap: s.max_overlap,
             external_force: Vec::new(),
+            implicit_drag: Vec::new(),
             timers: StageTimers::default(),
             last: DemStepInfo::default(),
             skin_fraction: s.skin,
@@ -268,6 +285,9 @@ impl Dem {
         if !self.external_force.is_empty() {
             self.external_force.push(Vec3::zeros());
         }
+        if !self.implicit_drag.is_empty() {
+            self.implicit_drag.push(ImplicitDrag::default());
+        }
         self.list.stale = true;
         i
     }
@@ -334,6 +354,9 @@ impl Dem {
         if !self.external_force.is_empty() {
             self.external_force.swap_remove(i);
         }
+        if !self.implicit_drag.is_empty() {
+            self.implicit_drag.swap_remove(i);
+        }
         self.list.stale = true;
     }
 
@@ -360,6 +383,10 @@ impl Dem {
         if !self.external_force.is_empty() {
             let old = std::mem::take(&mut self.external_force);
             self.external_force.extend(order.iter().map(|&i| old[i]));
+        }
+        if !self.implicit_drag.is_empty() {
+            let old = std::mem::take(&mut self.implicit_drag);
+            self.implicit_drag.extend(order.iter().map(|&i| old[i]));
         }
         self.list.stale = true;
     }
@@ -417,7 +444,12 @@ impl Dem {
         let dt = self.dt;
         let mut timers = std::mem::take(&mut self.timers);
         let windowed = self.windowed;
+        let implicit = !self.implicit_drag.is_empty();
         let drift = timers.time("integration", || {
+            if implicit {
+                // The first half kick with the drag: as an effective force.
+                integrate::drag_kick(&mut self.particles, &mut self.implicit_drag, dt, integrate::DragKick::First);
+            }
             integrate::kick_drift(&mut self.particles, dt, windowed, &self.list.x_ref)
         });
         let rebuilt = timers.time("neighbour", || {
@@ -437,6 +469,12 @@ impl Dem {
             }
         });
         let (pair, wall) = timers.time("contacts", || self.forces(drift.max_speed, true));
+        if implicit {
+            // The second half kick redone with the drag.
+            timers.time("integration", || {
+                integrate::drag_kick(&mut self.particles, &mut self.implicit_drag, dt, integrate::DragKick::Second)
+            });
+        }
         self.timers = timers;
         self.time += dt;
         self.steps += 1;

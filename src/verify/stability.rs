@@ -25,6 +25,9 @@
 //! its kinetic energy exceeds 100 times the largest value of its first 200
 //! steps within 3000 steps; the bisection brackets the limit to 0.5 %.
 
+#[path = "stability_coupling.rs"]
+mod stability_coupling;
+
 use super::registry::CheckFn;
 use super::{CheckContext, CheckOutput, Measured};
 use crate::case::Case;
@@ -35,7 +38,9 @@ use std::fmt::Write;
 use std::path::Path;
 
 pub fn checks() -> Vec<(&'static str, CheckFn)> {
-    vec![("stability_dem_step", dem_step as CheckFn)]
+    let mut v = vec![("stability_dem_step", dem_step as CheckFn)];
+    v.extend(stability_coupling::checks());
+    v
 }
 
 const D: f64 = 1e-3;
