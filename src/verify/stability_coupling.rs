@@ -535,3 +535,110 @@ fn kernel_width(ctx: &CheckContext) -> Result<CheckOutput, String> {
     out.artifacts.push(path);
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One mobile 50 um particle in still air (tau = m/K of about 17 ms at
+    /// eps = 1) with a gas step of `dt_gas`.
+    fn one_small_particle(dt_gas: f64, mode: &str) -> Result<Simulation, String> {
+        let d: f64 = 50e-6;
+        let dt = dt_gas / 100.0;
+        let m = RHO_P * PI * d.powi(3) / 6.0;
+        let tc = 10.0 * dt;
+        let k_n = 0.5 * m * (PI * PI + 0.81f64.ln().powi(2)) / (tc * tc);
+        let text = format!(
+            "[simulation]\nduration = 1.0\n[particles]\ndt = {dt:e}\ngravity = [0.0, 0.0, 0.0]\n\
+             contact = {{ model = \"linear_spring_dashpot\", k_n = {k_n:e}, e_n = 0.9, e_t = 0.9, mu = 0.0 }}\n{}\
+             [gas]\ncells = [3, 3, 3]\nextent = [6e-4, 6e-4, 6e-4]\nrho = {RHO}\nmu = {MU}\ndt = {dt_gas:e}\n\
+             gravity = [0.0, 0.0, 0.0]\nwalls = {{ default = \"periodic\" }}\n\
+             [coupling]\nsub_steps = 100\nparticle_drag = \"{mode}\"\n",
+            particle_list(&[[3e-4, 3e-4, 3e-4]], Some(&[[1e-3, 0.0, 0.0]]), d, false),
+        );
+        Simulation::new(Case::from_toml(&text, Path::new(".")).map_err(e2s)?).map_err(e2s)
+    }
+
+    /// The explicit drag's guard names the particle, its response time and
+    /// the gas step; the semi-implicit drag takes the same step, and its
+    /// particle ends at the gas velocity (x = 3: e^-3 of the slip is left).
+    #[test]
+    fn explicit_drag_guard_and_semi_implicit_past_it() {
+        let mut sim = one_small_particle(0.05, "explicit").unwrap();
+        let e = sim.step().expect_err("refused").to_string();
+        assert!(
+            e.contains("drag response time m_p/K_p") && e.contains("shorter than the gas step 5e-2 s") && e.contains("reduce gas.dt"),
+            "{e}"
+        );
+        let mut sim = one_small_particle(0.05, "semi_implicit").unwrap();
+        for _ in 0..4 {
+            sim.step().unwrap();
+        }
+        let v = sim.dem.as_ref().unwrap().particles.v[0][0];
+        let u_mean = sim.coupling.as_ref().unwrap().u_p[0][0];
+        assert!((v - u_mean).abs() < 1e-3 * 1e-3, "v {v} against the gas {u_mean}");
+        // Below the response time the explicit drag runs.
+        let mut sim = one_small_particle(0.005, "explicit").unwrap();
+        sim.step().unwrap();
+    }
+
+    /// The implicit kick relaxes a particle exactly: with a constant force
+    /// `F` and gas velocity `u`, `v(t) = v_inf + (v0 - v_inf) exp(-t K/m)`,
+    /// `v_inf = u + F/K`, for any `dt K/m` (here 0.05 and 5 per DEM step), and
+    /// the impulse it reports is `m (v - v0) - F t`.
+    #[test]
+    fn implicit_drag_kick_is_the_exact_relaxation() {
+        for rate_dt in [0.05, 5.0] {
+            let mut sim = one_small_particle(0.005, "explicit").unwrap();
+            let dem = sim.dem.as_mut().unwrap();
+            let dt = dem.dt;
+            let rate = rate_dt / dt;
+            let m = dem.particles.mass[0];
+            let u = Vec3::new(2e-3, -1e-3, 0.5e-3);
+            let f = Vec3::new(0.0, 0.0, -m * 9.81);
+            dem.external_force = vec![f];
+            dem.implicit_drag = vec![crate::dem::ImplicitDrag {
+                rate,
+                u,
+                impulse: Vec3::zeros(),
+            }];
+            dem.prime();
+            let v0 = dem.particles.v[0];
+            let n = 40;
+            for _ in 0..n {
+                dem.step().unwrap();
+            }
+            let t = n as f64 * dt;
+            let v_inf = u + f / (m * rate);
+            let want = v_inf + (v0 - v_inf) * (-rate * t).exp();
+            let got = dem.particles.v[0];
+            assert!((got - want).norm() < 1e-12 * want.norm(), "{rate_dt}: {got:?} vs {want:?}");
+            let imp = m * (got - v0) - f * t;
+            assert!((dem.implicit_drag[0].impulse - imp).norm() < 1e-9 * imp.norm(), "{rate_dt}");
+        }
+    }
+
+    /// The kernel guard refuses half-widths below 15/24 diameters, naming
+    /// the field, the width and the limit, and accepts the limit itself.
+    #[test]
+    fn narrow_kernels_are_refused() {
+        let case = |c: f64| {
+            format!(
+                "[simulation]\nduration = 0.01\n[particles]\ndt = 5e-6\n\
+                 contact = {{ model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.9, e_t = 0.9, mu = 0.0 }}\n\
+                 [[particles.init]]\nkind = \"list\"\nparticles = [{{ x = [0.005, 0.005, 0.005], d = 0.8e-3 }}]\n\
+                 [gas]\ncells = [4, 4, 4]\nextent = [0.01, 0.01, 0.01]\nrho = 1.2\nmu = 2e-5\ndt = 5e-5\n\
+                 [coupling]\nsub_steps = 10\nkernel_half_width = {c}\n"
+            )
+        };
+        let Err(e) = Case::from_toml(&case(0.6), Path::new(".")) else {
+            panic!("a kernel of 0.6 diameters was accepted")
+        };
+        assert_eq!(e.key, "coupling.kernel_half_width");
+        assert!(e.message.contains("0.6 diameters is below the limit 0.625"), "{e}");
+        assert!(Case::from_toml(&case(MIN_HALF_WIDTH_DIAMETERS), Path::new(".")).is_ok());
+        // The centroid method is chosen by name and is not refused.
+        let centroid = case(0.3).replace("kernel_half_width", "method = \"centroid\"\nkernel_half_width");
+        assert!(Case::from_toml(&centroid, Path::new(".")).is_ok());
+    }
+}
