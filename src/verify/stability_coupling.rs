@@ -2,27 +2,29 @@
 //! drag at high beta, and the kernel width below which the voidage spikes.
 //!
 //! ## Drag (`stability_drag`)
-//! A uniform bed of 1,155 particles of 100 um (2500 kg/m^3, solids fraction
-//! 0.35, random non-overlapping positions) in air, in a periodic box of
+//! A uniform bed of 990 particles of 100 um (2500 kg/m^3, solids fraction
+//! 0.30, random non-overlapping positions) in air, in a periodic box of
 //! 4 x 4 x 4 cells of 3 d, gravity off (the stability of the drag does not
 //! depend on what the mean slip balances). The particles start with a common
-//! velocity `V0 = 0.1 mm/s` along x plus random fluctuations of up to `V0`
-//! per component; the gas is at rest. `Re_p < 1e-3`, so `K_p` does not
-//! depend on the slip. The gas step is `f tau` with `tau = min_p m_p / K_p`
-//! of the initial state, the DEM step `tau / 4` or less (sub-steps follow),
+//! velocity `V0 = 1 um/s` along x plus random fluctuations of up to `V0`
+//! per component; the gas is at rest. `Re_p < 1e-5`, so `K_p` does not
+//! depend on the slip, and the particles never touch. The gas step is `f tau` with `tau = min_p m_p / K_p`
+//! of the initial state, 8 DEM sub-steps (explicit) or a DEM step of `tau / 4`
+//! (semi-implicit),
 //! soft contacts with `t_c = 3 tau` (the DEM step at most `t_c / 6`).
 //!
 //! Theory (module docs of [`crate::coupling`]): with the gas implicit and the
 //! particle explicit, a uniform slip evolves as `w' = w (1 - x)/(1 + b)`,
 //! `x = K_p dt/m_p`, `b = beta dt/(eps rho) = x phi rho_p/(eps rho)` (here
-//! `b / x` = 1,122: the collective mode is stable for any `x`), but every
-//! pattern of particle velocities that puts no net momentum on any gas
-//! unknown (1,155 particles against 192 unknowns: most of them) evolves as
-//! `1 - x`: unstable for `x > 2`. Run criterion: unstable when the largest
+//! `b / x` = 893: the collective mode is stable for any `x`), while the
+//! patterns of particle velocities that put little momentum on the gas
+//! (990 particles against 192 unknowns) evolve nearly as `1 - x`: the exact
+//! linear theory with the coupling's weights is [`drag_modes`], with
+//! velocity Verlet's half-kick lag on top (in `drag`). Run criterion: unstable when the largest
 //! particle velocity fluctuation (about the particles' mean) after 60 gas
 //! steps exceeds its initial value, or the run stops (non-finite state,
 //! runaway overlap). Stable runs end near the mixture's cell-scale velocity
-//! differences, about a third of the initial fluctuation. Bisection of `f`
+//! differences, 0.04 of the initial fluctuation. Bisection of `f`
 //! in [1, 4] to 1 % (0.25 % in the full tier).
 //!
 //! The semi-implicit particle drag is run at 10 and 100 `tau`, 10 gas steps
