@@ -24,6 +24,7 @@ pub mod gas;
 pub mod registry;
 pub mod riser;
 pub mod stability;
+pub mod stability_coupling;
 pub mod stability_gas;
 pub mod work_precision;
 pub mod wp_dem;
