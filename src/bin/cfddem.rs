@@ -173,6 +173,13 @@ fn main() -> ExitCode {
                             100.0 * d.dt_over_tc
                         );
                     }
+                    if let Some(note) = sim
+                        .gas
+                        .as_ref()
+                        .and_then(|g| cfddem::gas::convection::cfl_note(g.params.scheme, g.params.cfl_max))
+                    {
+                        println!("{note}");
+                    }
                     ExitCode::SUCCESS
                 }
             },
@@ -262,6 +269,13 @@ fn drive(mut sim: Simulation, vtk: Option<cfddem::output::vtk::Snapshots>, out: 
             d.contact_time_pp,
             d.contact_time_pw
         );
+    }
+    if let Some(note) = sim
+        .gas
+        .as_ref()
+        .and_then(|g| cfddem::gas::convection::cfl_note(g.params.scheme, g.params.cfl_max))
+    {
+        eprintln!("{note}");
     }
     let mut snapshots = vtk.unwrap_or_else(|| cfddem::output::vtk::Snapshots::new(out.join("vtk")));
     let mut vtk_error: Option<String> = None;

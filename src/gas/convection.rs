@@ -24,6 +24,58 @@ pub enum Scheme {
     VanLeer,
 }
 
+impl Scheme {
+    /// The CFL number up to which the explicit (deferred) part keeps the
+    /// scheme bounded (no new extrema), a sufficient bound: `2 / K` with
+    /// `K = sup psi(r) / r` of the limiter (Barton 1, van Leer 2); upwind is
+    /// implicit and bounded at any CFL. None of the schemes has a stability
+    /// limit (von Neumann analysis and runs in `verification/stability/
+    /// gas_cfl`: bounded up to CFL 2.18 for Barton and 1.23 for van Leer,
+    /// stable up to 200); above this bound fronts may overshoot by a few
+    /// per cent of their height.
+    pub fn bounded_cfl(self) -> f64 {
+        let k = k_sup(self);
+        if k > 0.0 {
+            2.0 / k
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// The case-file name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Scheme::Upwind => "upwind",
+            Scheme::Barton => "barton",
+            Scheme::VanLeer => "van_leer",
+        }
+    }
+}
+
+/// `K = sup_{r > 0} psi(r) / r` of `scheme`, sampled from its own face
+/// value over r = 1e-6 .. 1e6: `U = 0, C = 1, D = 1 + 1/r`, so `C - U = 1`
+/// and `psi / r = 2 (phi_f - C)`.
+pub fn k_sup(scheme: Scheme) -> f64 {
+    let mut k: f64 = 0.0;
+    for i in -600..=600 {
+        let r = 10f64.powf(i as f64 / 100.0);
+        k = k.max(2.0 * (face_value(scheme, 0.0, 1.0, 1.0 + 1.0 / r) - 1.0));
+    }
+    k
+}
+
+/// A note when `cfl_max` lets the scheme leave its bounded range, for
+/// `cfddem check` and `cfddem run` (a note, not an error: the run is stable).
+pub fn cfl_note(scheme: Scheme, cfl_max: f64) -> Option<String> {
+    (cfl_max > scheme.bounded_cfl()).then(|| {
+        format!(
+            "note: gas.cfl_max = {cfl_max} lets the {} scheme run above its boundedness bound (CFL {}): where the CFL number exceeds it, fronts may overshoot by a few per cent (stable; see verification/stability/gas_cfl)",
+            scheme.name(),
+            scheme.bounded_cfl()
+        )
+    })
+}
+
 /// Face value by `scheme` from far-upstream `u`, upstream `c`, downstream `d`.
 #[inline]
 pub fn face_value(scheme: Scheme, u: f64, c: f64, d: f64) -> f64 {
@@ -55,6 +107,15 @@ pub fn face_value(scheme: Scheme, u: f64, c: f64, d: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn boundedness_bounds_of_the_limiters() {
+        assert_eq!(Scheme::Upwind.bounded_cfl(), f64::INFINITY);
+        assert!((Scheme::Barton.bounded_cfl() - 2.0).abs() < 1e-9);
+        assert!((Scheme::VanLeer.bounded_cfl() - 1.0).abs() < 1e-3);
+        assert!(cfl_note(Scheme::Barton, 3.0).unwrap().contains("gas.cfl_max = 3"));
+        assert!(cfl_note(Scheme::Barton, 1.0).is_none() && cfl_note(Scheme::Upwind, 10.0).is_none());
+    }
 
     #[test]
     fn schemes_on_linear_data_and_extrema() {

@@ -10,6 +10,7 @@ use crate::case::Case;
 use crate::closures::contact::Vec3;
 use crate::closures::drag::{DragInput, DragModel};
 use crate::coupling::Coupling;
+use crate::output::plot::{Plot, Series, Style};
 use crate::simulation::Simulation;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
@@ -137,6 +138,7 @@ fn settling(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let mut csv = String::from("case,d_m,re_t,v_t_force_balance,v_code,slip_code,eps_p\n");
     // Schiller–Naumann single sphere over Re_t = 0.1 .. 1000 (diameters for
     // glass in air, from the same force balance).
+    let (mut code_pts, mut exact_pts) = (Vec::new(), Vec::new());
     for (label, d) in [
         ("re0p1", 2.933e-5),
         ("re1", 6.554e-5),
@@ -158,6 +160,8 @@ fn settling(ctx: &CheckContext) -> Result<CheckOutput, String> {
             "{label},{d:e},{re_t:.4},{v_t:.6e},{:.6e},{:.6e},{:.8}",
             s.v_final, s.slip_final, s.eps_p
         );
+        code_pts.push((re_t, s.v_final));
+        exact_pts.push((re_t, v_t));
         out.measured.push(Measured::against(
             format!("v_terminal_{label}"),
             s.v_final,
@@ -194,6 +198,17 @@ fn settling(ctx: &CheckContext) -> Result<CheckOutput, String> {
         ));
         out.measured.push(Measured::value("force_balance_glass_beetstra", v_t));
     }
+    let plot = Plot::new(
+        "Single sphere settling in air (glass, Schiller-Naumann)",
+        "terminal Reynolds number Re_t [-]",
+        "terminal velocity [m/s]",
+    )
+    .log_log()
+    .with(Series::new("cfddem (coupled run)", code_pts, Style::Markers))
+    .with(Series::new("force balance", exact_pts, Style::Dashed));
+    let svg = ctx.out.join("settling_velocity.svg");
+    plot.write(&svg).map_err(e2s)?;
+    out.artifacts.push(svg);
     // Early-time relaxation at Re_t = 0.01: v(t) = v_t (1 - exp(-t/tau_t)),
     // tau_t = m / (3 pi mu d F_t) with F_t the law at the terminal state.
     {
@@ -493,6 +508,7 @@ fn packed_bed(ctx: &CheckContext, model: DragModel) -> Result<CheckOutput, Strin
     let mut out = CheckOutput::default();
     let d = 0.85e-3;
     let mut csv = String::from("U_m_s,dpdz_code_Pa_m,dpdz_law_Pa_m,dpdz_ergun_Pa_m,eps\n");
+    let mut pts: [Vec<(f64, f64)>; 3] = Default::default();
     for (q, u_s) in [0.05, 0.1, 0.2, 0.4, 0.8].into_iter().enumerate() {
         let (dpdz, eps) = packed_bed_dpdz(model, u_s)?;
         let phi = 1.0 - eps;
@@ -501,6 +517,9 @@ fn packed_bed(ctx: &CheckContext, model: DragModel) -> Result<CheckOutput, Strin
         let law = 18.0 * MU * phi * f * u_s / (eps * d * d);
         let ergun = 150.0 * phi * phi * MU * u_s / (eps.powi(3) * d * d) + 1.75 * phi * RHO * u_s * u_s / (eps.powi(3) * d);
         let _ = writeln!(csv, "{u_s},{dpdz:.6e},{law:.6e},{ergun:.6e},{eps:.6}");
+        for (p, v) in pts.iter_mut().zip([dpdz, law, ergun]) {
+            p.push((u_s, v));
+        }
         out.measured.push(Measured::against(
             format!("dpdz_vs_law_u{q}"),
             dpdz,
@@ -520,6 +539,19 @@ fn packed_bed(ctx: &CheckContext, model: DragModel) -> Result<CheckOutput, Strin
     let path = ctx.out.join(format!("packed_bed_{}.csv", model.name()));
     std::fs::write(&path, csv).map_err(e2s)?;
     out.artifacts.push(path);
+    let [code, law, ergun] = pts;
+    let plot = Plot::new(
+        format!("Packed bed (0.85 mm, phi 0.55): pressure gradient, {}", model.name()),
+        "superficial velocity U [m/s]",
+        "-dp/dz [Pa/m]",
+    )
+    .log_log()
+    .with(Series::new("cfddem", code, Style::Markers))
+    .with(Series::new(format!("{} law", model.name()), law, Style::Dashed))
+    .with(Series::new("Ergun (1952)", ergun, Style::Line));
+    let svg = ctx.out.join(format!("packed_bed_{}.svg", model.name()));
+    plot.write(&svg).map_err(e2s)?;
+    out.artifacts.push(svg);
     Ok(out)
 }
 
@@ -631,10 +663,13 @@ fn reactor(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let mut csv = String::from("k_r,w_out_code,w_out_exact,Da\n");
     let mut species_res: f64 = 0.0;
     let mut exch_res: f64 = 0.0;
+    let (mut code, mut theory) = (Vec::new(), Vec::new());
     for k_r in [10.0, 100.0, 1000.0] {
         let r = reactor_run(k_r, 1.0)?;
         let exact = (-r.exponent).exp();
         let _ = writeln!(csv, "{k_r},{:.8e},{exact:.8e},{:.6}", r.w_out, r.exponent);
+        code.push((k_r, 1.0 - r.w_out));
+        theory.push((k_r, 1.0 - exact));
         out.measured.push(Measured::against(
             format!("conversion_kr{k_r}"),
             1.0 - r.w_out,
@@ -649,6 +684,17 @@ fn reactor(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let path = ctx.out.join("reactor.csv");
     std::fs::write(&path, csv).map_err(e2s)?;
     out.artifacts.push(path);
+    let plot = Plot::new(
+        "Fixed-bed reactor (phi 0.05, 0.85 mm): conversion against k_r",
+        "rate constant k_r [1/s]",
+        "conversion 1 - w_out [-]",
+    )
+    .log_log()
+    .with(Series::new("cfddem", code, Style::Markers))
+    .with(Series::new("1 - exp(-K Phi / U)", theory, Style::Dashed));
+    let svg = ctx.out.join("reactor_conversion.svg");
+    plot.write(&svg).map_err(e2s)?;
+    out.artifacts.push(svg);
     Ok(out)
 }
 
@@ -1013,26 +1059,30 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let path = ctx.out.join("min_fluidisation.csv");
     std::fs::write(&path, &csv).map_err(e2s)?;
     out.artifacts.push(path);
-    // A plot: dp against U, with the weight line.
-    let (w, h) = (600.0, 400.0);
-    let ymax = 1.3 * weight;
-    let xy = |u: f64, dp: f64| (50.0 + (w - 70.0) * u / u_max, h - 40.0 - (h - 60.0) * (dp / ymax).clamp(-0.05, 1.0));
-    let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\"><rect width=\"100%\" height=\"100%\" fill=\"white\"/><polyline fill=\"none\" stroke=\"black\" points=\"");
-    for &(u, dp) in &samples {
-        let (x, y) = xy(u, dp);
-        let _ = write!(svg, "{x:.1},{y:.1} ");
-    }
-    let (x0, yw) = xy(0.0, weight);
-    let (x1, _) = xy(u_max, weight);
-    let (xm, _) = xy(u_mf, 0.0);
-    let _ = write!(
-        svg,
-        "\"/><line x1=\"{x0:.1}\" y1=\"{yw:.1}\" x2=\"{x1:.1}\" y2=\"{yw:.1}\" stroke=\"red\"/><line x1=\"{xm:.1}\" y1=\"20\" x2=\"{xm:.1}\" y2=\"{:.1}\" stroke=\"blue\"/>\
-         <text x=\"60\" y=\"20\">bed pressure drop (Pa) vs U (0..{u_max} m/s); red: weight/area {weight:.0} Pa; blue: U_mf = {u_mf:.3} m/s</text></svg>",
-        h - 40.0
-    );
-    let path = ctx.out.join("min_fluidisation.svg");
-    std::fs::write(&path, svg).map_err(e2s)?;
-    out.artifacts.push(path);
+    // The fluidisation curve: dp against U, with the bed weight and U_mf.
+    let plot = Plot::new(
+        "Fluidisation curve (0.85 mm glass, rising inflow)",
+        "superficial velocity U [m/s]",
+        "bed pressure drop [Pa]",
+    )
+    .with(Series::new("cfddem", samples.clone(), Style::Line))
+    .with(Series::new(
+        format!("bed weight / area {weight:.0} Pa"),
+        vec![(0.0, weight), (u_max, weight)],
+        Style::Dashed,
+    ))
+    .with(Series::new(
+        format!("U_mf = {u_mf:.3} m/s"),
+        vec![(u_mf, 0.0), (u_mf, 1.2 * weight)],
+        Style::Dashed,
+    ))
+    .with(Series::new(
+        format!("Ergun U_mf = {u_ergun:.3} m/s"),
+        vec![(u_ergun, 0.0), (u_ergun, 1.2 * weight)],
+        Style::Dashed,
+    ));
+    let svg = ctx.out.join("min_fluidisation.svg");
+    plot.write(&svg).map_err(e2s)?;
+    out.artifacts.push(svg);
     Ok(out)
 }

@@ -8,6 +8,7 @@ use super::{CheckContext, CheckOutput, Measured};
 use crate::case::{Case, ContactIntegration, ContactSpec, InitSpec, ParticleSpec};
 use crate::closures::contact::{LinearSpringDashpot, Vec3};
 use crate::dem::Dem;
+use crate::output::plot::{Plot, Series, Style};
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 
@@ -219,8 +220,10 @@ fn collision_check(ctx: &CheckContext, wall: bool) -> Result<CheckOutput, String
     let base = load(ctx)?;
     let mut out = CheckOutput::default();
     let mut csv = String::from("e_n,dt_over_tc,phase,e_measured,duration_s,t_c_s\n");
+    // (input e, worst measured e) per step, for the chart.
+    let mut worst_by_step: [Vec<(f64, f64)>; 2] = [Vec::new(), Vec::new()];
     for e in [0.5, 0.86, 0.96] {
-        for frac in [0.1, 0.02] {
+        for (fi, frac) in [0.1, 0.02].into_iter().enumerate() {
             let mut worst_e: f64 = e;
             let mut worst_t: Option<(f64, f64)> = None;
             let dt = frac * setting_contact_time(&base, wall, e)?;
@@ -235,6 +238,7 @@ fn collision_check(ctx: &CheckContext, wall: bool) -> Result<CheckOutput, String
                     worst_t = Some((c.duration, t_c));
                 }
             }
+            worst_by_step[fi].push((e, worst_e));
             out.measured.push(Measured::against(
                 format!("restitution[{}]", tag(e, frac)),
                 worst_e,
@@ -253,6 +257,21 @@ fn collision_check(ctx: &CheckContext, wall: bool) -> Result<CheckOutput, String
     let path = ctx.out.join("collisions.csv");
     crate::output::write_atomic(&path, csv.as_bytes()).map_err(|e| e.to_string())?;
     out.artifacts.push(path);
+    let [coarse, fine] = worst_by_step;
+    let plot = Plot::new(
+        format!(
+            "{}: restitution against input (worst of {PHASES} phases)",
+            if wall { "Wall impact" } else { "Head-on" }
+        ),
+        "input e_n [-]",
+        "measured e_n [-]",
+    )
+    .with(Series::new("dt = t_c/10", coarse, Style::Markers))
+    .with(Series::new("dt = t_c/50", fine, Style::Markers))
+    .with(Series::new("exact", vec![(0.45, 0.45), (1.0, 1.0)], Style::Dashed));
+    let svg = ctx.out.join("restitution.svg");
+    plot.write(&svg).map_err(|e| e.to_string())?;
+    out.artifacts.push(svg);
     Ok(out)
 }
 
@@ -381,7 +400,6 @@ fn oblique(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let path = ctx.out.join("oblique.csv");
     crate::output::write_atomic(&path, csv.as_bytes()).map_err(|e| e.to_string())?;
     out.artifacts.push(path);
-    use crate::output::plot::{Plot, Series, Style};
     let [a, b, c, d] = curves;
     let plot = Plot::new(
         "Oblique wall impact: rebound against impact angle (1 m/s, dt = t_c/200)",
@@ -472,9 +490,23 @@ fn bounce(ctx: &CheckContext) -> Result<CheckOutput, String> {
     if peaks.len() < 5 {
         return Err(format!("only {} bounces seen", peaks.len()));
     }
+    let exact = |k: usize| (h0 - r) * e.powi(2 * k as i32) + r;
+    let plot = Plot::new("Bouncing sphere: peak heights", "bounce", "peak height of the centre [m]")
+        .with(Series::new(
+            "cfddem",
+            peaks.iter().enumerate().map(|(k, h)| ((k + 1) as f64, *h)).collect(),
+            Style::Markers,
+        ))
+        .with(Series::new(
+            "(h0 - R) e^2k + R",
+            (0..=5).map(|k| (k as f64, exact(k))).collect(),
+            Style::Dashed,
+        ));
+    let svg = ctx.out.join("bounce_heights.svg");
+    plot.write(&svg).map_err(|e| e.to_string())?;
+    out.artifacts.push(svg);
     for (k, h) in peaks.iter().enumerate() {
-        let kk = (k + 1) as i32;
-        let expect = (h0 - r) * e.powi(2 * kk) + r;
+        let expect = exact(k + 1);
         out.measured.push(Measured::against(
             format!("peak_height_{}", k + 1),
             *h,

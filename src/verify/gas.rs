@@ -110,11 +110,40 @@ fn poiseuille(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let (k1, k2) = (24isize, 40isize);
     let umax = 1.5 * u_mean;
     let mut err: f64 = 0.0;
+    let mut code = Vec::new();
     for i in 0..nx as isize {
         let x = g.cell_centre(i, 0, k2)[0];
         let exact = umax * (1.0 - (2.0 * x / h_ch - 1.0).powi(2));
+        code.push((x, gas.u[2][g.idx(i, 0, k2)]));
         err = err.max((gas.u[2][g.idx(i, 0, k2)] - exact).abs() / umax);
     }
+    let exact: Vec<(f64, f64)> = (0..=100)
+        .map(|q| {
+            let x = q as f64 / 100.0 * h_ch;
+            (x, umax * (1.0 - (2.0 * x / h_ch - 1.0).powi(2)))
+        })
+        .collect();
+    let plot = crate::output::plot::Plot::new(
+        format!(
+            "Plane Poiseuille flow: profile at z = {:.3} m ({nx} cells across)",
+            g.cell_centre(0, 0, k2)[2]
+        ),
+        "x [m]",
+        "axial velocity [m/s]",
+    )
+    .with(crate::output::plot::Series::new(
+        "cfddem",
+        code,
+        crate::output::plot::Style::Markers,
+    ))
+    .with(crate::output::plot::Series::new(
+        "parabola",
+        exact,
+        crate::output::plot::Style::Dashed,
+    ));
+    std::fs::create_dir_all(ctx.out).map_err(e2s)?;
+    let svg = ctx.out.join("poiseuille_profile.svg");
+    plot.write(&svg).map_err(e2s)?;
     let mut dp = 0.0;
     for i in 0..nx as isize {
         dp += gas.p[g.idx(i, 0, k1)] - gas.p[g.idx(i, 0, k2)];
@@ -126,7 +155,7 @@ fn poiseuille(ctx: &CheckContext) -> Result<CheckOutput, String> {
             Measured::value("profile_max_rel_error", err),
             Measured::against("pressure_gradient", grad, exact_grad, "12 mu U / H^2 (plane Poiseuille)"),
         ],
-        artifacts: vec![],
+        artifacts: vec![svg],
     })
 }
 

@@ -261,6 +261,44 @@ fn trends(ctx: &CheckContext) -> Result<CheckOutput, String> {
             run(&format!("small_U5.55_kr{pct}"))?,
         ));
     }
+    // The trend charts: K_ov and gamma_cl against U, gamma_pf against k_r.
+    use crate::output::plot::{Plot, Series, Style};
+    let xy = |rs: &[RiserReport], x: &dyn Fn(&RiserReport) -> f64, y: &dyn Fn(&RiserReport) -> (f64, f64)| {
+        rs.iter().map(|r| (x(r), y(r).0)).collect::<Vec<_>>()
+    };
+    let charts = [
+        (
+            Plot::new("Reduced riser: K_ov against gas velocity (k_r = 100 1/s)", "U [m/s]", "K_ov [1/s]").with(Series::new(
+                "cfddem",
+                xy(&u_scan, &|r| r.u, &kov),
+                Style::LineMarkers,
+            )),
+            "trend_k_ov_u.svg",
+        ),
+        (
+            Plot::new("Reduced riser: gamma_cl against gas velocity", "U [m/s]", "mean gamma_cl [-]").with(Series::new(
+                "cfddem",
+                xy(&u_scan, &|r| r.u, &gcl),
+                Style::LineMarkers,
+            )),
+            "trend_gamma_cl_u.svg",
+        ),
+        (
+            Plot::new(
+                "Reduced riser: gamma_pf against k_r (U = 5.95 m/s)",
+                "k_r [1/s]",
+                "gamma_pf = K_ov / k_r [-]",
+            )
+            .log_log()
+            .with(Series::new("cfddem", xy(&kr_scan, &|r| r.k_r, &gpf), Style::LineMarkers)),
+            "trend_gamma_pf_kr.svg",
+        ),
+    ];
+    for (plot, name) in charts {
+        let svg = ctx.out.join(name);
+        plot.write(&svg).map_err(e2s)?;
+        out.artifacts.push(svg);
+    }
     let mut push = |name: &str, v: Vec<(f64, f64)>, rising: bool| {
         let (wrong, resolved) = trend(&v, rising);
         out.measured.push(Measured::value(format!("{name}_violations"), wrong as f64));

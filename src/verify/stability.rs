@@ -25,7 +25,6 @@
 //! its kinetic energy exceeds 100 times the largest value of its first 200
 //! steps within 3000 steps; the bisection brackets the limit to 0.5 %.
 
-
 use super::registry::CheckFn;
 use super::{CheckContext, CheckOutput, Measured};
 use crate::case::Case;

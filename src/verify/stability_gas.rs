@@ -87,7 +87,8 @@
 //! flux-weighted outlet reactant over the last third, relative to the
 //! tightest tolerance), against the median wall time.
 
-use crate::gas::{convection::face_value, Gas, GasParams, Scheme};
+use crate::gas::convection::k_sup;
+use crate::gas::{Gas, GasParams, Scheme};
 use crate::grid::{Boundaries, Grid, Patch, PatchKind, Side, SideBc, Wall};
 use crate::linsolve::SolverParams;
 use crate::verify::registry::CheckFn;
@@ -157,17 +158,6 @@ fn linear_regimes() -> Vec<(&'static str, Box<dyn Fn(f64) -> (f64, f64)>)> {
         ("central", Box::new(|th: f64| (0.5 * (th.cos() - 1.0), 0.5 * th.sin()))),
         ("fromm", Box::new(|th: f64| (0.0, 0.5 * th.sin()))),
     ]
-}
-
-/// `K = sup_{r > 0} psi(r) / r` of `scheme` from its face value:
-/// `U = 0, C = 1, D = 1 + 1/r` so `C - U = 1` and `psi/r = 2 (phi - C)`.
-fn k_sup(scheme: Scheme) -> f64 {
-    let mut k: f64 = 0.0;
-    for i in -600..=600 {
-        let r = 10f64.powf(i as f64 / 100.0);
-        k = k.max(2.0 * (face_value(scheme, 0.0, 1.0, 1.0 + 1.0 / r) - 1.0));
-    }
-    k
 }
 
 // --- runs -------------------------------------------------------------------

@@ -468,9 +468,16 @@ fn voidage_scene(xs: &[[f64; 3]], d: f64, n: usize, h: f64, width: Option<f64>) 
          [gas]\ncells = [{n}, {n}, {n}]\nextent = [{l:e}, {l:e}, {l:e}]\nrho = {RHO}\nmu = {MU}\ndt = 5e-5\nwalls = {{ default = \"no_slip\" }}\n\
          [coupling]\nsub_steps = 10\n{}voidage_floor = 0.001\n",
         particle_list(xs, None, d, true),
-        method_keys(width)
+        method_keys(width.map(|a| a.max(crate::coupling::kernel::MIN_HALF_WIDTH_DIAMETERS)))
     );
-    build(&text)
+    let mut sim = build(&text)?;
+    // Below the case guard (`kernel_half_width >= 0.625`, where voidage
+    // spikes: stability/kernel_width) the width is set after construction,
+    // so that the chart shows what the guard refuses.
+    if let Some(a) = width.filter(|&a| a < crate::coupling::kernel::MIN_HALF_WIDTH_DIAMETERS) {
+        sim.coupling.as_mut().ok_or("coupled")?.params.method = crate::coupling::kernel::Method::Kernel { half_width_diameters: a };
+    }
+    Ok(sim)
 }
 
 /// Map the particles again (weights, voidage, drag) and return the cell

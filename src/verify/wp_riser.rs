@@ -3,8 +3,15 @@
 //!
 //! ## The study (a documented choice)
 //! The built-in default case `cases/riser_small.toml` (0.4 m high, the
-//! reference's cross-section and cells) over its own window: 0.15 s,
-//! analyses from 0.08 s. Each run changes one axis from that reference:
+//! reference's cross-section and cells) run for 1.0 s from empty, analyses
+//! over 0.5–1.0 s ([`DURATION`], [`START`]). The default's own window
+//! (0.15 s, analyses from 0.08 s) is the riser's start-up: a first run of
+//! this study over it (2026-12-15) found no plug-flow fit at all (R2 0.09 to
+//! 0.11, a negative K_ov: the solids had not yet filled the fit window) and
+//! the same holdup to 7 digits for every setting (all the solids fed were
+//! still inside), so the window was lengthened to where the 2 s run of
+//! `verification/riser/RESULTS.md` is steady (from about 0.5 s). Each run
+//! changes one axis from that reference:
 //! - **grid**: cells 5 mm (14 x 5 x 80 in x, y, z; y keeps its 5 cells
 //!   across the 6 mm depth) and the reference 2.5 mm (28 x 5 x 160). A
 //!   1.25 mm grid would need half the gas step for the same CFL: about 8
@@ -19,10 +26,10 @@
 //!
 //! The finest of each axis is its reference point; the cheapest setting
 //! whose K_ov and holdup lie within 5 % of its axis's finest is named.
-//! The runs start from an empty riser, so the window is the start-up of the
-//! flow, not a steady state (`riser_small`'s report says so too): this is a
-//! convergence study of the numerics over one window, the same for every
-//! setting, not a measurement of the steady riser. The reduced riser never
+//! Cost: about 25 minutes of 2 idle cores per simulated second for the
+//! reference, so the study (5 runs, the finer step and the stiffest
+//! contact about twice the reference) is about 3 hours: full tier. The
+//! reduced riser never
 //! forms clusters (phi stays below the 0.2 threshold; RESULTS.md), so the
 //! mean gamma_cl is NaN and its cluster count is recorded beside it.
 
@@ -45,6 +52,11 @@ struct Setting {
     label: &'static str,
     edits: Vec<(&'static str, toml::Value)>,
 }
+
+/// Simulated time of every run, s.
+const DURATION: f64 = 1.0;
+/// Start of the analyses, s.
+const START: f64 = 0.5;
 
 fn settings() -> Vec<Setting> {
     use toml::Value as V;
@@ -116,6 +128,8 @@ fn set(doc: &mut toml::Value, path: &str, value: toml::Value) -> Result<(), Stri
 fn run(repo: &Path, edits: &[(&str, toml::Value)], out: &Path) -> Result<RiserReport, String> {
     let text = std::fs::read_to_string(repo.join("cases/riser_small.toml")).map_err(|e| e.to_string())?;
     let mut doc: toml::Value = text.parse().map_err(|e: toml::de::Error| e.to_string())?;
+    set(&mut doc, "simulation.duration", toml::Value::Float(DURATION))?;
+    set(&mut doc, "analysis.start", toml::Value::Float(START))?;
     for (path, v) in edits {
         set(&mut doc, path, v.clone())?;
     }
