@@ -5,7 +5,7 @@
 //! run through [`Simulation`] exactly as `cfddem run` would.
 
 use super::registry::CheckFn;
-use super::{particle_list, CheckContext, CheckOutput, Measured};
+use super::{e2s, particle_list, CheckContext, CheckOutput, Measured};
 use crate::case::Case;
 use crate::closures::contact::Vec3;
 use crate::closures::drag::{DragInput, DragModel};
@@ -32,10 +32,6 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
         ("coupling_coarse_kernel", coarse_kernel as CheckFn),
         ("coupling_min_fluidisation", min_fluidisation as CheckFn),
     ]
-}
-
-fn e2s<E: std::fmt::Display>(e: E) -> String {
-    e.to_string()
 }
 
 /// Air and glass of the riser (SCENES.md), SI.

@@ -1,7 +1,7 @@
 //! Gas-phase verification checks (cases in `verification/gas/`).
 
 use super::registry::CheckFn;
-use super::{CheckContext, CheckOutput, Measured};
+use super::{e2s, CheckContext, CheckOutput, Measured};
 use crate::gas::{dbed_zehner_schluender, Gas, GasParams, Scheme};
 use crate::grid::{Boundaries, Grid, Patch, PatchKind, Side, SideBc, Wall};
 use crate::linsolve::SolverParams;
@@ -21,11 +21,8 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
     ]
 }
 
-fn e2s<E: std::fmt::Display>(e: E) -> String {
-    e.to_string()
-}
-
-fn tight(tol: f64) -> SolverParams {
+/// Solver parameters with relative tolerance `tol` and no absolute floor.
+pub(crate) fn tight(tol: f64) -> SolverParams {
     SolverParams {
         rel_tol: tol,
         abs_tol: 1e-300,

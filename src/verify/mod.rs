@@ -250,6 +250,11 @@ pub(crate) fn particle_list(xs: &[[f64; 3]], vs: Option<&[[f64; 3]]>, d: f64, fr
     s
 }
 
+/// An error's text, for `map_err` in the checks.
+pub(crate) fn e2s<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
 /// The folder under `out` where a case writes its artifacts.
 pub fn case_out_dir(out: &Path, case: &CaseEntry) -> PathBuf {
     out.join(case.name.replace('/', "__"))

@@ -3,7 +3,7 @@
 //! ANALYSES.md section 7 on the reduced-riser scans (full tier, hours).
 
 use super::registry::CheckFn;
-use super::{CheckContext, CheckOutput, Measured};
+use super::{e2s, CheckContext, CheckOutput, Measured};
 use crate::analysis::{clusters, plugflow, rtd};
 use crate::case::Case;
 use crate::riser::{self, RiserReport};
@@ -17,10 +17,6 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
         ("riser_short", short as CheckFn),
         ("riser_trends", trends as CheckFn),
     ]
-}
-
-fn e2s<E: std::fmt::Display>(e: E) -> String {
-    e.to_string()
 }
 
 // ---------------------------------------------------------------------------

@@ -68,7 +68,7 @@ use crate::closures::contact::Vec3;
 use crate::coupling::kernel::{max_cell_weight, max_weight_slope, Method, MIN_HALF_WIDTH_DIAMETERS};
 use crate::simulation::Simulation;
 use crate::verify::registry::CheckFn;
-use crate::verify::{particle_list, CheckContext, CheckOutput, Measured};
+use crate::verify::{e2s, particle_list, CheckContext, CheckOutput, Measured};
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -78,10 +78,6 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
         ("stability_drag", drag as CheckFn),
         ("stability_kernel_width", kernel_width as CheckFn),
     ]
-}
-
-fn e2s<E: std::fmt::Display>(e: E) -> String {
-    e.to_string()
 }
 
 /// Air, SI.

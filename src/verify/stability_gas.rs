@@ -91,9 +91,10 @@ use crate::gas::convection::k_sup;
 use crate::gas::{Gas, GasParams, Scheme};
 use crate::grid::{Boundaries, Grid, Patch, PatchKind, Side, SideBc, Wall};
 use crate::linsolve::SolverParams;
+use crate::verify::gas::tight;
 use crate::verify::registry::CheckFn;
 use crate::verify::work_precision::{timed, Study};
-use crate::verify::{CheckContext, CheckOutput, Measured};
+use crate::verify::{e2s, CheckContext, CheckOutput, Measured};
 use std::f64::consts::PI;
 use std::fmt::Write;
 
@@ -103,18 +104,6 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
         ("wp_gas_scheme", wp_scheme as CheckFn),
         ("wp_pressure_tol", wp_pressure as CheckFn),
     ]
-}
-
-fn e2s<E: std::fmt::Display>(e: E) -> String {
-    e.to_string()
-}
-
-fn tight(tol: f64) -> SolverParams {
-    SolverParams {
-        rel_tol: tol,
-        abs_tol: 1e-300,
-        max_iter: 2000,
-    }
 }
 
 const SCHEMES: [(Scheme, &str); 3] = [

@@ -92,7 +92,7 @@ use crate::dem::Dem;
 use crate::simulation::Simulation;
 use crate::verify::registry::CheckFn;
 use crate::verify::work_precision::{timed, Study};
-use crate::verify::{particle_list, CheckContext, CheckOutput, Measured};
+use crate::verify::{e2s, particle_list, CheckContext, CheckOutput, Measured};
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -104,10 +104,6 @@ pub fn checks() -> Vec<(&'static str, CheckFn)> {
         ("wp_kernel", kernel as CheckFn),
         ("wp_substeps_stiffness", substeps_stiffness as CheckFn),
     ]
-}
-
-fn e2s<E: std::fmt::Display>(e: E) -> String {
-    e.to_string()
 }
 
 // ---------------------------------------------------------------------------
