@@ -3,12 +3,13 @@
 //! the run ends with the stage-timer table and a one-line summary; the same
 //! stages are in `summary.json`. A 2 ms cut of the built-in pour (400 DEM
 //! steps) and of the reduced riser (40 gas steps, pressure iterations on
-//! the line).
+//! the line, every analysis chart written as SVG and PNG).
 
 use std::path::Path;
 use std::process::Command;
 
-fn run(case_text: &str, tag: &str) -> (String, serde_json::Value) {
+/// Run a case; its stderr, `summary.json` and the files of `OUT/riser/`.
+fn run(case_text: &str, tag: &str) -> (String, serde_json::Value, Vec<String>) {
     let dir = std::env::temp_dir().join(format!("cfddem_progress_{tag}_{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
@@ -23,8 +24,15 @@ fn run(case_text: &str, tag: &str) -> (String, serde_json::Value) {
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert!(o.status.success(), "{tag}: {err}");
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let riser: Vec<String> = std::fs::read_dir(out.join("riser"))
+        .map(|rd| {
+            rd.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().to_string())
+                .collect()
+        })
+        .unwrap_or_default();
     let _ = std::fs::remove_dir_all(&dir);
-    (err, summary)
+    (err, summary, riser)
 }
 
 fn cut(file: &str, from: &str, to: &str) -> String {
@@ -41,7 +49,7 @@ fn progress_lines(err: &str) -> Vec<&str> {
 
 #[test]
 fn pour_logs_progress_and_stage_timers() {
-    let (err, summary) = run(&cut("cases/pour.toml", "duration = 0.15", "duration = 0.002"), "pour");
+    let (err, summary, _) = run(&cut("cases/pour.toml", "duration = 0.15", "duration = 0.002"), "pour");
     let lines = progress_lines(&err);
     assert!(!lines.is_empty(), "no progress line in:\n{err}");
     let last = lines.last().unwrap();
@@ -60,11 +68,19 @@ fn pour_logs_progress_and_stage_timers() {
 #[test]
 fn riser_progress_shows_pressure_iterations() {
     let text = cut("cases/riser_small.toml", "duration = 0.15", "duration = 0.002");
-    let (err, summary) = run(&text, "riser");
+    let (err, summary, riser) = run(&text, "riser");
     let last = *progress_lines(&err).last().expect("progress lines");
     assert!(last.contains("p-its "), "the riser's line names the pressure iterations: {last}");
     assert!(last.contains("100.0 %"));
     assert_eq!(summary["gas_steps"], 40);
     assert!(summary["pressure_iterations_per_step"].as_f64().unwrap() >= 1.0);
     assert!(err.contains("40 gas steps"));
+    // Every analysis chart as SVG and PNG.
+    let svgs: Vec<&String> = riser.iter().filter(|f| f.ends_with(".svg")).collect();
+    assert!(svgs.len() >= 10, "the riser charts: {riser:?}");
+    for svg in svgs {
+        let png = svg.replace(".svg", ".png");
+        assert!(riser.contains(&png), "{svg} has no {png}");
+    }
+    assert!(riser.iter().any(|f| f == "k_ov_fit.png"));
 }
