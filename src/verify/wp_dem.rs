@@ -67,15 +67,20 @@
 //! every setting restarts from that bed (choice: the cost is that of the
 //! measurement, not of the pour; the softer beds' packing differs only by
 //! their overlaps), rests 0.02 s at its own stiffness, then the inflow rises
-//! linearly from 0 to 2.1 U_mf (Ergun at the poured voidage) over 0.3 s.
+//! linearly from 0 to 2.1 U_mf (Ergun at the bed's interior voidage) over
+//! 0.3 s.
 //! - Packed-bed error: the interior pressure gradient (between the cell
 //!   centres k = 1 and 70 % of the bed height) against the Beetstra law's
 //!   `18 mu phi F U/(eps d^2)` at those cells' voidage, the mean relative
 //!   deviation over the samples with U in [0.3, 0.6] U_mf.
 //! - Fluidisation-curve error: U_mf where the fixed-bed fit
 //!   `dp = a U + b U^2` (samples below 0.7 W/A) meets the measured plateau
-//!   (mean dp for U in [1.4, 2.0] U_mf), against Ergun at the poured
-//!   voidage. dp is the inlet-face pressure (extrapolated from the two
+//!   (mean dp for U in [1.4, 2.0] U_mf), against Ergun at the bed's
+//!   interior voidage (the spheres with centres more than two diameters
+//!   from the floor and the top, over that slab: the voidage from the bed
+//!   height counts the rough top, 0.464 against 0.434 inside for the
+//!   400-bead bed, and Ergun's U_mf goes about as eps^3 / (1 - eps), so it
+//!   put the shallow bed's reference 19 % high). dp is the inlet-face pressure (extrapolated from the two
 //!   lowest cell centres) minus the outlet's, less the gas column: the
 //!   half cell below the first centre holds a tenth of a shallow bed.
 //! - Lines: stiffness k_n = 400, 1600, 6400, 25,600 N/m with the DEM step
@@ -737,10 +742,16 @@ fn set_inflow(sim: &mut Simulation, u: f64) {
 /// The poured bed every setting starts from.
 struct Poured {
     xs: Vec<[f64; 3]>,
+    /// Voidage from the bed height (the 1 % highest tops ignored).
     eps_bed: f64,
+    /// Voidage of the bed's interior: the spheres whose centres lie more
+    /// than two diameters above the floor and below the top, over that
+    /// slab's volume (Ergun's reference; the rough top and the floor layer
+    /// are left out).
+    eps_interior: f64,
     /// Bed weight per area less buoyancy, Pa.
     weight: f64,
-    /// Ergun's U_mf at `eps_bed`, m/s.
+    /// Ergun's U_mf at `eps_interior`, m/s.
     u_ergun: f64,
     h_bed: f64,
     cost_s: f64,
@@ -770,18 +781,27 @@ fn pour(n: usize) -> Result<Poured, String> {
     let h_bed = tops[tops.len() - 1 - n / 100]; // the 1 % highest ignored
     let vol_p: f64 = p.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
     let eps_bed = 1.0 - vol_p / (BED_L * BED_L * h_bed);
+    let (z1, z2) = (2.0 * D, h_bed - 2.0 * D);
+    let vol_in: f64 =
+        p.x.iter()
+            .zip(&p.radius)
+            .filter(|(x, _)| x.z > z1 && x.z < z2)
+            .map(|(_, r)| 4.0 / 3.0 * PI * r.powi(3))
+            .sum();
+    let eps_interior = 1.0 - vol_in / (BED_L * BED_L * (z2 - z1));
     let m_p: f64 = p.mass.iter().sum();
     let weight = m_p * G * (1.0 - RHO / RHO_P) / (BED_L * BED_L);
-    let phi = 1.0 - eps_bed;
+    let phi = 1.0 - eps_interior;
     let (ea, eb, ec) = (
-        1.75 * phi * RHO / (eps_bed.powi(3) * D),
-        150.0 * phi * phi * MU / (eps_bed.powi(3) * D * D),
+        1.75 * phi * RHO / (eps_interior.powi(3) * D),
+        150.0 * phi * phi * MU / (eps_interior.powi(3) * D * D),
         phi * (RHO_P - RHO) * G,
     );
     let u_ergun = (-eb + (eb * eb + 4.0 * ea * ec).sqrt()) / (2.0 * ea);
     Ok(Poured {
         xs,
         eps_bed,
+        eps_interior,
         weight,
         u_ergun,
         h_bed,
@@ -917,8 +937,8 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
     };
     let bed = pour(n)?;
     eprintln!(
-        "poured {n}: eps {:.4} h {:.4e} W/A {:.2} U_ergun {:.4} ({:.1} s)",
-        bed.eps_bed, bed.h_bed, bed.weight, bed.u_ergun, bed.cost_s
+        "poured {n}: eps {:.4} (from the height; interior {:.4}) h {:.4e} W/A {:.2} U_ergun {:.4} ({:.1} s)",
+        bed.eps_bed, bed.eps_interior, bed.h_bed, bed.weight, bed.u_ergun, bed.cost_s
     );
     let mut dp_study = Study::new(
         format!("Sub-steps and stiffness: packed-bed pressure gradient ({n} beads, from one poured bed)"),
