@@ -290,7 +290,13 @@ pub fn pcg(
     })
 }
 
-/// BiCGSTAB with a diagonal (Jacobi) preconditioner `1 / diag`.
+/// Restarts of [`bicgstab`] after a breakdown before it gives up.
+const MAX_RESTARTS: usize = 5;
+
+/// BiCGSTAB with a diagonal (Jacobi) preconditioner `1 / diag`. A
+/// breakdown (`r0.r = 0` or `omega = 0`) restarts it from the current
+/// iterate with the residual as the shadow vector, up to
+/// [`MAX_RESTARTS`] times.
 pub fn bicgstab(
     grid: &Grid,
     op: &Stencil7,
@@ -320,13 +326,32 @@ pub fn bicgstab(
         return Ok(info(0, rnorm));
     }
     let (mut rho, mut alpha, mut omega) = (1.0, 1.0, 1.0);
+    let mut restarts = 0;
     for it in 1..=params.max_iter {
-        let rho_new = dot(grid, &bx, &w.r0, &w.r);
+        let mut rho_new = dot(grid, &bx, &w.r0, &w.r);
         if rho_new == 0.0 || omega == 0.0 {
-            return Err(SolverError::Breakdown {
-                iteration: it,
-                what: "rho or omega = 0",
-            });
+            // A (near-)symmetric residual can make r0.r or t.s exactly zero
+            // (e.g. a square wave's two fronts): restart from the current
+            // iterate with the residual as the new shadow vector, which
+            // makes rho = |r|^2 > 0. Deterministic: the same arithmetic for
+            // any thread count.
+            if restarts == MAX_RESTARTS {
+                return Err(SolverError::Breakdown {
+                    iteration: it,
+                    what: "rho or omega = 0 after restarts",
+                });
+            }
+            restarts += 1;
+            {
+                let (r0, r, p, v) = (&mut w.r0, &w.r, &mut w.p, &mut w.v);
+                grid.for_each_in(&bx, |_, _, _, c| {
+                    r0[c] = r[c];
+                    p[c] = 0.0;
+                    v[c] = 0.0;
+                });
+            }
+            (rho, alpha, omega) = (1.0, 1.0, 1.0);
+            rho_new = rnorm * rnorm;
         }
         let beta = (rho_new / rho) * (alpha / omega);
         rho = rho_new;
@@ -601,5 +626,39 @@ mod tests {
         let mut err2: f64 = 0.0;
         g.for_each_cell(|_, _, _, c| err2 = err2.max((x2[c] - exact[c]).abs()));
         assert!(err2 < 1e-7, "{err2}");
+    }
+
+    /// Implicit upwind advection of a square wave on a periodic line, started
+    /// from the old field: the first residual lives on the two fronts only
+    /// and its symmetry makes a plain BiCGSTAB break down (omega or rho
+    /// exactly 0); the solver restarts with a new shadow residual instead.
+    #[test]
+    fn bicgstab_survives_the_square_wave_breakdown() {
+        let n = 64;
+        let g = Grid::new([n, 1, 1], [1.0, 1.0 / n as f64, 1.0 / n as f64], [0.0; 3]);
+        for cfl in [0.5, 1.0, 2.0] {
+            let mut st = Stencil7::new(&g);
+            st.periodic = [true, false, false];
+            let mut b = g.field();
+            g.for_each_cell(|i, _, _, c| {
+                st.diag[c] = 1.0 + cfl;
+                st.lo[0][c] = cfl;
+                b[c] = if i < n as isize / 2 { 1.0 } else { 0.0 };
+            });
+            let mut x = b.clone();
+            let params = SolverParams {
+                rel_tol: 1e-12,
+                ..Default::default()
+            };
+            let mut w = KrylovWork::new(&g);
+            let info = bicgstab(&g, &st, &b, &mut x, &params, &mut w).unwrap_or_else(|e| panic!("cfl {cfl}: {e:?}"));
+            // The residual of the answer, independently.
+            let mut worst: f64 = 0.0;
+            g.for_each_cell(|i, _, _, c| {
+                let up = if i == 0 { g.idx(n as isize - 1, 0, 0) } else { c - 1 };
+                worst = worst.max(((1.0 + cfl) * x[c] - cfl * x[up] - b[c]).abs());
+            });
+            assert!(worst < 1e-9, "cfl {cfl}: residual {worst} after {info:?}");
+        }
     }
 }
