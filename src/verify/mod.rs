@@ -234,6 +234,48 @@ pub fn discover(root: &Path, filter: Option<&str>, full: bool) -> Result<Vec<Cas
     Ok(cases)
 }
 
+/// Random sequential addition: up to `n` sphere centres of diameter `d` in
+/// the cube `[0, l]^3` (at least `d/2` from every face), each candidate
+/// drawn uniformly from `rng` and kept when it lies at least `min_sep` from
+/// every kept centre, at most `max_tries` candidates. The search uses cells
+/// of about `d` (their 27 neighbours), so `min_sep` up to the cell size is
+/// enforced exactly; beyond it spheres still never overlap.
+pub(crate) fn random_spheres(rng: &mut crate::rng::Rng, n: usize, d: f64, l: f64, min_sep: f64, max_tries: usize) -> Vec<[f64; 3]> {
+    let nc = (l / d).floor().max(1.0) as usize;
+    let cell = |x: f64| ((x / l * nc as f64) as usize).min(nc - 1);
+    let mut bins: Vec<Vec<usize>> = vec![Vec::new(); nc * nc * nc];
+    let mut xs: Vec<[f64; 3]> = Vec::with_capacity(n);
+    let mut tries = 0usize;
+    while xs.len() < n && tries < max_tries {
+        tries += 1;
+        let x = [(); 3].map(|_| rng.range(0.5 * d, l - 0.5 * d));
+        let c = x.map(cell);
+        let mut free = true;
+        'search: for dk in -1i64..=1 {
+            for dj in -1i64..=1 {
+                for di in -1i64..=1 {
+                    let q = [c[0] as i64 + di, c[1] as i64 + dj, c[2] as i64 + dk];
+                    if q.iter().any(|&v| v < 0 || v >= nc as i64) {
+                        continue;
+                    }
+                    for &o in &bins[(q[2] as usize * nc + q[1] as usize) * nc + q[0] as usize] {
+                        let y = xs[o];
+                        if (0..3).map(|a| (x[a] - y[a]).powi(2)).sum::<f64>() < min_sep * min_sep {
+                            free = false;
+                            break 'search;
+                        }
+                    }
+                }
+            }
+        }
+        if free {
+            bins[(c[2] * nc + c[1]) * nc + c[0]].push(xs.len());
+            xs.push(x);
+        }
+    }
+    xs
+}
+
 /// A `[[particles.init]]` list of frozen or mobile particles of diameter `d`.
 pub(crate) fn particle_list(xs: &[[f64; 3]], vs: Option<&[[f64; 3]]>, d: f64, frozen: bool) -> String {
     use std::fmt::Write as _;

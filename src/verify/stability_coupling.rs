@@ -96,43 +96,8 @@ fn bed_particles() -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
     let l = CELLS as f64 * 3.0 * D_BED;
     let n = (PHI * l * l * l / (PI / 6.0 * D_BED.powi(3))).round() as usize;
     let mut rng = crate::rng::Rng::new(23);
-    let mut xs: Vec<[f64; 3]> = Vec::with_capacity(n);
-    // Random sequential addition on a cell list of side d.
-    let nc = (l / D_BED).floor() as usize;
-    let hc = l / nc as f64;
-    let mut cells: Vec<Vec<usize>> = vec![Vec::new(); nc * nc * nc];
-    let cell_of = |x: &[f64; 3]| x.map(|c| ((c / hc) as usize).min(nc - 1));
-    let mut tries = 0usize;
-    while xs.len() < n {
-        tries += 1;
-        if tries > 2_000_000 {
-            break;
-        }
-        let x = [0; 3].map(|_| rng.range(0.5 * D_BED, l - 0.5 * D_BED));
-        let c = cell_of(&x);
-        let mut ok = true;
-        'near: for dz in -1i64..=1 {
-            for dy in -1i64..=1 {
-                for dx in -1i64..=1 {
-                    let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
-                    if q.iter().any(|&v| v < 0 || v >= nc as i64) {
-                        continue;
-                    }
-                    for &j in &cells[(q[2] as usize * nc + q[1] as usize) * nc + q[0] as usize] {
-                        let y: &[f64; 3] = &xs[j];
-                        if (0..3).map(|k| (x[k] - y[k]).powi(2)).sum::<f64>() < (1.02 * D_BED).powi(2) {
-                            ok = false;
-                            break 'near;
-                        }
-                    }
-                }
-            }
-        }
-        if ok {
-            cells[(c[2] * nc + c[1]) * nc + c[0]].push(xs.len());
-            xs.push(x);
-        }
-    }
+    // Random sequential addition, 2 % clearance between spheres.
+    let xs = super::random_spheres(&mut rng, n, D_BED, l, 1.02 * D_BED, 2_000_000);
     let mut vs: Vec<[f64; 3]> = (0..xs.len()).map(|_| [0; 3].map(|_| rng.range(-V0, V0))).collect();
     // Fluctuations of zero mean, then the common velocity along x.
     for k in 0..3 {

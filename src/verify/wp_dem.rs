@@ -421,43 +421,7 @@ fn width_label(width: Option<f64>) -> String {
 /// `phi`: a random, homogeneous, non-overlapping arrangement.
 fn random_arrangement(d: f64, l: f64, phi: f64, seed: u64) -> Vec<[f64; 3]> {
     let n = (phi * l.powi(3) / (PI / 6.0 * d.powi(3))).round() as usize;
-    let mut rng = crate::rng::Rng::new(seed);
-    // Linked cells of size d: a candidate is checked against its 27 neighbours.
-    let nc = (l / d).floor().max(1.0) as usize;
-    let cell = |x: f64| ((x / l * nc as f64) as usize).min(nc - 1);
-    let mut bins: Vec<Vec<usize>> = vec![Vec::new(); nc * nc * nc];
-    let mut xs: Vec<[f64; 3]> = Vec::with_capacity(n);
-    let mut tries = 0usize;
-    while xs.len() < n && tries < 1000 * n {
-        tries += 1;
-        let x = [(); 3].map(|_| rng.range(0.5 * d, l - 0.5 * d));
-        let c = x.map(cell);
-        let mut free = true;
-        'search: for dk in -1i64..=1 {
-            for dj in -1i64..=1 {
-                for di in -1i64..=1 {
-                    let q = [c[0] as i64 + di, c[1] as i64 + dj, c[2] as i64 + dk];
-                    if q.iter().any(|&v| v < 0 || v >= nc as i64) {
-                        continue;
-                    }
-                    let b = (q[2] as usize * nc + q[1] as usize) * nc + q[0] as usize;
-                    for &o in &bins[b] {
-                        let y: [f64; 3] = xs[o];
-                        let r2 = (0..3).map(|a| (x[a] - y[a]).powi(2)).sum::<f64>();
-                        if r2 < d * d {
-                            free = false;
-                            break 'search;
-                        }
-                    }
-                }
-            }
-        }
-        if free {
-            bins[(c[2] * nc + c[1]) * nc + c[0]].push(xs.len());
-            xs.push(x);
-        }
-    }
-    xs
+    crate::verify::random_spheres(&mut crate::rng::Rng::new(seed), n, d, l, d, 1000 * n)
 }
 
 /// A frozen-particle scene on a closed `n^3` grid of cells `h` wide.
