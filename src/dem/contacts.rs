@@ -36,6 +36,10 @@ pub struct ContactStats {
     pub max_overlap_ratio: f64,
     /// Pair (ids) with the largest overlap ratio.
     pub worst: Option<(u64, u64)>,
+    /// Sum of the contact forces on the particles, N: the wall pass only
+    /// (pair forces cancel in pairs and are not summed). Chunk sums added
+    /// in chunk order, so the same whatever the thread count.
+    pub force: [f64; 3],
 }
 
 const PAIR_CHUNK: usize = 2048;
@@ -245,6 +249,9 @@ fn merge_stats(stats: Vec<ContactStats>) -> ContactStats {
     let mut total = ContactStats::default();
     for s in stats {
         total.contacts += s.contacts;
+        for d in 0..3 {
+            total.force[d] += s.force[d];
+        }
         if s.max_overlap_ratio > total.max_overlap_ratio {
             total.max_overlap_ratio = s.max_overlap_ratio;
             total.worst = s.worst;
@@ -387,9 +394,13 @@ pub fn particle_forces<L: ContactLaw>(
                             let mut spring = V3::from(&*h);
                             let f_t = tangential_v3(co.k_t, co.eta_t, mu, f_n.norm2(), n, v_t, dt * frac, rule, &mut spring);
                             *h = spring.into();
-                            f += frac * (f_n + f_t);
+                            let fw = frac * (f_n + f_t);
+                            f += fw;
                             t += frac * arm * n.cross(f_t);
                             st.contacts += 1;
+                            st.force[0] += fw.x;
+                            st.force[1] += fw.y;
+                            st.force[2] += fw.z;
                             if delta > st.max_overlap_ratio * r {
                                 st.max_overlap_ratio = delta / r;
                                 st.worst = Some((id[i], u64::MAX));

@@ -145,6 +145,11 @@ pub struct Dem {
     pub timers: StageTimers,
     /// Statistics of the last step.
     pub last: DemStepInfo,
+    /// Impulse of the walls on the particles summed over the steps since
+    /// this DEM was built (not kept in checkpoints), N s: `dt` times each
+    /// step's wall-contact force, the change it makes to the leapfrog
+    /// momentum `m v + (dt/2) f` (the momentum budgets use it).
+    pub wall_impulse: [f64; 3],
     /// Skin as a fraction of the largest diameter.
     skin_fraction: f64,
     /// Impulse-window contact integration (see [`integrate`]).
@@ -205,6 +210,7 @@ impl Dem {
             inserter: s.insertion.as_ref().map(|i| insertion::Inserter::new(i, s, seed)),
             outlets: insertion::Outlets::new(&s.outlets),
             initial_mobile: (0, 0.0),
+            wall_impulse: [0.0; 3],
         };
         dem.initial_mobile = dem.mobile();
         dem.list.skin = s.skin * 2.0 * dem.particles.max_radius();
@@ -480,6 +486,9 @@ impl Dem {
         self.steps += 1;
         self.particle_steps += self.particles.len() as u64;
         self.last = DemStepInfo { pair, wall, rebuilt };
+        for d in 0..3 {
+            self.wall_impulse[d] += dt * wall.force[d];
+        }
         for st in [&pair, &wall] {
             if st.max_overlap_ratio > self.max_overlap {
                 let (a, b) = st.worst.unwrap_or((0, 0));

@@ -34,7 +34,9 @@
 //! 4. Species with the new mass fluxes: backward Euler, implicit upwind
 //!    convection, diffusion and sink, deferred correction; clipped to [0, 1]
 //!    (the clipped mass is reported in the budget).
-//! 5. Budgets on demand ([`GasParams::budgets`]).
+//! 5. Budgets on demand ([`GasParams::budgets`]): gas and species mass,
+//!    and the momentum on the staggered control volumes (change against
+//!    boundary, pressure, gravity and exchange impulses).
 //!
 //! Time accuracy is first order (backward Euler, incremental projection);
 //! space second order with Barton or van Leer in smooth regions.
@@ -49,7 +51,7 @@ pub mod convection;
 mod momentum;
 pub mod species;
 
-pub use budget::{GasBudget, SpeciesBudget};
+pub use budget::{GasBudget, MomentumBudget, SpeciesBudget};
 pub use convection::{face_value, Scheme};
 
 /// Zehner–Schluender bed diffusivity (G4): `D_AB (1 - sqrt(1 - eps))`, m^2/s.
@@ -236,6 +238,9 @@ pub struct Gas {
     dp: Field,
     work: KrylovWork,
     ustar: [Field; 3],
+    /// The predictor's boundary force per component of the last step, N
+    /// (with [`GasParams::budgets`]; see [`momentum::boundary_force`]).
+    boundary_force: [f64; 3],
 }
 
 impl Gas {
@@ -287,6 +292,7 @@ impl Gas {
             dp: f.clone(),
             work: KrylovWork::new(&grid),
             ustar: [f.clone(), f.clone(), f],
+            boundary_force: [0.0; 3],
             grid,
             bc,
             params,
@@ -381,7 +387,7 @@ impl Gas {
                 },
             ));
         }
-        let budget_before = if self.params.budgets { Some(budget::masses(self)) } else { None };
+        let budget_before = if self.params.budgets { Some(budget::before(self)) } else { None };
         let t1 = std::time::Instant::now();
         self.timers.add("gas.checks", t1 - t0);
         // 2. Momentum predictor: u* into `ustar` (u^n stays for the explicit terms).
@@ -389,6 +395,7 @@ impl Gas {
         momentum::divergence(&g, &self.u, &mut self.div_u);
         for d in 0..3 {
             self.ustar[d].copy_from_slice(&self.u[d]);
+            self.boundary_force[d] = 0.0;
             if g.n[d] == 1 && !self.bc.periodic[d] {
                 continue; // no interior face
             }
@@ -412,6 +419,9 @@ impl Gas {
             match r {
                 Ok(i) => info.momentum[d] = i,
                 Err(e) => return Err(self.err("momentum", None, GasErrorKind::Solver(e))),
+            }
+            if self.params.budgets {
+                self.boundary_force[d] = momentum::boundary_force(&ctx, d, &self.ustar[d]);
             }
         }
         std::mem::swap(&mut self.u, &mut self.ustar);

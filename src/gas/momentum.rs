@@ -59,6 +59,113 @@ fn cv_flux(ctx: &Ctx, d: usize, e: usize, f: usize) -> f64 {
     }
 }
 
+/// The deferred-correction flux (explicit, at time n) of component `d`
+/// through the high `e`-face of the control volume at face `f` (index `ie`
+/// along `e`) carrying the mass flux `fl`: the higher-order face value less
+/// the upwind one, zero where the stencil leaves the domain.
+#[inline]
+fn deferred(ctx: &Ctx, d: usize, e: usize, f: usize, ie: isize, fl: f64) -> f64 {
+    let g = ctx.g;
+    let se = g.stride(e);
+    let is_d = e == d;
+    let ud = &ctx.u_old[d];
+    let (up, c, dn, iu, ic, idn) = if fl > 0.0 {
+        (f.wrapping_sub(se), f, f + se, ie - 1, ie, ie + 1)
+    } else {
+        (f + 2 * se, f + se, f, ie + 2, ie + 1, ie)
+    };
+    let periodic = ctx.bc.periodic;
+    let ok = inside(g, periodic, e, iu, is_d) && inside(g, periodic, e, ic, is_d) && inside(g, periodic, e, idn, is_d);
+    if ok {
+        fl * (face_value(ctx.params.scheme, ud[up], ud[c], ud[dn]) - ud[c])
+    } else {
+        0.0
+    }
+}
+
+/// The force (N) on the gas of component `d` through the boundary of the
+/// union of its control volumes, from every flux term of the predictor:
+/// implicit upwind convection and viscous stress with the solved `ustar`,
+/// the deferred correction and the transposed and dilatational stress at
+/// time n. The interior fluxes of [`assemble`] cancel pairwise between
+/// neighbouring control volumes (each face flux is computed once and enters
+/// its two volumes with opposite signs), so the sum of the predictor over
+/// all volumes is this force plus the volume terms (time, drag, pressure,
+/// gravity, force); the momentum budget ([`super::budget`]) checks that.
+/// The boundary runs through the centres of the first and last cells along
+/// `d` (where the first and last unknown faces' volumes end) and along the
+/// domain faces across, with the ghost values of the walls, inflows and
+/// outflows as the assembly uses them. Periodic directions contribute none.
+pub(super) fn boundary_force(ctx: &Ctx, d: usize, ustar: &Field) -> f64 {
+    let g = ctx.g;
+    let prm = ctx.params;
+    let periodic = ctx.bc.periodic;
+    let (mu, bx) = (prm.mu, unknown_box(g, periodic, d));
+    let sd = g.stride(d);
+    let hd = g.h[d];
+    let (en, ud, u) = (ctx.eps_new, &ctx.u_old[d], ctx.u_old);
+    let div = ctx.div;
+    let mut force = 0.0;
+    for e in 0..3 {
+        if periodic[e] {
+            continue;
+        }
+        let se = g.stride(e);
+        let he = g.h[e];
+        let area = g.cell_volume() / he;
+        let is_d = e == d;
+        let inv_h2 = mu / (he * he);
+        let (lo_e, hi_e) = (bx.lo[e], bx.hi[e] - 1);
+        g.for_each_in(&bx, |i, j, k, f| {
+            let ie = [i, j, k][e];
+            let (cm, cp) = (f - sd, f);
+            if ie == lo_e {
+                // The low face: the flux into the domain.
+                let fl = cv_flux(ctx, d, e, f - se);
+                let (dl, nb) = if is_d {
+                    (inv_h2 * en[cm], ud[f - se])
+                } else {
+                    let s = tangential_sign(g, ctx.bc, d, Side::ALL[2 * e], [i, j, k]);
+                    (inv_h2 * 0.25 * (en[cm] + en[cp] + en[cm - se] + en[cp - se]), s * ustar[f])
+                };
+                let phi = fl.max(0.0) * nb + fl.min(0.0) * ustar[f] - dl * he * (ustar[f] - nb) + deferred(ctx, d, e, f - se, ie - 1, fl);
+                force += area * phi;
+                if !is_d {
+                    let tl = mu * 0.25 * (en[cm] + en[cp] + en[cm - se] + en[cp - se]) * (u[e][cp] - u[e][cm]) / hd;
+                    force -= area * tl;
+                }
+            }
+            if ie == hi_e {
+                // The high face: the flux out of the domain.
+                let fh = cv_flux(ctx, d, e, f);
+                let (dh, nb) = if is_d {
+                    (inv_h2 * en[cp], ud[f + se])
+                } else {
+                    let s = tangential_sign(g, ctx.bc, d, Side::ALL[2 * e + 1], [i, j, k]);
+                    (inv_h2 * 0.25 * (en[cm] + en[cp] + en[cm + se] + en[cp + se]), s * ustar[f])
+                };
+                let phi = fh.max(0.0) * ustar[f] + fh.min(0.0) * nb - dh * he * (nb - ustar[f]) + deferred(ctx, d, e, f, ie, fh);
+                force -= area * phi;
+                if !is_d {
+                    let th = mu * 0.25 * (en[cm] + en[cp] + en[cm + se] + en[cp + se]) * (u[e][cp + se] - u[e][cm + se]) / hd;
+                    force += area * th;
+                }
+            }
+            if is_d {
+                // The dilatational and normal stress at the two end cells.
+                let tdd = |c: usize| mu * en[c] * ((ud[c + sd] - ud[c]) / hd - 2.0 / 3.0 * div[c]);
+                if ie == lo_e {
+                    force -= area * tdd(cm);
+                }
+                if ie == hi_e {
+                    force += area * tdd(cp);
+                }
+            }
+        });
+    }
+    force
+}
+
 /// Assemble the system of component `d` into `op` and `rhs`; `corr` is
 /// scratch for the deferred-correction fluxes.
 pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, corr: &mut Field, cvf: &mut Field) {
@@ -95,22 +202,10 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
         // Deferred-correction fluxes on the high CV faces of f - se .. f.
         let mut cb = bx;
         cb.lo[e] -= 1;
-        let scheme = prm.scheme;
         g.for_each_in(&cb, |i, j, k, f| {
-            let ie = [i, j, k][e];
             let fl = cv_flux(ctx, d, e, f);
             cvf[f] = fl;
-            let (up, c, dn, iu, ic, idn) = if fl > 0.0 {
-                (f.wrapping_sub(se), f, f + se, ie - 1, ie, ie + 1)
-            } else {
-                (f + 2 * se, f + se, f, ie + 2, ie + 1, ie)
-            };
-            let ok = inside(g, periodic, e, iu, is_d) && inside(g, periodic, e, ic, is_d) && inside(g, periodic, e, idn, is_d);
-            corr[f] = if ok {
-                fl * (face_value(scheme, ud[up], ud[c], ud[dn]) - ud[c])
-            } else {
-                0.0
-            };
+            corr[f] = deferred(ctx, d, e, f, [i, j, k][e], fl);
         });
         let ne = g.n[e] as isize;
         let inv_h2 = mu / (he * he);

@@ -722,10 +722,24 @@ struct Budget {
     worst: f64,
     drag_worst: f64,
     pressure_worst: f64,
+    /// Largest `|boundary + wall impulse|` relative to the budget's scale
+    /// (the walled channel only): what the budget would miss without them.
+    boundary_min: f64,
+    /// Largest wall impulse on the beads over one gas step relative to the
+    /// budget's scale: that they did hit the walls.
+    wall_share_max: f64,
     state: Vec<f64>,
 }
 
-fn momentum_run() -> Result<Budget, String> {
+/// 24 glass beads at random velocities (up to 0.5 m/s) in a 10 mm box of
+/// air, 20 gas steps of 10 DEM sub-steps. `walled = false`: fully
+/// periodic, the total momentum changes only by gravity. `walled = true`:
+/// a channel with no-slip gas walls in x and y, a 0.3 m/s inflow at the
+/// bottom and a pressure outlet at the top, DEM walls all round (friction
+/// 0.3) that the beads hit: the change adds the gas's boundary impulse
+/// (wall shear, inflow and outflow momentum fluxes), the pressure on the
+/// end cells and the walls' impulse on the beads.
+fn momentum_run(walled: bool) -> Result<Budget, String> {
     let d: f64 = 0.85e-3;
     let l = 0.01;
     let mut rng = crate::rng::Rng::new(11);
@@ -749,29 +763,29 @@ fn momentum_run() -> Result<Budget, String> {
     let dt_gas = 2e-4;
     let dt = dt_gas / 10.0;
     let m = RHO_P * PI * d.powi(3) / 6.0;
+    let (dem_walls, gas_walls) = if walled {
+        let wall_law = soft_contact(m, dt).replace("contact =", "wall_contact =").replace("mu = 0.0", "mu = 0.3");
+        (
+            format!("{wall_law}walls = [{{ kind = \"box\", min = [0.0, 0.0, 0.0], max = [{l}, {l}, {l}] }}]\n"),
+            format!(
+                "walls = {{ default = \"no_slip\" }}\n\
+                 [[gas.patches]]\nkind = \"inflow\"\nname = \"inlet\"\nside = \"z_lo\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\nvelocity = 0.3\n\
+                 [[gas.patches]]\nkind = \"outflow\"\nname = \"outlet\"\nside = \"z_hi\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\npressure = 0.0\n"
+            ),
+        )
+    } else {
+        (String::new(), "walls = { default = \"periodic\" }\n".to_string())
+    };
     let text = format!(
-        "[simulation]\nduration = 1.0\n[particles]\ndt = {dt:e}\ngravity = [0.0, 0.0, -9.81]\n{}{}\
-         [gas]\ncells = [6, 6, 6]\nextent = [{l}, {l}, {l}]\nrho = {RHO}\nmu = {MU}\ndt = {dt_gas:e}\ngravity = [0.0, 0.0, -9.81]\npressure_tolerance = 1e-13\n\
-         walls = {{ default = \"periodic\" }}\n\
+        "[simulation]\nduration = 1.0\n[particles]\ndt = {dt:e}\ngravity = [0.0, 0.0, -9.81]\n{}{dem_walls}{}\
+         [gas]\ncells = [6, 6, 6]\nextent = [{l}, {l}, {l}]\nrho = {RHO}\nmu = {MU}\ndt = {dt_gas:e}\ngravity = [0.0, 0.0, -9.81]\npressure_tolerance = 1e-13\nbudgets = true\n\
+         {gas_walls}\
          [coupling]\nsub_steps = 10\nkernel_half_width = 1.5\nbudgets = true\n",
         soft_contact(m, dt),
         particle_list(&xs, Some(&vs), d, false),
     );
     let mut sim = build(&text)?;
     sim.gas.as_mut().unwrap().params.momentum.rel_tol = 1e-15;
-    let gas_momentum = |gas: &crate::gas::Gas| -> [f64; 3] {
-        let g = &gas.grid;
-        let vol = g.cell_volume();
-        std::array::from_fn(|dd| {
-            let s = g.stride(dd);
-            let bx = crate::gas::unknown_box(g, gas.bc.periodic, dd);
-            let mut t = 0.0;
-            g.for_each_in(&bx, |_, _, _, f| {
-                t += vol * gas.params.rho * 0.5 * (gas.eps[f - s] + gas.eps[f]) * gas.u[dd][f]
-            });
-            t
-        })
-    };
     let particle_momentum = |dem: &crate::dem::Dem| -> [f64; 3] {
         let p = &dem.particles;
         std::array::from_fn(|dd| (0..p.len()).map(|i| p.mass[i] * p.v[i][dd] + 0.5 * dem.dt * p.f[i][dd]).sum())
@@ -779,33 +793,42 @@ fn momentum_run() -> Result<Budget, String> {
     let mut worst: f64 = 0.0;
     let mut drag_worst: f64 = 0.0;
     let mut pressure_worst: f64 = 0.0;
+    let mut boundary_min = f64::INFINITY;
+    let mut wall_share_max: f64 = 0.0;
     for _ in 0..20 {
-        let before_g = gas_momentum(sim.gas.as_ref().unwrap());
         let before_p = particle_momentum(sim.dem.as_ref().unwrap());
+        let before_w = sim.dem.as_ref().unwrap().wall_impulse;
         sim.step().map_err(e2s)?;
         let gas = sim.gas.as_ref().unwrap();
         let dem = sim.dem.as_ref().unwrap();
-        let after_g = gas_momentum(gas);
         let after_p = particle_momentum(dem);
-        let g = &gas.grid;
         let m_p: f64 = dem.particles.mass.iter().sum();
         let r = &sim.coupling.as_ref().unwrap().last;
+        let b = sim.last_gas.as_ref().and_then(|i| i.budget.as_ref()).ok_or("no gas budget")?.momentum.clone();
+        // One scale for the three components: the largest term of any.
+        let mut scale: f64 = 1e-300;
+        let mut resid = [0.0; 3];
+        let mut outer = [0.0; 3];
+        let mut wall_max: f64 = 0.0;
         for dd in 0..3 {
-            // Gas mass on the component's volumes at the new level.
-            let s = g.stride(dd);
-            let bx = crate::gas::unknown_box(g, gas.bc.periodic, dd);
-            let mut mg = 0.0;
-            g.for_each_in(&bx, |_, _, _, f| {
-                mg += g.cell_volume() * gas.params.rho * 0.5 * (gas.eps[f - s] + gas.eps[f])
-            });
-            let grav = dt_gas * gas.params.gravity[dd] * (mg + m_p);
-            let change = (after_g[dd] + after_p[dd]) - (before_g[dd] + before_p[dd]);
-            let scale = after_g[dd].abs().max(after_p[dd].abs()).max(grav.abs()).max(r.drag_gas[dd].abs());
-            worst = worst.max((change - grav).abs() / scale);
+            let grav = b.gravity[dd] + dt_gas * gas.params.gravity[dd] * m_p;
+            let walls = dem.wall_impulse[dd] - before_w[dd];
+            wall_max = wall_max.max(walls.abs());
+            outer[dd] = b.boundary[dd] + b.pressure_walls[dd] + walls;
+            let change = (b.after[dd] + after_p[dd]) - (b.before[dd] + before_p[dd]);
+            resid[dd] = change - grav - outer[dd];
+            for v in [b.after[dd], after_p[dd], grav, r.drag_gas[dd], b.boundary[dd], b.pressure_walls[dd], walls] {
+                scale = scale.max(v.abs());
+            }
             drag_worst = drag_worst.max((r.drag_gas[dd] - r.drag_particles[dd]).abs() / r.drag_gas[dd].abs().max(1e-300));
             let pscale = r.pressure_gas[dd].abs().max(r.pressure_particles[dd].abs()).max(1e-300);
             pressure_worst = pressure_worst.max((r.pressure_gas[dd] + r.pressure_particles[dd] - r.pressure_boundary[dd]).abs() / pscale);
         }
+        for dd in 0..3 {
+            worst = worst.max(resid[dd].abs() / scale);
+        }
+        boundary_min = boundary_min.min(outer.iter().fold(0.0f64, |a, v| a.max(v.abs())) / scale);
+        wall_share_max = wall_share_max.max(wall_max / scale);
     }
     let gas = sim.gas.as_ref().unwrap();
     let dem = sim.dem.as_ref().unwrap();
@@ -819,6 +842,8 @@ fn momentum_run() -> Result<Budget, String> {
         worst,
         drag_worst,
         pressure_worst,
+        boundary_min,
+        wall_share_max,
         state,
     })
 }
@@ -826,8 +851,8 @@ fn momentum_run() -> Result<Budget, String> {
 fn momentum_budget(_ctx: &CheckContext) -> Result<CheckOutput, String> {
     let mut out = CheckOutput::default();
     let pool = |n: usize| rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(e2s);
-    let one = pool(1)?.install(momentum_run)?;
-    let two = pool(2)?.install(momentum_run)?;
+    let one = pool(1)?.install(|| momentum_run(false))?;
+    let two = pool(2)?.install(|| momentum_run(false))?;
     let differ = one.state.iter().zip(&two.state).filter(|(a, b)| a.to_bits() != b.to_bits()).count();
     out.measured.push(Measured::value("total_momentum_rel_residual_max", one.worst));
     out.measured.push(Measured::value("drag_exchange_rel_residual_max", one.drag_worst));
@@ -835,6 +860,15 @@ fn momentum_budget(_ctx: &CheckContext) -> Result<CheckOutput, String> {
         .push(Measured::value("pressure_pair_rel_residual_max", one.pressure_worst));
     out.measured
         .push(Measured::value("state_values_differing_1_vs_2_threads", differ as f64));
+    let walled = momentum_run(true)?;
+    out.measured
+        .push(Measured::value("walled_total_momentum_rel_residual_max", walled.worst));
+    out.measured
+        .push(Measured::value("walled_pressure_pair_rel_residual_max", walled.pressure_worst));
+    out.measured
+        .push(Measured::value("walled_boundary_and_wall_share_min", walled.boundary_min));
+    out.measured
+        .push(Measured::value("walled_wall_impulse_share_max", walled.wall_share_max));
     Ok(out)
 }
 

@@ -695,44 +695,57 @@ fn free_stream(_ctx: &CheckContext) -> Result<CheckOutput, String> {
 }
 
 fn budgets(_ctx: &CheckContext) -> Result<CheckOutput, String> {
-    let (g, bc) = column([8, 3, 40], [0.02, 0.0075, 0.1], true, vec![0.01, 1.0], 1.0)?;
-    let params = GasParams {
-        dt: 5e-5,
-        gravity: [0.0, 0.0, -9.81],
-        budgets: true,
-        pressure: tight(1e-14),
-        species: tight(1e-15),
-        momentum: tight(1e-12),
-        ..Default::default()
-    };
-    let mut gas = Gas::new(
-        g.clone(),
-        bc,
-        params,
-        vec![("reactant".into(), 2e-5, 0.0), ("tracer".into(), 2e-5, 1.0)],
-    );
-    let field = |x: [f64; 3], t: f64| 0.7 + 0.2 * (100.0 * x[2] - 200.0 * t).sin() * (300.0 * x[0]).cos();
-    g.for_each_cell(|i, j, k, c| {
-        gas.eps[c] = field(g.cell_centre(i, j, k), 0.0);
-        gas.species[0].sink_coef[c] = 50.0;
-        gas.drag_coef[2][c] = 1e3;
-        gas.force[2][c] = 1e3 * 0.1;
-    });
-    let (mut gmax, mut smax): (f64, f64) = (0.0, 0.0);
-    for s in 0..20 {
-        let t1 = (s + 1) as f64 * 5e-5;
-        g.for_each_cell(|i, j, k, c| gas.eps_next[c] = field(g.cell_centre(i, j, k), t1));
-        let info = gas.step().map_err(e2s)?;
-        let b = info.budget.ok_or("no budget")?;
-        gmax = gmax.max(b.relative);
-        for sb in &b.species {
-            smax = smax.max(sb.relative);
+    let (mut gmax, mut smax, mut mmax, mut bmin): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, f64::INFINITY);
+    // Free-slip walls (the mass budgets' scene), then no-slip ones (wall
+    // shear in the momentum budget).
+    for wall in [Wall::FreeSlip, Wall::NoSlip] {
+        let (g, bc) = column([8, 3, 40], [0.02, 0.0075, 0.1], true, vec![0.01, 1.0], 1.0)?;
+        let bc = Boundaries::new(&g, [SideBc::Wall(wall); 6], bc.patches.clone()).map_err(|e| e.message)?;
+        let params = GasParams {
+            dt: 5e-5,
+            gravity: [0.0, 0.0, -9.81],
+            budgets: true,
+            pressure: tight(1e-14),
+            species: tight(1e-15),
+            momentum: tight(1e-12),
+            ..Default::default()
+        };
+        let mut gas = Gas::new(
+            g.clone(),
+            bc,
+            params,
+            vec![("reactant".into(), 2e-5, 0.0), ("tracer".into(), 2e-5, 1.0)],
+        );
+        let field = |x: [f64; 3], t: f64| 0.7 + 0.2 * (100.0 * x[2] - 200.0 * t).sin() * (300.0 * x[0]).cos();
+        g.for_each_cell(|i, j, k, c| {
+            gas.eps[c] = field(g.cell_centre(i, j, k), 0.0);
+            gas.species[0].sink_coef[c] = 50.0;
+            gas.drag_coef[2][c] = 1e3;
+            gas.force[2][c] = 1e3 * 0.1;
+        });
+        for s in 0..20 {
+            let t1 = (s + 1) as f64 * 5e-5;
+            g.for_each_cell(|i, j, k, c| gas.eps_next[c] = field(g.cell_centre(i, j, k), t1));
+            let info = gas.step().map_err(e2s)?;
+            let b = info.budget.ok_or("no budget")?;
+            gmax = gmax.max(b.relative);
+            let m = &b.momentum;
+            mmax = mmax.max(m.relative);
+            // The boundary term against the budget's scale: far above
+            // round-off, so that the budget would not close without it.
+            let scale = m.pressure_walls[2].abs().max(m.gravity[2].abs()).max(m.after[2].abs());
+            bmin = bmin.min((m.boundary[0].abs() + m.boundary[2].abs()) / scale);
+            for sb in &b.species {
+                smax = smax.max(sb.relative);
+            }
         }
     }
     Ok(CheckOutput {
         measured: vec![
             Measured::value("gas_mass_rel_residual_max", gmax),
             Measured::value("species_mass_rel_residual_max", smax),
+            Measured::value("gas_momentum_rel_residual_max", mmax),
+            Measured::value("momentum_boundary_share_min", bmin),
         ],
         artifacts: vec![],
     })

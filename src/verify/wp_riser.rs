@@ -11,27 +11,29 @@
 //! the same holdup to 7 digits for every setting (all the solids fed were
 //! still inside), so the window was lengthened to where the 2 s run of
 //! `verification/riser/RESULTS.md` is steady (from about 0.5 s). Each run
-//! changes one axis from that reference:
+//! changes one axis from that reference, towards the cheaper side:
 //! - **grid**: cells 5 mm (14 x 5 x 80 in x, y, z; y keeps its 5 cells
-//!   across the 6 mm depth) and the reference 2.5 mm (28 x 5 x 160). A
-//!   1.25 mm grid would need half the gas step for the same CFL: about 8
-//!   times the reference's cost (about 30 min on 2 idle cores), beyond the
-//!   session budget this study was sized for; the grid line's finest is
-//!   therefore the reference grid.
-//! - **time step**: gas step 5e-5 s (reference) and 2.5e-5 s with half the
-//!   DEM sub-steps (the DEM step, t_c/10, unchanged).
-//! - **stiffness**: k_n = 400, 1600 (reference) and 6400 N/m (particle and
-//!   wall contacts), the DEM step scaled with t_c (dt = t_c/10: 1e-5,
-//!   5e-6, 2.5e-6 s) and the sub-steps with it so that the gas step stays.
+//!   across the 6 mm depth) and the reference 2.5 mm (28 x 5 x 160).
+//! - **time step**: gas step 1e-4 s with twice the DEM sub-steps (the DEM
+//!   step, t_c/10, unchanged; `cfl_max` raised to 6 since the turn into the
+//!   outlet reaches CFL ~3 there) and the reference 5e-5 s.
+//! - **stiffness**: k_n = 400 N/m (particle and wall contacts; the DEM step
+//!   doubled with t_c, dt = t_c/10 = 1e-5 s, and half the sub-steps so that
+//!   the gas step stays) and the reference 1600 N/m.
 //!
-//! The finest of each axis is its reference point; the cheapest setting
-//! whose K_ov and holdup lie within 5 % of its axis's finest is named.
-//! Cost: about 25 minutes of 2 idle cores per simulated second for the
-//! reference, so the study (5 runs, the finer step and the stiffest
-//! contact about twice the reference) is about 3 hours: full tier. The
-//! reduced riser never
-//! forms clusters (phi stays below the 0.2 threshold; RESULTS.md), so the
-//! mean gamma_cl is NaN and its cluster count is recorded beside it.
+//! The reference is each axis's finest, and the cheapest setting whose K_ov
+//! and holdup lie within 5 % of it is named. Settings finer than the
+//! reference (a 1.25 mm grid: about 8 times its cost; a 2.5e-5 s gas step or
+//! k_n = 6400 N/m: about twice) would show how far the default itself is
+//! from convergence; they are beyond the session budget this study was
+//! sized for (the reference alone is about 25 minutes of 2 idle cores per
+//! simulated second, so the 4 runs take about 75 minutes) and are left
+//! open. The reduced riser never forms clusters (phi stays below the 0.2
+//! threshold; RESULTS.md), so the mean gamma_cl is NaN and its cluster
+//! count is recorded beside it.
+//!
+//! Each finished run appends its row to `wp_riser_runs.csv` at once, so a
+//! study stopped part-way keeps the runs it finished.
 
 use super::work_precision::{timed, Study};
 use super::{CheckContext, CheckOutput, Measured};
@@ -82,13 +84,17 @@ fn settings() -> Vec<Setting> {
         },
         Setting {
             axis: "gas dt",
-            label: "dt=5e-5",
-            edits: vec![],
+            label: "dt=1e-4",
+            edits: vec![
+                ("gas.dt", V::Float(1e-4)),
+                ("coupling.sub_steps", V::Integer(20)),
+                ("gas.cfl_max", V::Float(6.0)),
+            ],
         },
         Setting {
             axis: "gas dt",
-            label: "dt=2.5e-5",
-            edits: vec![("gas.dt", V::Float(2.5e-5)), ("coupling.sub_steps", V::Integer(5))],
+            label: "dt=5e-5",
+            edits: vec![],
         },
         Setting {
             axis: "stiffness",
@@ -99,11 +105,6 @@ fn settings() -> Vec<Setting> {
             axis: "stiffness",
             label: "k=1600",
             edits: vec![],
-        },
-        Setting {
-            axis: "stiffness",
-            label: "k=6400",
-            edits: stiff(6400.0, 2.5e-6, 20),
         },
     ]
 }
@@ -149,9 +150,35 @@ fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
 
+/// Plug-flow K_ov of a report, 1/s (NaN without a fit).
+fn kov(r: &RiserReport) -> f64 {
+    r.fit.map(|f| f.k_ov).unwrap_or(f64::NAN)
+}
+
+/// Header of the study's CSV tables.
+const HEADER: &str = "axis,setting,cost_s,k_ov,k_ov_se,k_ov_r2,holdup,holdup_se,gamma_cl,clusters,dp\n";
+
+/// One CSV row: a run's setting, cost (s) and results.
+fn row(axis: &str, label: &str, cost: f64, r: &RiserReport) -> String {
+    format!(
+        "{axis},{label},{cost:.3},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e}\n",
+        kov(r),
+        r.fit.map(|f| f.se).unwrap_or(f64::NAN),
+        r.fit.map(|f| f.r2).unwrap_or(f64::NAN),
+        r.holdup.mean,
+        r.holdup.se,
+        r.clusters.gamma.mean,
+        r.clusters.clusters,
+        r.dp.mean
+    )
+}
+
 fn wp_riser(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let root = ctx.dir.parent().and_then(Path::parent).ok_or("verification root")?;
     let repo = root.parent().ok_or("repository root")?;
+    std::fs::create_dir_all(ctx.out).map_err(|e| e.to_string())?;
+    let progress = ctx.out.join("wp_riser_runs.csv");
+    let mut done = String::from(HEADER);
     let mut runs: Vec<(Setting, RiserReport, f64)> = Vec::new();
     let mut reference: Option<(RiserReport, f64)> = None;
     for s in settings() {
@@ -161,6 +188,8 @@ fn wp_riser(ctx: &CheckContext) -> Result<CheckOutput, String> {
             _ => {
                 let dir = ctx.out.join(format!("{}_{}", s.axis.replace(' ', "_"), s.label));
                 let (r, cost) = timed(1, || run(repo, &s.edits, &dir))?;
+                done.push_str(&row(s.axis, s.label, cost, &r));
+                crate::output::write_atomic(&progress, done.as_bytes()).map_err(|e| e.to_string())?;
                 if s.edits.is_empty() {
                     reference = Some((r.clone(), cost));
                 }
@@ -169,10 +198,9 @@ fn wp_riser(ctx: &CheckContext) -> Result<CheckOutput, String> {
         };
         runs.push((s, r, cost));
     }
-    let kov = |r: &RiserReport| r.fit.map(|f| f.k_ov).unwrap_or(f64::NAN);
     let mut k_study = Study::new("Reduced riser: K_ov against cost", "|K_ov - finest| / finest");
     let mut h_study = Study::new("Reduced riser: holdup against cost", "|holdup - finest| / finest");
-    let mut table = String::from("axis,setting,cost_s,k_ov,k_ov_se,k_ov_r2,holdup,holdup_se,gamma_cl,clusters,dp\n");
+    let mut table = String::from(HEADER);
     let mut out = CheckOutput::default();
     let mut cheapest = String::new();
     for axis in ["grid", "gas dt", "stiffness"] {
@@ -181,6 +209,7 @@ fn wp_riser(ctx: &CheckContext) -> Result<CheckOutput, String> {
         // last entry of the axis by construction of `settings()`.
         let fine = on.last().ok_or("an axis without settings")?;
         let (k0, h0) = (kov(&fine.1), fine.1.holdup.mean);
+        let tag = axis.replace(' ', "_");
         let mut best: Option<(&str, f64)> = None;
         for (i, (s, r, cost)) in on.iter().map(|x| (&x.0, &x.1, x.2)).enumerate() {
             let (ek, eh) = (rel(kov(r), k0), rel(r.holdup.mean, h0));
@@ -188,33 +217,20 @@ fn wp_riser(ctx: &CheckContext) -> Result<CheckOutput, String> {
             // axis; it stays in the CSV.
             k_study.push(axis, s.label, cost, ek);
             h_study.push(axis, s.label, cost, eh);
-            let _ = writeln!(
-                table,
-                "{axis},{},{cost:.3},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e}",
-                s.label,
-                kov(r),
-                r.fit.map(|f| f.se).unwrap_or(f64::NAN),
-                r.fit.map(|f| f.r2).unwrap_or(f64::NAN),
-                r.holdup.mean,
-                r.holdup.se,
-                r.clusters.gamma.mean,
-                r.clusters.clusters,
-                r.dp.mean
-            );
+            table.push_str(&row(axis, s.label, cost, r));
             if ek <= 0.05 && eh <= 0.05 && best.is_none_or(|b| cost < b.1) {
                 best = Some((s.label, cost));
             }
-            // The default case against its axis's finest, where it is not
-            // the finest itself: the claim that the default's numerics are
-            // converged to 5 %.
-            if s.edits.is_empty() && i + 1 < on.len() {
-                let tag = axis.replace(' ', "_");
-                out.measured.push(Measured::value(format!("k_ov_default_vs_finest_{tag}"), ek));
-                out.measured.push(Measured::value(format!("holdup_default_vs_finest_{tag}"), eh));
+            // The coarser setting against the finest: how much halving the
+            // resolution moves the answer, a bound on the finest's own
+            // discretisation error for a convergent method.
+            if i + 1 < on.len() {
+                out.measured.push(Measured::value(format!("k_ov_coarse_vs_finest_{tag}"), ek));
+                out.measured.push(Measured::value(format!("holdup_coarse_vs_finest_{tag}"), eh));
             }
         }
         out.measured.push(Measured::value(
-            format!("finest_fit_r2_{}", axis.replace(' ', "_")),
+            format!("finest_fit_r2_{tag}"),
             fine.1.fit.map(|f| f.r2).unwrap_or(f64::NAN),
         ));
         let (label, cost) = best.ok_or("the finest setting is always within 5 % of itself")?;
@@ -225,10 +241,10 @@ fn wp_riser(ctx: &CheckContext) -> Result<CheckOutput, String> {
             cost / fine.2
         );
     }
-    std::fs::create_dir_all(ctx.out).map_err(|e| e.to_string())?;
     let path = ctx.out.join("wp_riser.csv");
     crate::output::write_atomic(&path, table.as_bytes()).map_err(|e| e.to_string())?;
     out.artifacts.push(path);
+    out.artifacts.push(progress);
     let path = ctx.out.join("wp_riser_cheapest.txt");
     crate::output::write_atomic(&path, cheapest.as_bytes()).map_err(|e| e.to_string())?;
     out.artifacts.push(path);
