@@ -218,7 +218,17 @@ fn momentum_budget(gas: &Gas, before: [f64; 3]) -> MomentumBudget {
     // whose terms all cancel, as across a symmetric channel, has round-off
     // of the others' size).
     let scale = (0..3)
-        .flat_map(|d| [b.before[d], b.after[d], b.boundary[d], b.pressure_walls[d], b.pressure_solids[d], b.gravity[d], b.exchange[d]])
+        .flat_map(|d| {
+            [
+                b.before[d],
+                b.after[d],
+                b.boundary[d],
+                b.pressure_walls[d],
+                b.pressure_solids[d],
+                b.gravity[d],
+                b.exchange[d],
+            ]
+        })
         .fold(1e-300f64, |m, v| m.max(v.abs()));
     b.relative = b.residual.iter().fold(0.0f64, |m, r| m.max(r.abs() / scale));
     b

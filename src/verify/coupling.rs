@@ -764,7 +764,9 @@ fn momentum_run(walled: bool) -> Result<Budget, String> {
     let dt = dt_gas / 10.0;
     let m = RHO_P * PI * d.powi(3) / 6.0;
     let (dem_walls, gas_walls) = if walled {
-        let wall_law = soft_contact(m, dt).replace("contact =", "wall_contact =").replace("mu = 0.0", "mu = 0.3");
+        let wall_law = soft_contact(m, dt)
+            .replace("contact =", "wall_contact =")
+            .replace("mu = 0.0", "mu = 0.3");
         (
             format!("{wall_law}walls = [{{ kind = \"box\", min = [0.0, 0.0, 0.0], max = [{l}, {l}, {l}] }}]\n"),
             format!(
@@ -804,7 +806,13 @@ fn momentum_run(walled: bool) -> Result<Budget, String> {
         let after_p = particle_momentum(dem);
         let m_p: f64 = dem.particles.mass.iter().sum();
         let r = &sim.coupling.as_ref().unwrap().last;
-        let b = sim.last_gas.as_ref().and_then(|i| i.budget.as_ref()).ok_or("no gas budget")?.momentum.clone();
+        let b = sim
+            .last_gas
+            .as_ref()
+            .and_then(|i| i.budget.as_ref())
+            .ok_or("no gas budget")?
+            .momentum
+            .clone();
         // One scale for the three components: the largest term of any.
         let mut scale: f64 = 1e-300;
         let mut resid = [0.0; 3];
@@ -817,16 +825,22 @@ fn momentum_run(walled: bool) -> Result<Budget, String> {
             outer[dd] = b.boundary[dd] + b.pressure_walls[dd] + walls;
             let change = (b.after[dd] + after_p[dd]) - (b.before[dd] + before_p[dd]);
             resid[dd] = change - grav - outer[dd];
-            for v in [b.after[dd], after_p[dd], grav, r.drag_gas[dd], b.boundary[dd], b.pressure_walls[dd], walls] {
+            for v in [
+                b.after[dd],
+                after_p[dd],
+                grav,
+                r.drag_gas[dd],
+                b.boundary[dd],
+                b.pressure_walls[dd],
+                walls,
+            ] {
                 scale = scale.max(v.abs());
             }
             drag_worst = drag_worst.max((r.drag_gas[dd] - r.drag_particles[dd]).abs() / r.drag_gas[dd].abs().max(1e-300));
             let pscale = r.pressure_gas[dd].abs().max(r.pressure_particles[dd].abs()).max(1e-300);
             pressure_worst = pressure_worst.max((r.pressure_gas[dd] + r.pressure_particles[dd] - r.pressure_boundary[dd]).abs() / pscale);
         }
-        for dd in 0..3 {
-            worst = worst.max(resid[dd].abs() / scale);
-        }
+        worst = resid.iter().fold(worst, |w, r| w.max(r.abs() / scale));
         boundary_min = boundary_min.min(outer.iter().fold(0.0f64, |a, v| a.max(v.abs())) / scale);
         wall_share_max = wall_share_max.max(wall_max / scale);
     }
