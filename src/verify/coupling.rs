@@ -951,21 +951,23 @@ fn coarse_kernel(_ctx: &CheckContext) -> Result<CheckOutput, String> {
 // ---------------------------------------------------------------------------
 // 4. Minimum fluidisation (full tier).
 
-/// 5,000 glass beads (0.85 mm) poured into a 10 x 10 mm column, settled for
+/// 10,000 glass beads (0.85 mm) poured into a 20 x 20 mm column, settled for
 /// 0.15 s, then a slowly rising inflow (0 to 1.6 m/s over 0.6 s): the bed
 /// pressure drop against U, its plateau against the bed weight per area,
 /// and U_mf (where the fixed-bed branch reaches the weight) against Ergun at
 /// the settled voidage and against the Wen & Yu (1966) correlation.
 fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let mut out = CheckOutput::default();
-    let (d, n, l, lz) = (0.85e-3f64, 5000usize, 0.01f64, 0.08f64);
+    let (d, n, l, lz) = (0.85e-3f64, 10_000usize, 0.02f64, 0.08f64);
+    // Cells of 2.5 mm (about 3 d) across, as in the riser.
+    let nc = (l / 2.5e-3).round() as usize;
     let text = format!(
         "[simulation]\nduration = 1.0\nseed = 2\n[particles]\ndt = 5e-6\ngravity = [0.0, 0.0, -9.81]\n\
          contact = {{ model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.96, e_t = 0.33, mu = 0.15 }}\n\
          wall_contact = {{ model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.86, e_t = 0.33, mu = 0.0 }}\n\
          walls = [{{ kind = \"box\", min = [0.0, 0.0, 0.0], max = [{l}, {l}, {lz}] }}]\n\
          [[particles.init]]\nkind = \"lattice\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l}, {l}, {lz}]\nspacing = 1.0e-3\ndiameter = {d:e}\njitter = 0.5\ncount = {n}\n\
-         [gas]\ncells = [4, 4, 32]\nextent = [{l}, {l}, {lz}]\nrho = {RHO}\nmu = {MU}\ndt = 5e-5\ngravity = [0.0, 0.0, -9.81]\n\
+         [gas]\ncells = [{nc}, {nc}, 32]\nextent = [{l}, {l}, {lz}]\nrho = {RHO}\nmu = {MU}\ndt = 5e-5\ngravity = [0.0, 0.0, -9.81]\n\
          walls = {{ default = \"free_slip\" }}\n\
          [[gas.patches]]\nkind = \"inflow\"\nname = \"inlet\"\nside = \"z_lo\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\nsuperficial_velocity = 0.0\n\
          [[gas.patches]]\nkind = \"outflow\"\nname = \"outlet\"\nside = \"z_hi\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\npressure = 0.0\n\
@@ -991,9 +993,21 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let p = &sim.dem.as_ref().unwrap().particles;
     let mut tops: Vec<f64> = p.x.iter().map(|x| x[2] + 0.5 * d).collect();
     tops.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    let h_bed = tops[tops.len() - 50]; // ignore the 1 % highest
+    let h_bed = tops[tops.len() - n / 100]; // ignore the 1 % highest
     let vol_p: f64 = p.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
     let eps_bed = 1.0 - vol_p / (l * l * h_bed);
+    // Ergun's reference voidage: the bed's interior, the spheres with centres
+    // more than two diameters from the floor and from the top over that
+    // slab (the height-based voidage counts the rough top, and Ergun's U_mf
+    // goes about as eps^3 / (1 - eps): stability/wp_substeps_stiffness).
+    let (z1, z2) = (2.0 * d, h_bed - 2.0 * d);
+    let vol_in: f64 =
+        p.x.iter()
+            .zip(&p.radius)
+            .filter(|(x, _)| x[2] > z1 && x[2] < z2)
+            .map(|(_, r)| 4.0 / 3.0 * PI * r.powi(3))
+            .sum();
+    let eps_interior = 1.0 - vol_in / (l * l * (z2 - z1));
     let m_p: f64 = p.mass.iter().sum();
     let weight = m_p * 9.81 * (1.0 - RHO / RHO_P) / (l * l);
     // The settled voidage per cell ring (wall cells against the core), for the report.
@@ -1002,19 +1016,25 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
         let gas = sim.gas.as_ref().unwrap();
         let g = &gas.grid;
         let kb = (0.8 * h_bed / g.h[2]) as isize;
-        let (mut wall, mut nw, mut core, mut nc) = (0.0, 0.0, 0.0, 0.0);
+        let (mut wall, mut nw, mut core, mut ncore) = (0.0, 0.0, 0.0, 0.0);
         g.for_each_cell(|i, j, k, c| {
             if k >= 1 && k < kb {
-                if (1..3).contains(&i) && (1..3).contains(&j) {
+                let core_cell = |q: isize| q >= 1 && q < nc as isize - 1;
+                if core_cell(i) && core_cell(j) {
                     core += gas.eps[c];
-                    nc += 1.0;
+                    ncore += 1.0;
                 } else {
                     wall += gas.eps[c];
                     nw += 1.0;
                 }
             }
         });
-        let _ = writeln!(rings, "wall,{:.4}\ncore,{:.4}\nbed_from_height,{eps_bed:.4}", wall / nw, core / nc);
+        let _ = writeln!(
+            rings,
+            "wall,{:.4}\ncore,{:.4}\nbed_from_height,{eps_bed:.4}\nbed_interior,{eps_interior:.4}",
+            wall / nw,
+            core / ncore
+        );
     }
     std::fs::write(ctx.out.join("min_fluidisation_voidage.csv"), &rings).map_err(e2s)?;
     let n_ramp = (t_ramp / dt) as usize;
@@ -1027,14 +1047,20 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
         if s % 20 == 19 {
             let gas = sim.gas.as_ref().unwrap();
             let g = &gas.grid;
-            let mut pb = 0.0;
-            for j in 0..4 {
-                for i in 0..4 {
-                    pb += gas.p[g.idx(i, j, 0)];
+            let mean_p = |k: isize| {
+                let mut pb = 0.0;
+                for j in 0..nc as isize {
+                    for i in 0..nc as isize {
+                        pb += gas.p[g.idx(i, j, k)];
+                    }
                 }
-            }
-            // Bed pressure drop: bottom cell minus outlet, less the gas column.
-            let dp = pb / 16.0 - RHO * 9.81 * (lz - 0.5 * g.h[2]);
+                pb / (nc * nc) as f64
+            };
+            // Bed pressure drop: the pressure at the inlet face, extrapolated
+            // linearly from the two lowest cell centres (the beads below the
+            // first centre, half a cell, hold a tenth of this 14 mm bed),
+            // minus the outlet's, less the gas column.
+            let dp = 1.5 * mean_p(0) - 0.5 * mean_p(1) - RHO * 9.81 * lz;
             samples.push((u, dp));
             let _ = writeln!(csv, "{u:.5},{dp:.4}");
         }
@@ -1059,10 +1085,10 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
     } else {
         weight / a
     };
-    let phi = 1.0 - eps_bed;
+    let phi = 1.0 - eps_interior;
     let (ea, eb, ec) = (
-        1.75 * phi * RHO / (eps_bed.powi(3) * d),
-        150.0 * phi * phi * MU / (eps_bed.powi(3) * d * d),
+        1.75 * phi * RHO / (eps_interior.powi(3) * d),
+        150.0 * phi * phi * MU / (eps_interior.powi(3) * d * d),
         phi * (RHO_P - RHO) * 9.81,
     );
     let u_ergun = (-eb + (eb * eb + 4.0 * ea * ec).sqrt()) / (2.0 * ea);
@@ -1082,6 +1108,18 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
         ));
     }
     let dp_plateau = plateau.iter().sum::<f64>() / plateau.len() as f64;
+    // Its standard error from 5 batch means in time order (the samples of
+    // a bubbling bed are correlated over many milliseconds).
+    let nb = 5.min(plateau.len());
+    let per = plateau.len() / nb;
+    let batches: Vec<f64> = (0..nb)
+        .map(|b| plateau[b * per..(b + 1) * per].iter().sum::<f64>() / per as f64)
+        .collect();
+    let bm = batches.iter().sum::<f64>() / nb as f64;
+    let var = batches.iter().map(|x| (x - bm).powi(2)).sum::<f64>() / (nb as f64 - 1.0).max(1.0);
+    let plateau_se = (var / nb as f64).sqrt();
+    out.measured
+        .push(Measured::value("dp_plateau_rel_standard_error", plateau_se / weight));
     out.measured.push(Measured::against(
         "dp_plateau",
         dp_plateau,
@@ -1092,7 +1130,7 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
         "u_mf_vs_ergun",
         u_mf,
         u_ergun,
-        format!("Ergun at the settled voidage {eps_bed:.3}"),
+        format!("Ergun at the settled bed's interior voidage {eps_interior:.3}"),
     ));
     out.measured.push(Measured::against(
         "u_mf_vs_wen_yu",
