@@ -26,8 +26,9 @@
 //! reference (a 1.25 mm grid: about 8 times its cost; a 2.5e-5 s gas step or
 //! k_n = 6400 N/m: about twice) would show how far the default itself is
 //! from convergence; they are beyond the session budget this study was
-//! sized for (the reference alone is about 25 minutes of 2 idle cores per
-//! simulated second, so the 4 runs take about 75 minutes) and are left
+//! sized for (the 4 runs took 2 h 14 min on 2 cores, 2026-12-15: the
+//! reduced riser's gas is below the parallel threshold and runs on one
+//! thread) and are left
 //! open. The reduced riser never forms clusters (phi stays below the 0.2
 //! threshold; RESULTS.md), so the mean gamma_cl is NaN and its cluster
 //! count is recorded beside it.
