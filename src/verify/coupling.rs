@@ -996,18 +996,8 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let h_bed = tops[tops.len() - n / 100]; // ignore the 1 % highest
     let vol_p: f64 = p.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
     let eps_bed = 1.0 - vol_p / (l * l * h_bed);
-    // Ergun's reference voidage: the bed's interior, the spheres with centres
-    // more than two diameters from the floor and from the top over that
-    // slab (the height-based voidage counts the rough top, and Ergun's U_mf
-    // goes about as eps^3 / (1 - eps): stability/wp_substeps_stiffness).
-    let (z1, z2) = (2.0 * d, h_bed - 2.0 * d);
-    let vol_in: f64 =
-        p.x.iter()
-            .zip(&p.radius)
-            .filter(|(x, _)| x[2] > z1 && x[2] < z2)
-            .map(|(_, r)| 4.0 / 3.0 * PI * r.powi(3))
-            .sum();
-    let eps_interior = 1.0 - vol_in / (l * l * (z2 - z1));
+    // Ergun's reference voidage: the bed's interior.
+    let eps_interior = crate::verify::interior_voidage(p, l * l, h_bed, d);
     let m_p: f64 = p.mass.iter().sum();
     let weight = m_p * 9.81 * (1.0 - RHO / RHO_P) / (l * l);
     // The settled voidage per cell ring (wall cells against the core), for the report.
@@ -1085,13 +1075,7 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
     } else {
         weight / a
     };
-    let phi = 1.0 - eps_interior;
-    let (ea, eb, ec) = (
-        1.75 * phi * RHO / (eps_interior.powi(3) * d),
-        150.0 * phi * phi * MU / (eps_interior.powi(3) * d * d),
-        phi * (RHO_P - RHO) * 9.81,
-    );
-    let u_ergun = (-eb + (eb * eb + 4.0 * ea * ec).sqrt()) / (2.0 * ea);
+    let u_ergun = crate::verify::ergun_u_mf(eps_interior, d, RHO, MU, RHO_P, 9.81);
     let ar = RHO * (RHO_P - RHO) * 9.81 * d.powi(3) / (MU * MU);
     let u_wen_yu = ((33.7f64 * 33.7 + 0.0408 * ar).sqrt() - 33.7) * MU / (RHO * d);
     // Plateau: the mean over the fluidised range 1.5 to 2.5 U_mf (Ergun at

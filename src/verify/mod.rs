@@ -293,6 +293,37 @@ pub(crate) fn particle_list(xs: &[[f64; 3]], vs: Option<&[[f64; 3]]>, d: f64, fr
 }
 
 /// An error's text, for `map_err` in the checks.
+/// Voidage of a settled bed's interior: the spheres whose centres lie more
+/// than two diameters `d` (m) above the floor (z = 0) and below the bed
+/// height `h_bed` (m), over that slab of cross-section `area` (m^2). The
+/// reference voidage for Ergun: the voidage from the bed height counts the
+/// rough top (and Ergun's U_mf goes about as eps^3 / (1 - eps)).
+pub(crate) fn interior_voidage(p: &crate::dem::particles::Particles, area: f64, h_bed: f64, d: f64) -> f64 {
+    let (z1, z2) = (2.0 * d, h_bed - 2.0 * d);
+    let vol_in: f64 =
+        p.x.iter()
+            .zip(&p.radius)
+            .filter(|(x, _)| x[2] > z1 && x[2] < z2)
+            .map(|(_, r)| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+            .sum();
+    1.0 - vol_in / (area * (z2 - z1))
+}
+
+/// Ergun's minimum fluidisation velocity, m/s: the positive root of
+/// `1.75 phi rho U^2 / (eps^3 d) + 150 phi^2 mu U / (eps^3 d^2) = phi (rho_p - rho) g`
+/// at voidage `eps` (`phi = 1 - eps`), spheres of diameter `d` (m) and
+/// density `rho_p` in a gas of density `rho` (kg/m^3) and viscosity `mu`
+/// (Pa s), gravity `g` (m/s^2).
+pub(crate) fn ergun_u_mf(eps: f64, d: f64, rho: f64, mu: f64, rho_p: f64, g: f64) -> f64 {
+    let phi = 1.0 - eps;
+    let (ea, eb, ec) = (
+        1.75 * phi * rho / (eps.powi(3) * d),
+        150.0 * phi * phi * mu / (eps.powi(3) * d * d),
+        phi * (rho_p - rho) * g,
+    );
+    (-eb + (eb * eb + 4.0 * ea * ec).sqrt()) / (2.0 * ea)
+}
+
 pub(crate) fn e2s<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }

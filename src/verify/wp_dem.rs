@@ -745,23 +745,10 @@ fn pour(n: usize) -> Result<Poured, String> {
     let h_bed = tops[tops.len() - 1 - n / 100]; // the 1 % highest ignored
     let vol_p: f64 = p.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
     let eps_bed = 1.0 - vol_p / (BED_L * BED_L * h_bed);
-    let (z1, z2) = (2.0 * D, h_bed - 2.0 * D);
-    let vol_in: f64 =
-        p.x.iter()
-            .zip(&p.radius)
-            .filter(|(x, _)| x.z > z1 && x.z < z2)
-            .map(|(_, r)| 4.0 / 3.0 * PI * r.powi(3))
-            .sum();
-    let eps_interior = 1.0 - vol_in / (BED_L * BED_L * (z2 - z1));
+    let eps_interior = crate::verify::interior_voidage(p, BED_L * BED_L, h_bed, D);
     let m_p: f64 = p.mass.iter().sum();
     let weight = m_p * G * (1.0 - RHO / RHO_P) / (BED_L * BED_L);
-    let phi = 1.0 - eps_interior;
-    let (ea, eb, ec) = (
-        1.75 * phi * RHO / (eps_interior.powi(3) * D),
-        150.0 * phi * phi * MU / (eps_interior.powi(3) * D * D),
-        phi * (RHO_P - RHO) * G,
-    );
-    let u_ergun = (-eb + (eb * eb + 4.0 * ea * ec).sqrt()) / (2.0 * ea);
+    let u_ergun = crate::verify::ergun_u_mf(eps_interior, D, RHO, MU, RHO_P, G);
     Ok(Poured {
         xs,
         eps_bed,
