@@ -88,9 +88,26 @@ fn bench(c: &mut Criterion) {
     g.bench_function("coupled_step_with_10_dem_substeps", |b| b.iter(|| sim.step().expect("step")));
     g.finish();
     let s = sim.summary(0.0);
+    let stage = |n: &str| s.stages.iter().filter(|x| x.0 == n).map(|x| x.1).sum::<f64>();
     for (name, secs) in &s.stages {
         println!("stage {name}: {secs:.3} s");
     }
+    // The figures: the coupling's share of a coupled step against
+    // the DEM's and the gas's, and its cost per particle per gas step.
+    let steps = sim.gas.as_ref().unwrap().steps as f64;
+    let coupling = stage("coupling_map") + stage("coupling_forces");
+    let dem = stage("integration") + stage("neighbour") + stage("contacts");
+    let gas = stage("gas");
+    let total = coupling + dem + gas;
+    println!(
+        "shares of the coupled steps: coupling {:.1} %, DEM {:.1} %, gas {:.1} %; coupling per particle per gas step {:.0} ns ({} gas steps, {} threads)",
+        100.0 * coupling / total,
+        100.0 * dem / total,
+        100.0 * gas / total,
+        1e9 * coupling / steps / 50_000.0,
+        steps,
+        rayon::current_num_threads()
+    );
 }
 
 criterion_group!(benches, bench);

@@ -80,7 +80,7 @@ pub const MAX_W: usize = 8;
 
 /// The 1D weights of one particle along one axis: `len` volumes with axis
 /// indices `idx` (wrapped into `0..n` on periodic axes) and weights `w`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct Weights1 {
     pub len: usize,
     pub idx: [u32; MAX_W],
@@ -94,6 +94,13 @@ impl Default for Weights1 {
             idx: [0; MAX_W],
             w: [0.0; MAX_W],
         }
+    }
+}
+
+/// Equal when the used entries are (the rest are stale scratch).
+impl PartialEq for Weights1 {
+    fn eq(&self, o: &Self) -> bool {
+        self.len == o.len && self.idx[..self.len] == o.idx[..o.len] && self.w[..self.len] == o.w[..o.len]
     }
 }
 
@@ -217,28 +224,83 @@ pub fn check_width(ax: &Axis, a: f64) -> Result<(), String> {
     Ok(())
 }
 
+/// `floor(v)` as an integer, for finite `|v| < 2^63` (inline: the libm
+/// call of `f64::floor` cost a tenth of the weights on this baseline CPU).
+#[inline]
+fn floor_i(v: f64) -> isize {
+    let t = v as isize;
+    if (t as f64) > v {
+        t - 1
+    } else {
+        t
+    }
+}
+
+/// The kernel's integrals over `m` consecutive volumes with bounds
+/// `bounds[0..=m]` into `w[0..m]`: each bound's `P` evaluated once and
+/// shared by its two volumes, and the mirror images added only where the
+/// kernel reaches past an end of a non-periodic axis. Both are exactly what
+/// [`with_images`] computes per volume (the same expressions; an image that
+/// lies beyond the kernel's support is `P(-1) - P(-1) = 0` exactly), so the
+/// weights are bit-identical to it.
+///
+/// The bounds come from `bound(q)`, computed on the fly (bounds stored
+/// into an array and read back as vectors stalled store forwarding: a third
+/// of the time).
+#[inline(always)]
+fn integrate_volumes(ax: &Axis, xp: f64, a: f64, bound: impl Fn(usize) -> f64, m: usize, w: &mut [f64; MAX_W]) {
+    let mut prev = p_int((bound(0) - xp) / a);
+    for (q, wq) in w.iter_mut().take(m).enumerate() {
+        let next = p_int((bound(q + 1) - xp) / a);
+        *wq = next - prev;
+        prev = next;
+    }
+    if ax.periodic {
+        return;
+    }
+    // A margin far above the round-off of the image bounds (1e-13 of a).
+    let reach = a * (1.0 + 1e-9);
+    let x0 = ax.x0;
+    let x1 = ax.x0 + ax.length();
+    if xp - x0 <= reach || x1 - xp <= reach {
+        for (q, wq) in w.iter_mut().take(m).enumerate() {
+            *wq = with_images(ax, xp, a, bound(q), bound(q + 1));
+        }
+    }
+}
+
 /// Weights of a particle at `x` (m) over the cells of an axis. `a` is the
 /// kernel half-width (m); `None` is the centroid method.
 pub fn cell_weights(ax: &Axis, x: f64, a: Option<f64>) -> Weights1 {
     let mut out = Weights1::default();
+    set_cell_weights(&mut out, ax, x, a);
+    out
+}
+
+/// [`cell_weights`] into `out`, in place.
+#[inline]
+pub fn set_cell_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
+    out.len = 0;
     let n = ax.n as isize;
     let xp = ax.inside(x);
     let Some(a) = a else {
-        let i = (((xp - ax.x0) / ax.h).floor() as isize).clamp(0, n - 1);
+        let i = floor_i((xp - ax.x0) / ax.h).clamp(0, n - 1);
         out.push(i, 1.0);
-        return out;
+        return;
     };
-    let mut lo = ((xp - a - ax.x0) / ax.h).floor() as isize;
-    let mut hi = ((xp + a - ax.x0) / ax.h).floor() as isize;
+    let mut lo = floor_i((xp - a - ax.x0) / ax.h);
+    let mut hi = floor_i((xp + a - ax.x0) / ax.h);
     if !ax.periodic {
         lo = lo.max(0);
         hi = hi.min(n - 1);
     }
-    for i in lo..=hi {
-        let w = with_images(ax, xp, a, ax.bound(i as f64), ax.bound((i + 1) as f64));
-        out.push(if ax.periodic { i.rem_euclid(n) } else { i }, w);
+    let m = (hi - lo + 1) as usize;
+    integrate_volumes(ax, xp, a, |q| ax.bound((lo + q as isize) as f64), m, &mut out.w);
+    for q in 0..m {
+        let i = lo + q as isize;
+        out.idx[q] = (if ax.periodic { i.rem_euclid(n) } else { i }) as u32;
     }
-    out
+    out.len = m;
 }
 
 /// Weights of a particle at `x` (m) over the staggered control volumes of
@@ -246,39 +308,61 @@ pub fn cell_weights(ax: &Axis, x: f64, a: Option<f64>) -> Weights1 {
 /// docs for the merged end volumes). Empty on a non-periodic single-cell axis.
 pub fn face_weights(ax: &Axis, x: f64, a: Option<f64>) -> Weights1 {
     let mut out = Weights1::default();
+    set_face_weights(&mut out, ax, x, a);
+    out
+}
+
+/// [`face_weights`] into `out`, in place.
+#[inline]
+pub fn set_face_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
+    out.len = 0;
     let n = ax.n as isize;
     if !ax.periodic && n < 2 {
-        return out;
+        return;
     }
     let xp = ax.inside(x);
     // Face i owns [x0 + (i - 1/2) h, x0 + (i + 1/2) h]; on a non-periodic
     // axis face 1 starts at x0 and face n-1 ends at x1.
     let (first, last) = if ax.periodic { (isize::MIN, isize::MAX) } else { (1, n - 1) };
-    let cv = |i: isize| -> (f64, f64) {
-        let lo = if i == first { ax.x0 } else { ax.bound(i as f64 - 0.5) };
-        let hi = if i == last { ax.bound(n as f64) } else { ax.bound(i as f64 + 0.5) };
-        (lo, hi)
-    };
     let Some(a) = a else {
-        let i = ((xp - ax.x0) / ax.h + 0.5).floor() as isize;
+        let i = floor_i((xp - ax.x0) / ax.h + 0.5);
         let i = if ax.periodic { i.rem_euclid(n) } else { i.clamp(first, last) };
         out.push(i, 1.0);
-        return out;
+        return;
     };
-    let mut lo = ((xp - a - ax.x0) / ax.h + 0.5).floor() as isize;
-    let mut hi = ((xp + a - ax.x0) / ax.h + 0.5).floor() as isize;
+    let mut lo = floor_i((xp - a - ax.x0) / ax.h + 0.5);
+    let mut hi = floor_i((xp + a - ax.x0) / ax.h + 0.5);
     if !ax.periodic {
         // Both ends clamped: a support inside the merged end volume still
         // lands on face 1 (or n-1).
         lo = lo.clamp(first, last);
         hi = hi.clamp(first, last);
     }
-    for i in lo..=hi {
-        let (b0, b1) = cv(i);
-        let w = with_images(ax, xp, a, b0, b1);
-        out.push(if ax.periodic { i.rem_euclid(n) } else { i }, w);
+    let m = (hi - lo + 1) as usize;
+    // Volume q spans [bound(q), bound(q + 1)]; neighbours share the
+    // bound x0 + (i + 1/2) h (i + 1/2 is exact in f64).
+    let bound = |q: usize| {
+        if q == 0 {
+            if lo == first {
+                ax.x0
+            } else {
+                ax.bound(lo as f64 - 0.5)
+            }
+        } else {
+            let i = lo + q as isize - 1;
+            if i == last {
+                ax.bound(n as f64)
+            } else {
+                ax.bound(i as f64 + 0.5)
+            }
+        }
+    };
+    integrate_volumes(ax, xp, a, bound, m, &mut out.w);
+    for q in 0..m {
+        let i = lo + q as isize;
+        out.idx[q] = (if ax.periodic { i.rem_euclid(n) } else { i }) as u32;
     }
-    out
+    out.len = m;
 }
 
 /// The weights of one particle: per axis over cells, and per axis over that
@@ -293,9 +377,18 @@ pub struct ParticleWeights {
 impl ParticleWeights {
     /// Weights of a particle at `x` (m) on the grid of `axes`.
     pub fn new(axes: &[Axis; 3], x: [f64; 3], a: Option<f64>) -> Self {
-        Self {
-            cell: std::array::from_fn(|d| cell_weights(&axes[d], x[d], a)),
-            face: std::array::from_fn(|d| face_weights(&axes[d], x[d], a)),
+        let mut w = Self::default();
+        w.set(axes, x, a);
+        w
+    }
+
+    /// [`ParticleWeights::new`] in place (no 600-byte copy per particle).
+    /// Entries past each `len` keep stale values and are never read.
+    #[inline]
+    pub fn set(&mut self, axes: &[Axis; 3], x: [f64; 3], a: Option<f64>) {
+        for d in 0..3 {
+            set_cell_weights(&mut self.cell[d], &axes[d], x[d], a);
+            set_face_weights(&mut self.face[d], &axes[d], x[d], a);
         }
     }
 
@@ -306,8 +399,10 @@ impl ParticleWeights {
     }
 }
 
-/// Visit the tensor-product weights `(i, j, k, w)` of one field kind.
-#[inline]
+/// Visit the tensor-product weights `(i, j, k, w)` of one field kind
+/// (always inlined: as a call, with the closure called per weight, it was a
+/// fifth of the coupling's time).
+#[inline(always)]
 pub fn for_each_weight(ws: [&Weights1; 3], mut f: impl FnMut(isize, isize, isize, f64)) {
     let [wx, wy, wz] = ws;
     for c in 0..wz.len {

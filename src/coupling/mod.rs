@@ -72,6 +72,7 @@
 //!   slip's change times `m_p` (stability/drag measures the momentum drift).
 
 pub mod kernel;
+pub mod scatter;
 
 use crate::case::coupling::{MethodSpec, ParticleDragSpec};
 use crate::case::{CaseError, CouplingSection, GasSection};
@@ -83,6 +84,7 @@ use crate::gas::Gas;
 use crate::grid::Grid;
 use kernel::{for_each_weight, Axis, Method, ParticleWeights};
 use rayon::prelude::*;
+use scatter::Slabs;
 use std::f64::consts::PI;
 
 /// Typed coupling parameters.
@@ -225,6 +227,10 @@ pub struct Coupling {
     /// The explicit drag's response-time guard (on; stability checks turn
     /// it off to find the limit itself).
     pub response_guard: bool,
+    /// Per-slab particle lists of the parallel scatter ([`scatter`]).
+    slabs: Slabs,
+    /// Scratch: the cell-centred pressure gradient of the gas, Pa/m.
+    grad_p: [Vec<f64>; 3],
 }
 
 /// Wrap or clamp nothing: the axes of a grid.
@@ -243,6 +249,13 @@ impl Coupling {
     /// `gas.eps` and `gas.eps_next`.
     pub fn new(params: CouplingParams, active_fraction: f64, seed: u64, gas: &mut Gas, dem: &mut Dem) -> Result<Coupling, CaseError> {
         let axes = axes_of(&gas.grid, gas.bc.periodic);
+        // Slabs at least as thick as the z-planes one particle's kernel
+        // spans (cells and staggered volumes): then every particle fits one.
+        let mut thickness = 2;
+        if let Method::Kernel { half_width_diameters } = params.method {
+            let a = half_width_diameters * 2.0 * dem.particles.max_radius();
+            thickness = (2.0 * a / axes[2].h).floor() as usize + 2;
+        }
         if let Method::Kernel { half_width_diameters } = params.method {
             let dmax = 2.0 * dem.particles.max_radius();
             let a = half_width_diameters * dmax;
@@ -295,6 +308,8 @@ impl Coupling {
             warnings: Vec::new(),
             floor_steps: 0,
             response_guard: true,
+            slabs: Slabs::new(gas.grid.plane(), gas.grid.len(), thickness),
+            grad_p: Default::default(),
         };
         c.resize(dem.particles.len());
         c.compute_weights(dem);
@@ -341,13 +356,32 @@ impl Coupling {
         }
     }
 
+    /// Every particle's weights, and its slab of the parallel scatter: the
+    /// z-planes it writes to are those of its cell and staggered-z volumes
+    /// (ghost-padded plane numbers; both layouts are the cells').
     fn compute_weights(&mut self, dem: &Dem) {
         let p = &dem.particles;
         let (axes, method) = (self.axes, self.params.method);
-        self.weights.par_iter_mut().enumerate().for_each(|(i, w)| {
-            let x = p.x[i];
-            *w = ParticleWeights::new(&axes, [x[0], x[1], x[2]], Self::half_width(method, p.radius[i]));
-        });
+        let ng = crate::grid::NG;
+        let t = self.slabs.thickness();
+        let slab_of = self.slabs.slab_of_mut(self.weights.len());
+        self.weights
+            .par_iter_mut()
+            .zip(slab_of.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (w, s))| {
+                let x = p.x[i];
+                w.set(&axes, [x[0], x[1], x[2]], Self::half_width(method, p.radius[i]));
+                let (c, f) = (&w.cell[2], &w.face[2]);
+                let it = c.idx[..c.len].iter().chain(&f.idx[..f.len]);
+                let planes = it
+                    .clone()
+                    .min()
+                    .zip(it.max())
+                    .map(|(lo, hi)| (*lo as usize + ng, *hi as usize + ng));
+                *s = Slabs::slab_for(t, planes);
+            });
+        self.slabs.sort();
     }
 
     /// Voidage of the particles' current positions into `gas.eps_next`
@@ -358,12 +392,12 @@ impl Coupling {
         let phi = &mut gas.eps_next;
         phi.iter_mut().for_each(|v| *v = 0.0);
         let p = &dem.particles;
-        let mut vol = 0.0;
-        for (i, w) in self.weights.iter().enumerate() {
+        let vol: f64 = p.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
+        let ws = &self.weights;
+        self.slabs.scatter(&mut [phi.as_mut_slice()], |i, out| {
             let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
-            vol += vp;
-            for_each_weight(w.axes(None), |a, b, c, wt| phi[g.idx(a, b, c)] += vp * wt * inv_v);
-        }
+            for_each_weight(ws[i].axes(None), |a, b, c, wt| out.add(0, g.idx(a, b, c), vp * wt * inv_v));
+        });
         let floor = self.params.voidage_floor;
         let mut deposited = 0.0;
         let mut floored = 0usize;
@@ -414,17 +448,17 @@ impl Coupling {
         if self.response_guard && !self.params.implicit_particle_drag {
             self.check_response_time(gas, dem)?;
         }
-        self.deposit_drag(gas, dem);
         match self.params.mass_transfer {
-            MassTransferModel::Gunn1978 => self.species_sinks(mass_transfer::Gunn1978, gas, dem),
-            MassTransferModel::Froessling1938 => self.species_sinks(mass_transfer::Froessling1938, gas, dem),
-            MassTransferModel::RanzMarshall1952 => self.species_sinks(mass_transfer::RanzMarshall1952, gas, dem),
+            MassTransferModel::Gunn1978 => self.sink_coefficients(mass_transfer::Gunn1978, gas, dem),
+            MassTransferModel::Froessling1938 => self.sink_coefficients(mass_transfer::Froessling1938, gas, dem),
+            MassTransferModel::RanzMarshall1952 => self.sink_coefficients(mass_transfer::RanzMarshall1952, gas, dem),
         }
+        self.deposit(gas);
         Ok(())
     }
 
     /// Interpolate a face field (component `d`) at a particle.
-    #[inline]
+    #[inline(always)]
     fn interp(g: &Grid, w: &ParticleWeights, comp: Option<usize>, field: &[f64]) -> f64 {
         let mut s = 0.0;
         for_each_weight(w.axes(comp), |a, b, c, wt| s += wt * field[g.idx(a, b, c)]);
@@ -486,32 +520,9 @@ impl Coupling {
         Ok(())
     }
 
-    fn deposit_drag(&mut self, gas: &mut Gas, dem: &Dem) {
-        let g = gas.grid.clone();
-        let inv_v = 1.0 / g.cell_volume();
-        for d in 0..3 {
-            gas.drag_coef[d].iter_mut().for_each(|v| *v = 0.0);
-            gas.force[d].iter_mut().for_each(|v| *v = 0.0);
-        }
-        let _ = dem;
-        for (i, w) in self.weights.iter().enumerate() {
-            let k = self.k_drag[i] * inv_v;
-            let v = self.v_dep[i];
-            for d in 0..3 {
-                let (kc, fc) = (&mut gas.drag_coef[d], &mut gas.force[d]);
-                let kv = k * v[d];
-                for_each_weight(w.axes(Some(d)), |a, b, c, wt| {
-                    let f = g.idx(a, b, c);
-                    kc[f] += k * wt;
-                    fc[f] += kv * wt;
-                });
-            }
-        }
-    }
-
-    fn species_sinks<M: MassTransferLaw>(&mut self, law: M, gas: &mut Gas, dem: &Dem) {
-        let g = gas.grid.clone();
-        let inv_v = 1.0 / g.cell_volume();
+    /// Per particle and species: `Sh`, `k_mt` and the implicit sink
+    /// coefficient `alpha = rho A_p k_eff` (kg/s).
+    fn sink_coefficients<M: MassTransferLaw>(&mut self, law: M, gas: &Gas, dem: &Dem) {
         let (rho, mu) = (gas.params.rho, gas.params.mu);
         let p = &dem.particles;
         for s in 0..gas.species.len() {
@@ -538,21 +549,53 @@ impl Coupling {
                     *kmt = k;
                     *al = rho * PI * d * d * k_eff;
                 });
-            let sp = &mut gas.species[s];
+        }
+    }
+
+    /// Deposit onto the gas in one parallel scatter ([`scatter`]): per
+    /// velocity component the drag coefficient `K_p W / V` and the explicit
+    /// force `K_p v_p W / V`, and per reacting species the sink coefficient
+    /// `alpha W / V`.
+    fn deposit(&mut self, gas: &mut Gas) {
+        let g = gas.grid.clone();
+        let inv_v = 1.0 / g.cell_volume();
+        let reacting: Vec<usize> = (0..gas.species.len()).filter(|&s| self.params.k_r[s] != 0.0).collect();
+        let mut arrays: Vec<&mut [f64]> = Vec::with_capacity(6 + reacting.len());
+        for (kc, fc) in gas.drag_coef.iter_mut().zip(gas.force.iter_mut()) {
+            kc.iter_mut().for_each(|v| *v = 0.0);
+            fc.iter_mut().for_each(|v| *v = 0.0);
+            arrays.push(kc.as_mut_slice());
+            arrays.push(fc.as_mut_slice());
+        }
+        for sp in gas.species.iter_mut() {
             sp.sink_coef.iter_mut().for_each(|v| *v = 0.0);
             sp.sink_rate.iter_mut().for_each(|v| *v = 0.0);
-            if k_r == 0.0 {
-                continue;
-            }
-            let sink = &mut sp.sink_coef;
-            for (i, w) in self.weights.iter().enumerate() {
-                let al = self.alpha[s][i] * inv_v;
-                if al == 0.0 {
-                    continue;
-                }
-                for_each_weight(w.axes(None), |a, b, c, wt| sink[g.idx(a, b, c)] += al * wt);
+        }
+        for (s, sp) in gas.species.iter_mut().enumerate() {
+            if self.params.k_r[s] != 0.0 {
+                arrays.push(sp.sink_coef.as_mut_slice());
             }
         }
+        let (ws, kd, vd, alpha) = (&self.weights, &self.k_drag, &self.v_dep, &self.alpha);
+        self.slabs.scatter(&mut arrays, |i, out| {
+            let w = &ws[i];
+            let k = kd[i] * inv_v;
+            let v = vd[i];
+            for d in 0..3 {
+                let kv = k * v[d];
+                for_each_weight(w.axes(Some(d)), |a, b, c, wt| {
+                    let f = g.idx(a, b, c);
+                    out.add(2 * d, f, k * wt);
+                    out.add(2 * d + 1, f, kv * wt);
+                });
+            }
+            for (q, &s) in reacting.iter().enumerate() {
+                let al = alpha[s][i] * inv_v;
+                if al != 0.0 {
+                    for_each_weight(w.axes(None), |a, b, c, wt| out.add(6 + q, g.idx(a, b, c), al * wt));
+                }
+            }
+        });
     }
 
     /// Stage 3: fluid forces on the particles from the new gas state (into
@@ -566,19 +609,31 @@ impl Coupling {
         let (u, pr) = (&gas.u, &gas.p);
         let ws = &self.weights;
         let (kd, vd) = (&self.k_drag, &self.v_dep);
-        // Face pressure gradient of the gas, zero on faces without an unknown.
-        let gp = |d: usize, c: usize, hi: bool| -> f64 {
-            let s = g.stride(d);
-            let ijk = g.ijk(c);
-            let i = ijk[d];
-            let f = if hi { c + s } else { c };
-            let fi = if hi { i + 1 } else { i };
-            if periodic[d] || (fi >= 1 && fi < g.n[d] as isize) {
-                (pr[f] - pr[f - s]) / g.h[d]
-            } else {
-                0.0
-            }
-        };
+        // The cell-centred pressure gradient, the mean of the two face
+        // gradients of the gas (zero on faces without an unknown), once per
+        // cell: the particles interpolate it.
+        for gd in self.grad_p.iter_mut() {
+            gd.resize(g.len(), 0.0);
+        }
+        {
+            let [gx, gy, gz] = &mut self.grad_p;
+            let mut gr = [gx.as_mut_slice(), gy.as_mut_slice(), gz.as_mut_slice()];
+            g.for_each_cell(|i, j, k, c| {
+                let ijk = [i, j, k];
+                for (d, out) in gr.iter_mut().enumerate() {
+                    let s = g.stride(d);
+                    let face = |fi: isize, f: usize| {
+                        if periodic[d] || (fi >= 1 && fi < g.n[d] as isize) {
+                            (pr[f] - pr[f - s]) / g.h[d]
+                        } else {
+                            0.0
+                        }
+                    };
+                    out[c] = 0.5 * (face(ijk[d], c) + face(ijk[d] + 1, c + s));
+                }
+            });
+        }
+        let gc = &self.grad_p;
         self.f_drag
             .par_iter_mut()
             .zip(self.f_pressure.par_iter_mut().zip(self.u_p.par_iter_mut()))
@@ -596,7 +651,7 @@ impl Coupling {
                 for_each_weight(w.axes(None), |a, b, c, wt| {
                     let cell = g.idx(a, b, c);
                     for d in 0..3 {
-                        grad[d] += wt * 0.5 * (gp(d, cell, false) + gp(d, cell, true));
+                        grad[d] += wt * gc[d][cell];
                     }
                 });
                 let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);

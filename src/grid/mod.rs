@@ -58,6 +58,13 @@ impl Grid {
         self.m[0] * self.m[1] * self.m[2]
     }
 
+    /// Length of one padded z-plane (the flat layout is z-major: plane `k`
+    /// with its ghosts is one contiguous run of this length).
+    #[inline]
+    pub fn plane(&self) -> usize {
+        self.m[0] * self.m[1]
+    }
+
     /// Always false (a grid has at least one cell); for clippy's sake.
     pub fn is_empty(&self) -> bool {
         false
