@@ -182,18 +182,25 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
     let u = ctx.u_old;
     let gd = prm.gravity[d];
     let div = ctx.div;
-    // Time, drag, pressure, body forces and the dilatational stress.
-    g.for_each_in(&bx, |_, _, _, f| {
+    // Time, drag, pressure, body forces and the dilatational stress; the
+    // loops run by z-planes in parallel on large grids (each entry the same
+    // expression: the same bits for any thread count).
+    let par = crate::linsolve::PAR_MIN;
+    for e in 0..3 {
+        op.lo[e].iter_mut().for_each(|v| *v = 0.0);
+        op.hi[e].iter_mut().for_each(|v| *v = 0.0);
+    }
+    g.par_for_each_in(&bx, par, [&mut op.diag, rhs], |_, _, _, f, out| {
         let (cm, cp) = (f - sd, f);
         let efo = 0.5 * (eo[cm] + eo[cp]);
         let efn = 0.5 * (en[cm] + en[cp]);
-        op.diag[f] = rho * efn / dt + ctx.drag[f];
+        out.set(0, f, rho * efn / dt + ctx.drag[f]);
         let tdd = |c: usize| mu * en[c] * ((ud[c + sd] - ud[c]) / hd - 2.0 / 3.0 * div[c]);
-        rhs[f] = rho * efo * ud[f] / dt - efn * (ctx.p[cp] - ctx.p[cm]) / hd + efn * rho * gd + ctx.force[f] + (tdd(cp) - tdd(cm)) / hd;
-        for e in 0..3 {
-            op.lo[e][f] = 0.0;
-            op.hi[e][f] = 0.0;
-        }
+        out.set(
+            1,
+            f,
+            rho * efo * ud[f] / dt - efn * (ctx.p[cp] - ctx.p[cm]) / hd + efn * rho * gd + ctx.force[f] + (tdd(cp) - tdd(cm)) / hd,
+        );
     });
     for e in 0..3 {
         let se = g.stride(e);
@@ -202,14 +209,19 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
         // Deferred-correction fluxes on the high CV faces of f - se .. f.
         let mut cb = bx;
         cb.lo[e] -= 1;
-        g.for_each_in(&cb, |i, j, k, f| {
+        g.par_for_each_in(&cb, par, [&mut *cvf, &mut *corr], |i, j, k, f, out| {
             let fl = cv_flux(ctx, d, e, f);
-            cvf[f] = fl;
-            corr[f] = deferred(ctx, d, e, f, [i, j, k][e], fl);
+            out.set(0, f, fl);
+            out.set(1, f, deferred(ctx, d, e, f, [i, j, k][e], fl));
         });
         let ne = g.n[e] as isize;
         let inv_h2 = mu / (he * he);
-        g.for_each_in(&bx, |i, j, k, f| {
+        let (cvf, corr) = (&*cvf, &*corr);
+        let [l0, l1, l2] = &mut op.lo;
+        let lo_e = [l0, l1, l2].into_iter().nth(e).unwrap();
+        let [h0, h1, h2] = &mut op.hi;
+        let hi_e = [h0, h1, h2].into_iter().nth(e).unwrap();
+        g.par_for_each_in(&bx, par, [hi_e, lo_e, &mut op.diag, rhs], |i, j, k, f, out| {
             let ie = [i, j, k][e];
             let (cm, cp) = (f - sd, f);
             let (fh, fl) = (cvf[f], cvf[f - se]);
@@ -254,10 +266,10 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
                     }
                 }
             }
-            op.hi[e][f] = hi;
-            op.lo[e][f] = lo;
-            op.diag[f] += diag;
-            rhs[f] += b;
+            out.set(0, f, hi);
+            out.set(1, f, lo);
+            out.set(2, f, out.get(2, f) + diag);
+            out.set(3, f, out.get(3, f) + b);
         });
     }
 }

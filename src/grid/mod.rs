@@ -167,6 +167,74 @@ impl Grid {
         }
     }
 
+    /// `y[c] = f(c, y[c])` over the box, by z-planes in parallel when the
+    /// box holds at least `par_min` entries (each entry is computed by the
+    /// same expression either way: the same bits for any thread count).
+    pub fn par_update_in(&self, b: &IndexBox, par_min: usize, y: &mut [f64], f: impl Fn(usize, f64) -> f64 + Sync) {
+        let plane = self.plane();
+        let body = |(kk, yp): (usize, &mut [f64])| {
+            let k = kk as isize - NG as isize;
+            if k < b.lo[2] || k >= b.hi[2] {
+                return;
+            }
+            let base = kk * plane;
+            for j in b.lo[1]..b.hi[1] {
+                let row = self.idx(0, j, k) as isize;
+                for i in b.lo[0]..b.hi[0] {
+                    let c = (row + i) as usize;
+                    yp[c - base] = f(c, yp[c - base]);
+                }
+            }
+        };
+        if b.count() < par_min {
+            y.chunks_mut(plane).enumerate().for_each(body);
+        } else {
+            use rayon::prelude::*;
+            y.par_chunks_mut(plane).enumerate().for_each(body);
+        }
+    }
+
+    /// `f(i, j, k, idx, out)` over the box, by z-planes in parallel when the
+    /// box holds at least `par_min` entries. `out` reads and writes the
+    /// `N` arrays, each call at the cells of its own z-plane only (checked:
+    /// an index outside the plane panics). Each entry is computed by the same
+    /// expression either way: the same bits for any thread count.
+    pub fn par_for_each_in<const N: usize>(
+        &self,
+        b: &IndexBox,
+        par_min: usize,
+        arrays: [&mut [f64]; N],
+        f: impl Fn(isize, isize, isize, usize, &mut PlaneOut<N>) + Sync,
+    ) {
+        let len = self.len();
+        assert!(
+            arrays.iter().all(|a| a.len() == len),
+            "par_for_each_in: arrays of the grid's length"
+        );
+        let ptrs = arrays.map(|a| PlanePtr(a.as_mut_ptr()));
+        let plane = self.plane();
+        let body = |k: isize| {
+            let kk = (k + NG as isize) as usize;
+            let mut out = PlaneOut {
+                ptrs,
+                lo: kk * plane,
+                hi: (kk + 1) * plane,
+            };
+            for j in b.lo[1]..b.hi[1] {
+                let row = self.idx(0, j, k) as isize;
+                for i in b.lo[0]..b.hi[0] {
+                    f(i, j, k, (row + i) as usize, &mut out);
+                }
+            }
+        };
+        if b.count() < par_min {
+            (b.lo[2]..b.hi[2]).for_each(body);
+        } else {
+            use rayon::prelude::*;
+            (b.lo[2]..b.hi[2]).into_par_iter().for_each(body);
+        }
+    }
+
     /// The box of interior cells.
     pub fn cell_box(&self) -> IndexBox {
         IndexBox {
@@ -261,6 +329,37 @@ impl IndexBox {
     /// Number of entries.
     pub fn count(&self) -> usize {
         (0..3).map(|d| (self.hi[d] - self.lo[d]).max(0) as usize).product()
+    }
+}
+
+/// A raw pointer into an array of [`Grid::par_for_each_in`].
+#[derive(Clone, Copy)]
+struct PlanePtr(*mut f64);
+unsafe impl Send for PlanePtr {}
+unsafe impl Sync for PlanePtr {}
+
+/// Access to the arrays of [`Grid::par_for_each_in`] within one z-plane.
+pub struct PlaneOut<const N: usize> {
+    ptrs: [PlanePtr; N],
+    lo: usize,
+    hi: usize,
+}
+
+impl<const N: usize> PlaneOut<N> {
+    /// `arrays[a][c]`, `c` in this plane.
+    #[inline(always)]
+    pub fn get(&self, a: usize, c: usize) -> f64 {
+        assert!(c >= self.lo && c < self.hi, "index {c} outside the plane {}..{}", self.lo, self.hi);
+        // SAFETY: in bounds (the plane lies inside every array), and only
+        // this call's thread touches this plane of the arrays.
+        unsafe { *self.ptrs[a].0.add(c) }
+    }
+    /// `arrays[a][c] = v`, `c` in this plane.
+    #[inline(always)]
+    pub fn set(&mut self, a: usize, c: usize, v: f64) {
+        assert!(c >= self.lo && c < self.hi, "index {c} outside the plane {}..{}", self.lo, self.hi);
+        // SAFETY: as in `get`.
+        unsafe { *self.ptrs[a].0.add(c) = v }
     }
 }
 

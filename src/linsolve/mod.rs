@@ -165,7 +165,7 @@ fn plane_sum(grid: &Grid, b: &IndexBox, f: impl Fn(usize) -> f64 + Sync) -> f64 
 
 /// Boxes smaller than this run serially (rayon's overhead would dominate);
 /// the per-plane summation order is the same either way.
-pub const PAR_MIN: usize = 32 * 1024;
+pub const PAR_MIN: usize = 8 * 1024;
 
 /// `sum_box a b`.
 pub fn dot(grid: &Grid, b: &IndexBox, x: &[f64], y: &[f64]) -> f64 {
@@ -174,7 +174,7 @@ pub fn dot(grid: &Grid, b: &IndexBox, x: &[f64], y: &[f64]) -> f64 {
 
 /// `y += alpha x` over the box.
 fn axpy(grid: &Grid, b: &IndexBox, alpha: f64, x: &[f64], y: &mut [f64]) {
-    grid.for_each_in(b, |_, _, _, c| y[c] += alpha * x[c]);
+    grid.par_update_in(b, PAR_MIN, y, |c, yc| yc + alpha * x[c]);
 }
 
 /// Subtract the box mean (for singular operators).
@@ -281,7 +281,7 @@ pub fn pcg(
         let beta = rz_new / rz;
         rz = rz_new;
         let (z, p) = (&w.z, &mut w.p);
-        grid.for_each_in(&bx, |_, _, _, c| p[c] = z[c] + beta * p[c]);
+        grid.par_update_in(&bx, PAR_MIN, p, |c, pc| z[c] + beta * pc);
     }
     Err(SolverError::NotConverged {
         iterations: params.max_iter,
@@ -357,12 +357,12 @@ pub fn bicgstab(
         rho = rho_new;
         {
             let (p, r, v) = (&mut w.p, &w.r, &w.v);
-            grid.for_each_in(&bx, |_, _, _, c| p[c] = r[c] + beta * (p[c] - omega * v[c]));
+            grid.par_update_in(&bx, PAR_MIN, p, |c, pc| r[c] + beta * (pc - omega * v[c]));
         }
         // z = M^-1 p
         {
             let (z, p) = (&mut w.z, &w.p);
-            grid.for_each_in(&bx, |_, _, _, c| z[c] = p[c] / op.diag[c]);
+            grid.par_update_in(&bx, PAR_MIN, z, |c, _| p[c] / op.diag[c]);
         }
         op.prepare(grid, &mut w.z);
         op.apply(grid, &w.z, &mut w.v);
@@ -377,7 +377,7 @@ pub fn bicgstab(
         axpy(grid, &bx, alpha, &w.z, x);
         {
             let (s, r, v) = (&mut w.s, &w.r, &w.v);
-            grid.for_each_in(&bx, |_, _, _, c| s[c] = r[c] - alpha * v[c]);
+            grid.par_update_in(&bx, PAR_MIN, s, |c, _| r[c] - alpha * v[c]);
         }
         let snorm = dot(grid, &bx, &w.s, &w.s).sqrt();
         if snorm <= target {
@@ -385,7 +385,7 @@ pub fn bicgstab(
         }
         {
             let (z, s) = (&mut w.z, &w.s);
-            grid.for_each_in(&bx, |_, _, _, c| z[c] = s[c] / op.diag[c]);
+            grid.par_update_in(&bx, PAR_MIN, z, |c, _| s[c] / op.diag[c]);
         }
         op.prepare(grid, &mut w.z);
         op.apply(grid, &w.z, &mut w.t);
@@ -400,7 +400,7 @@ pub fn bicgstab(
         axpy(grid, &bx, omega, &w.z, x);
         {
             let (r, s, t) = (&mut w.r, &w.s, &w.t);
-            grid.for_each_in(&bx, |_, _, _, c| r[c] = s[c] - omega * t[c]);
+            grid.par_update_in(&bx, PAR_MIN, r, |c, _| s[c] - omega * t[c]);
         }
         rnorm = dot(grid, &bx, &w.r, &w.r).sqrt();
         if !rnorm.is_finite() {
@@ -450,14 +450,14 @@ impl Operator for Stencil7 {
     }
     fn apply(&self, grid: &Grid, x: &[f64], y: &mut [f64]) {
         let (sx, sy, sz) = (grid.stride(0), grid.stride(1), grid.stride(2));
-        grid.for_each_in(&self.unknowns, |_, _, _, c| {
-            y[c] = self.diag[c] * x[c]
+        grid.par_update_in(&self.unknowns, PAR_MIN, y, |c, _| {
+            self.diag[c] * x[c]
                 - self.lo[0][c] * x[c - sx]
                 - self.hi[0][c] * x[c + sx]
                 - self.lo[1][c] * x[c - sy]
                 - self.hi[1][c] * x[c + sy]
                 - self.lo[2][c] * x[c - sz]
-                - self.hi[2][c] * x[c + sz];
+                - self.hi[2][c] * x[c + sz]
         });
     }
 }

@@ -34,6 +34,19 @@
 
 use super::{FaceLaplacian, Preconditioner};
 use crate::grid::{Grid, Side};
+use rayon::prelude::*;
+
+/// Levels with fewer cells than this are smoothed and their residuals
+/// formed serially (rayon's overhead would dominate); the arithmetic is the
+/// same either way.
+const PAR_LEVEL: usize = 4096;
+
+/// A raw pointer shared by the planes of one red-black line sweep, which
+/// write disjoint cells (see [`Level::sweep_y`]).
+#[derive(Clone, Copy)]
+struct SyncPtr(*mut f64);
+unsafe impl Send for SyncPtr {}
+unsafe impl Sync for SyncPtr {}
 
 /// One level: cells `n`, compact indexing `i + n0 (j + n1 k)`.
 #[derive(Debug, Clone)]
@@ -120,12 +133,24 @@ impl Level {
     fn sweep_y(&mut self, colour: usize) {
         let [n0, n1, n2] = self.n;
         let [_, s1, s2] = self.stride;
-        let x = &mut self.x;
-        let t = &mut self.t;
+        let (xw, tw) = (SyncPtr(self.x.as_mut_ptr()), SyncPtr(self.t.as_mut_ptr()));
         let (b, inv, cp) = (&self.b, &self.inv, &self.cp);
         let [cl0, cl1, cl2] = &self.clo;
         let [ch0, _, ch2] = &self.chi;
-        for k in 0..n2 {
+        let len = self.len();
+        // Plane k writes x and t only at its own cells of colour
+        // (colour + k) % 2 in i; it reads x at the other colour in its own
+        // plane and at i of the same parity in planes k -/+ 1, whose lines
+        // have the other colour: no cell is written by one plane and read
+        // or written by another within a sweep, so the planes may run at
+        // the same time, each with the arithmetic of the serial sweep.
+        let plane = |k: usize| {
+            let (x, t) = (xw, tw);
+            let rd = |c: usize| {
+                debug_assert!(c < len);
+                // SAFETY: c < len (the level's cells); see above for races.
+                unsafe { *x.0.add(c) }
+            };
             let i0 = (colour + k) % 2;
             let base = k * s2;
             for j in 0..n1 {
@@ -134,30 +159,38 @@ impl Level {
                     let c = row + i;
                     let mut s = b[c];
                     if i > 0 {
-                        s += cl0[c] * x[c - 1];
+                        s += cl0[c] * rd(c - 1);
                     }
                     if i + 1 < n0 {
-                        s += ch0[c] * x[c + 1];
+                        s += ch0[c] * rd(c + 1);
                     }
                     if k > 0 {
-                        s += cl2[c] * x[c - s2];
+                        s += cl2[c] * rd(c - s2);
                     }
                     if k + 1 < n2 {
-                        s += ch2[c] * x[c + s2];
+                        s += ch2[c] * rd(c + s2);
                     }
                     let lower = if j > 0 { -cl1[c] } else { 0.0 };
-                    let prev = if j > 0 { t[c - s1] } else { 0.0 };
-                    t[c] = (s - lower * prev) * inv[c];
+                    // SAFETY: c < len, and t at plane k is this plane's alone.
+                    let prev = if j > 0 { unsafe { *t.0.add(c - s1) } } else { 0.0 };
+                    unsafe { *t.0.add(c) = (s - lower * prev) * inv[c] };
                 }
             }
             for j in (0..n1).rev() {
                 let row = base + j * s1;
                 for i in (i0..n0).step_by(2) {
                     let c = row + i;
-                    let next = if j + 1 < n1 { x[c + s1] } else { 0.0 };
-                    x[c] = t[c] - cp[c] * next;
+                    let next = if j + 1 < n1 { rd(c + s1) } else { 0.0 };
+                    // SAFETY: c < len, a cell of this plane's colour.
+                    unsafe { *x.0.add(c) = *t.0.add(c) - cp[c] * next };
                 }
             }
+        };
+        assert!(self.x.len() == len && self.t.len() == len);
+        if len < PAR_LEVEL {
+            (0..n2).for_each(plane);
+        } else {
+            (0..n2).into_par_iter().for_each(plane);
         }
     }
 
@@ -220,14 +253,14 @@ impl Level {
         }
     }
 
-    /// `r = b - A x`.
+    /// `r = b - A x`, by z-planes (in parallel on the large levels).
     fn residual(&mut self) {
         let [n0, n1, n2] = self.n;
         let [_, s1, s2] = self.stride;
-        let (x, b, r) = (&self.x, &self.b, &mut self.r);
+        let (x, b) = (&self.x, &self.b);
         let [cl0, cl1, cl2] = &self.clo;
         let [ch0, ch1, ch2] = &self.chi;
-        for k in 0..n2 {
+        let plane = |(k, rp): (usize, &mut [f64])| {
             for j in 0..n1 {
                 let row = j * s1 + k * s2;
                 for i in 0..n0 {
@@ -252,9 +285,14 @@ impl Level {
                     if k + 1 < n2 {
                         ax -= ch2[c] * x[c + s2];
                     }
-                    r[c] = b[c] - ax;
+                    rp[c - k * s2] = b[c] - ax;
                 }
             }
+        };
+        if self.len() < PAR_LEVEL {
+            self.r.chunks_mut(s2).enumerate().for_each(plane);
+        } else {
+            self.r.par_chunks_mut(s2).enumerate().for_each(plane);
         }
     }
 
