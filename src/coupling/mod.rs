@@ -385,7 +385,8 @@ impl Coupling {
     }
 
     /// Voidage of the particles' current positions into `gas.eps_next`
-    /// (sequential scatter in storage order: deterministic), with the floor.
+    /// (the parallel slab scatter of [`scatter`]: the same bits for any
+    /// thread count), with the floor.
     fn voidage(&mut self, gas: &mut Gas, dem: &Dem) {
         let g = gas.grid.clone();
         let inv_v = 1.0 / g.cell_volume();

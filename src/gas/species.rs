@@ -59,13 +59,17 @@ pub(super) fn solve(gas: &mut Gas, g: &Grid, s: usize) -> Result<SolverInfo, Sol
     let corr = &mut gas.corr;
     op.unknowns = g.cell_box();
     op.periodic = periodic;
-    g.for_each_cell(|_, _, _, c| {
-        op.diag[c] = rho * en[c] / dt + sp.sink_coef[c];
-        rhs[c] = rho * eo[c] * w[c] / dt - sp.sink_rate[c];
-        for e in 0..3 {
-            op.lo[e][c] = 0.0;
-            op.hi[e][c] = 0.0;
-        }
+    // The loops run by z-planes in parallel on large grids (each entry the
+    // same expression: the same bits for any thread count).
+    let par = linsolve::PAR_MIN;
+    for e in 0..3 {
+        op.lo[e].iter_mut().for_each(|v| *v = 0.0);
+        op.hi[e].iter_mut().for_each(|v| *v = 0.0);
+    }
+    let (sink_coef, sink_rate) = (&sp.sink_coef, &sp.sink_rate);
+    g.par_for_each_in(&g.cell_box(), par, [&mut op.diag, &mut *rhs], |_, _, _, c, out| {
+        out.set(0, c, rho * en[c] / dt + sink_coef[c]);
+        out.set(1, c, rho * eo[c] * w[c] / dt - sink_rate[c]);
     });
     for e in 0..3 {
         let se = g.stride(e);
@@ -75,11 +79,11 @@ pub(super) fn solve(gas: &mut Gas, g: &Grid, s: usize) -> Result<SolverInfo, Sol
         // Deferred-correction fluxes on interior (and periodic) faces.
         let mut fb = g.cell_box();
         fb.hi[e] += 1;
-        g.for_each_in(&fb, |i, j, k, f| {
+        g.par_for_each_in(&fb, par, [&mut *corr], |i, j, k, f, out| {
             let ie = [i, j, k][e];
             let interior = periodic[e] || (ie > 0 && ie < ne);
             let fl = rho * flux[f];
-            corr[f] = 0.0;
+            out.set(0, f, 0.0);
             if !interior || fl == 0.0 {
                 return;
             }
@@ -89,27 +93,33 @@ pub(super) fn solve(gas: &mut Gas, g: &Grid, s: usize) -> Result<SolverInfo, Sol
                 (f + se, f, f - se, ie + 1)
             };
             if inside(g, periodic, e, iu, false) {
-                corr[f] = fl * (face_value(scheme, w[up], w[c], w[dn]) - w[c]);
+                out.set(0, f, fl * (face_value(scheme, w[up], w[c], w[dn]) - w[c]));
             }
         });
-        g.for_each_cell(|i, j, k, c| {
+        let corr = &*corr;
+        let d_ab = sp.d_ab;
+        let [l0, l1, l2] = &mut op.lo;
+        let lo_e = [l0, l1, l2].into_iter().nth(e).unwrap();
+        let [h0, h1, h2] = &mut op.hi;
+        let hi_e = [h0, h1, h2].into_iter().nth(e).unwrap();
+        g.par_for_each_in(&g.cell_box(), par, [hi_e, lo_e, &mut op.diag, &mut *rhs], |i, j, k, c, out| {
             let ie = [i, j, k][e];
             let fh = rho * flux[c + se];
             let fl = rho * flux[c];
             let mut diag = 0.0;
             let b = -(corr[c + se] - corr[c]) / he;
             if periodic[e] || ie + 1 < ne {
-                let dd = rho * dbed_zehner_schluender(sp.d_ab, 0.5 * (en[c] + en[c + se])) / (he * he);
-                op.hi[e][c] = (-fh).max(0.0) / he + dd;
+                let dd = rho * dbed_zehner_schluender(d_ab, 0.5 * (en[c] + en[c + se])) / (he * he);
+                out.set(0, c, (-fh).max(0.0) / he + dd);
                 diag += fh.max(0.0) / he + dd;
             }
             if periodic[e] || ie > 0 {
-                let dd = rho * dbed_zehner_schluender(sp.d_ab, 0.5 * (en[c] + en[c - se])) / (he * he);
-                op.lo[e][c] = fl.max(0.0) / he + dd;
+                let dd = rho * dbed_zehner_schluender(d_ab, 0.5 * (en[c] + en[c - se])) / (he * he);
+                out.set(1, c, fl.max(0.0) / he + dd);
                 diag += (-fl).max(0.0) / he + dd;
             }
-            op.diag[c] += diag;
-            rhs[c] += b;
+            out.set(2, c, out.get(2, c) + diag);
+            out.set(3, c, out.get(3, c) + b);
         });
     }
     // Boundary faces.
