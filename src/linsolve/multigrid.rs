@@ -453,22 +453,79 @@ impl Multigrid {
         {
             let (fine, coarse) = self.levels.split_at_mut(l + 1);
             let (f, c) = (&fine[l], &mut coarse[0]);
-            let mut b = std::mem::take(&mut c.b);
-            b.iter_mut().for_each(|v| *v = 0.0);
-            f.for_each_with_coarse(self.coarsen, c.n, |cf, _, cc| b[cc] += f.r[cf]);
-            c.b = b;
+            restrict(f, self.coarsen, c.n, &mut c.b);
         }
         self.vcycle(l + 1);
         {
             let (fine, coarse) = self.levels.split_at_mut(l + 1);
             let (f, c) = (&mut fine[l], &coarse[0]);
-            let mut x = std::mem::take(&mut f.x);
-            f.for_each_with_coarse(self.coarsen, c.n, |cf, _, cc| x[cf] += c.x[cc]);
-            f.x = x;
+            prolong(f, self.coarsen, c);
         }
         let lv = &mut self.levels[l];
         lv.sweep(line, 1);
         lv.sweep(line, 0);
+    }
+}
+
+/// The children of coarse index `ic` along a direction of `n` fine cells.
+#[inline]
+fn children(coarsened: bool, ic: usize, n: usize) -> std::ops::Range<usize> {
+    if coarsened {
+        2 * ic..(2 * ic + 2).min(n)
+    } else {
+        ic..ic + 1
+    }
+}
+
+/// Restriction: each coarse cell sums its fine residuals, gathered in the
+/// fine cells' storage order (the order of the serial scatter, so the same
+/// sums), by coarse z-planes in parallel on large levels.
+fn restrict(f: &Level, coarsen: [bool; 3], cn: [usize; 3], b: &mut [f64]) {
+    let [n0, n1, n2] = f.n;
+    let [_, s1, s2] = f.stride;
+    let plane = |(kc, bp): (usize, &mut [f64])| {
+        for jc in 0..cn[1] {
+            for ic in 0..cn[0] {
+                let mut s = 0.0;
+                for k in children(coarsen[2], kc, n2) {
+                    for j in children(coarsen[1], jc, n1) {
+                        for i in children(coarsen[0], ic, n0) {
+                            s += f.r[i + j * s1 + k * s2];
+                        }
+                    }
+                }
+                bp[ic + cn[0] * jc] = s;
+            }
+        }
+    };
+    let cplane = cn[0] * cn[1];
+    if f.len() < PAR_LEVEL {
+        b.chunks_mut(cplane).enumerate().for_each(plane);
+    } else {
+        b.par_chunks_mut(cplane).enumerate().for_each(plane);
+    }
+}
+
+/// Prolongation: every fine cell adds its coarse cell's correction, by fine
+/// z-planes in parallel on large levels.
+fn prolong(f: &mut Level, coarsen: [bool; 3], c: &Level) {
+    let [n0, n1, _] = f.n;
+    let s2 = f.stride[2];
+    let m = |d: usize, i: usize| if coarsen[d] { i / 2 } else { i };
+    let cn = c.n;
+    let parallel = f.len() >= PAR_LEVEL;
+    let plane = |(k, xp): (usize, &mut [f64])| {
+        for j in 0..n1 {
+            let crow = cn[0] * (m(1, j) + cn[1] * m(2, k));
+            for i in 0..n0 {
+                xp[i + n0 * j] += c.x[crow + m(0, i)];
+            }
+        }
+    };
+    if parallel {
+        f.x.par_chunks_mut(s2).enumerate().for_each(plane);
+    } else {
+        f.x.chunks_mut(s2).enumerate().for_each(plane);
     }
 }
 
