@@ -956,6 +956,33 @@ fn coarse_kernel(_ctx: &CheckContext) -> Result<CheckOutput, String> {
 /// pressure drop against U, its plateau against the bed weight per area,
 /// and U_mf (where the fixed-bed branch reaches the weight) against Ergun at
 /// the settled voidage and against the Wen & Yu (1966) correlation.
+/// The held inflows of `min_fluidisation`: (U over Ergun's U_mf, hold time
+/// in s). One hold at 2 U_mf: its 1 s window holds about five of the bed's
+/// slug cycles (0.2 s each at 1.5 and 2.5 U_mf, 2026-12-15).
+const HOLDS: &[(f64, f64)] = &[(2.0, 1.05)];
+/// The start of each hold left out of its averages (the bed's response to
+/// the end of the ramp), s.
+const HOLD_SKIP: f64 = 0.05;
+/// Batches for the standard error of a hold's mean pressure drop.
+const HOLD_BATCHES: usize = 5;
+
+/// One held inflow of `min_fluidisation`: time means over its window, Pa
+/// (forces per column area).
+struct HoldResult {
+    u: f64,
+    dp_mean: f64,
+    se: f64,
+    /// The gas's force on the particles less the gas column's buoyancy.
+    fluid: f64,
+    /// The walls' z force on the particles.
+    wall: f64,
+    /// The particles' z momentum change over the window over its length.
+    dmom: f64,
+    t_win: f64,
+    /// (time, pressure drop) every millisecond of the hold.
+    series: Vec<(f64, f64)>,
+}
+
 fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let mut out = CheckOutput::default();
     let (d, n, l, lz) = (0.85e-3f64, 10_000usize, 0.02f64, 0.08f64);
@@ -971,7 +998,7 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
          walls = {{ default = \"free_slip\" }}\n\
          [[gas.patches]]\nkind = \"inflow\"\nname = \"inlet\"\nside = \"z_lo\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\nsuperficial_velocity = 0.0\n\
          [[gas.patches]]\nkind = \"outflow\"\nname = \"outlet\"\nside = \"z_hi\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\npressure = 0.0\n\
-         [coupling]\nsub_steps = 10\nkernel_half_width = 1.5\n"
+         [coupling]\nsub_steps = 10\nkernel_half_width = 1.5\nbudgets = true\n"
     );
     let mut sim = build(&text)?;
     if sim.dem.as_ref().unwrap().particles.len() != n {
@@ -1027,33 +1054,153 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
         );
     }
     std::fs::write(ctx.out.join("min_fluidisation_voidage.csv"), &rings).map_err(e2s)?;
-    let n_ramp = (t_ramp / dt) as usize;
-    let mut samples: Vec<(f64, f64)> = Vec::new();
-    let mut csv = String::from("U_m_s,dp_bed_Pa\n");
-    for s in 0..n_ramp {
-        let u = u_max * (s + 1) as f64 / n_ramp as f64;
-        set_u(&mut sim, u);
-        sim.step().map_err(e2s)?;
-        if s % 20 == 19 {
-            let gas = sim.gas.as_ref().unwrap();
-            let g = &gas.grid;
-            let mean_p = |k: isize| {
-                let mut pb = 0.0;
-                for j in 0..nc as isize {
-                    for i in 0..nc as isize {
-                        pb += gas.p[g.idx(i, j, k)];
-                    }
-                }
-                pb / (nc * nc) as f64
-            };
-            // Bed pressure drop: the pressure at the inlet face, extrapolated
-            // linearly from the two lowest cell centres (the beads below the
-            // first centre, half a cell, hold a tenth of this 14 mm bed),
-            // minus the outlet's, less the gas column.
-            let dp = 1.5 * mean_p(0) - 0.5 * mean_p(1) - RHO * 9.81 * lz;
-            samples.push((u, dp));
-            let _ = writeln!(csv, "{u:.5},{dp:.4}");
+    // The inflow rises at u_max / t_ramp (m/s per s) and stops at each
+    // held velocity (a multiple of Ergun's U_mf, fixed before the run) for
+    // its hold time; the pressure drop is averaged over each hold after its
+    // first HOLD_SKIP seconds.
+    let rate = u_max / t_ramp;
+    let mean_p = |gas: &crate::gas::Gas, k: isize| {
+        let g = &gas.grid;
+        let mut pb = 0.0;
+        for j in 0..nc as isize {
+            for i in 0..nc as isize {
+                pb += gas.p[g.idx(i, j, k)];
+            }
         }
+        pb / (nc * nc) as f64
+    };
+    // Bed pressure drop: the mean pressure of the lowest cells (centres
+    // half a cell above the inlet) minus the outlet's, less the gas column
+    // above those centres. The kernel merges the half control volume below
+    // the first interior z face into that face (coupling::kernel), so the
+    // drag of the beads below the first centres acts on the gas above them
+    // and the pressure pair sums to (p_0 - p_top) A: this pressure drop is
+    // the gas's whole force on the bed (dp_vs_fluid_force_on_bed measures
+    // it). Extrapolating to the inlet face, 1.5 p_0 - 0.5 p_1, counted the
+    // bottom half cell twice (+14 % in the fluidised bed, 2026-12-15).
+    let h_z = lz / 32.0;
+    let bed_dp = |sim: &Simulation| mean_p(sim.gas.as_ref().unwrap(), 0) - RHO * 9.81 * (lz - 0.5 * h_z);
+    let face_dp = |sim: &Simulation| {
+        let gas = sim.gas.as_ref().unwrap();
+        1.5 * mean_p(gas, 0) - 0.5 * mean_p(gas, 1) - RHO * 9.81 * lz
+    };
+    // The particles' z momentum as the leapfrog carries it, m v + (dt/2) f.
+    let momentum_z = |sim: &Simulation| {
+        let dem = sim.dem.as_ref().unwrap();
+        let p = &dem.particles;
+        (0..p.len()).map(|i| p.mass[i] * p.v[i][2] + 0.5 * dem.dt * p.f[i][2]).sum::<f64>()
+    };
+    let u_ergun = crate::verify::ergun_u_mf(eps_interior, d, RHO, MU, RHO_P, 9.81);
+    let vol_solid: f64 = vol_p;
+    let mut samples: Vec<(f64, f64)> = Vec::new();
+    let mut csv = String::from("U_m_s,dp_bed_Pa,dp_extrapolated_to_inlet_face_Pa\n");
+    let mut hold_csv = String::from(
+        "hold,t_s,U_m_s,dp_bed_Pa,dp_extrapolated_to_inlet_face_Pa,p0_Pa,p1_Pa,fluid_impulse_z_Ns,wall_impulse_z_Ns,particle_momentum_z_Ns,beads_on_floor,beads_on_lid,top_99_m\n",
+    );
+    let mut holds: Vec<HoldResult> = Vec::new();
+    let mut u = 0.0;
+    let mut step_no = 0usize;
+    for (h, &(factor, t_hold)) in HOLDS.iter().enumerate() {
+        let u_hold = factor * u_ergun;
+        // Ramp to u_hold.
+        while u < u_hold - 1e-12 {
+            u = (u + rate * dt).min(u_hold);
+            set_u(&mut sim, u);
+            sim.step().map_err(e2s)?;
+            step_no += 1;
+            if step_no.is_multiple_of(20) {
+                let dp = bed_dp(&sim);
+                samples.push((u, dp));
+                let _ = writeln!(csv, "{u:.5},{dp:.4},{:.4}", face_dp(&sim));
+            }
+        }
+        // Hold: time means over the window.
+        let n_hold = (t_hold / dt).round() as usize;
+        let n_skip = (HOLD_SKIP / dt).round() as usize;
+        let mut dps = Vec::with_capacity(n_hold - n_skip);
+        let mut j_fluid = 0.0;
+        let mut j_wall0 = sim.dem.as_ref().unwrap().wall_impulse[2];
+        let mut p0_mom = momentum_z(&sim);
+        let mut series = Vec::new();
+        for s in 0..n_hold {
+            if s == n_skip {
+                j_wall0 = sim.dem.as_ref().unwrap().wall_impulse[2];
+                p0_mom = momentum_z(&sim);
+                j_fluid = 0.0;
+            }
+            sim.step().map_err(e2s)?;
+            step_no += 1;
+            let r = &sim.coupling.as_ref().unwrap().last;
+            j_fluid += r.drag_particles[2] + r.pressure_particles[2];
+            let dp = bed_dp(&sim);
+            if s >= n_skip {
+                dps.push(dp);
+            }
+            if s % 20 == 19 {
+                series.push((sim.time, dp));
+            }
+            if s % 20 == 19 {
+                let gas = sim.gas.as_ref().unwrap();
+                let dem = sim.dem.as_ref().unwrap();
+                let p = &dem.particles;
+                let floor = (0..p.len()).filter(|&i| p.x[i][2] < p.radius[i]).count();
+                let lid = (0..p.len()).filter(|&i| p.x[i][2] + p.radius[i] > lz).count();
+                let mut tops: Vec<f64> = (0..p.len()).map(|i| p.x[i][2] + p.radius[i]).collect();
+                tops.sort_by(|a, b| a.partial_cmp(b).unwrap());
+                let _ = writeln!(
+                    hold_csv,
+                    "{h},{:.5},{u:.5},{dp:.4},{:.4},{:.4},{:.4},{j_fluid:.6e},{:.6e},{:.6e},{floor},{lid},{:.5}",
+                    sim.time,
+                    face_dp(&sim),
+                    mean_p(gas, 0),
+                    mean_p(gas, 1),
+                    dem.wall_impulse[2] - j_wall0,
+                    momentum_z(&sim),
+                    tops[tops.len() - n / 100]
+                );
+            }
+        }
+        let t_win = dps.len() as f64 * dt;
+        let dp_mean = dps.iter().sum::<f64>() / dps.len() as f64;
+        // Its standard error from batch means in time order (the samples of
+        // a bubbling bed are correlated over tens of milliseconds).
+        let nb = HOLD_BATCHES;
+        let per = dps.len() / nb;
+        let batches: Vec<f64> = (0..nb)
+            .map(|b| dps[b * per..(b + 1) * per].iter().sum::<f64>() / per as f64)
+            .collect();
+        let bm = batches.iter().sum::<f64>() / nb as f64;
+        let var = batches.iter().map(|x| (x - bm).powi(2)).sum::<f64>() / (nb as f64 - 1.0);
+        let wall = sim.dem.as_ref().unwrap().wall_impulse[2] - j_wall0;
+        let dmom = momentum_z(&sim) - p0_mom;
+        // The particles' z balance over the window, per area (Pa): the
+        // gas's force (drag and pressure gradient, less the buoyancy of the
+        // gas column) = buoyant weight + momentum change - wall force.
+        let area = l * l;
+        let fluid = j_fluid / t_win / area - RHO * 9.81 * vol_solid / area;
+        let h = HoldResult {
+            u: u_hold,
+            dp_mean,
+            se: (var / nb as f64).sqrt(),
+            fluid,
+            wall: wall / t_win / area,
+            dmom: dmom / t_win / area,
+            t_win,
+            series,
+        };
+        eprintln!(
+            "min_fluidisation hold {} U = {:.4} m/s: dp {:.2} Pa (s.e. {:.2}), fluid force {:.2} Pa, wall {:.2} Pa, d(momentum)/dt {:.2} Pa, weight {:.2} Pa, particle balance residual {:.3e} Pa",
+            HOLDS[holds.len()].0,
+            h.u,
+            h.dp_mean,
+            h.se,
+            h.fluid,
+            h.wall,
+            h.dmom,
+            weight,
+            h.fluid + h.wall - h.dmom - weight
+        );
+        holds.push(h);
     }
     // Fixed-bed branch: least squares dp = a U + b U^2 over the samples before
     // dp first reaches 0.7 W/A (later ones are the fluidised bed, whose
@@ -1075,40 +1222,23 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
     } else {
         weight / a
     };
-    let u_ergun = crate::verify::ergun_u_mf(eps_interior, d, RHO, MU, RHO_P, 9.81);
     let ar = RHO * (RHO_P - RHO) * 9.81 * d.powi(3) / (MU * MU);
     let u_wen_yu = ((33.7f64 * 33.7 + 0.0408 * ar).sqrt() - 33.7) * MU / (RHO * d);
-    // Plateau: the mean over the fluidised range 1.5 to 2.5 U_mf (Ergun at
-    // the settled voidage), fixed before the run and below the slugging
-    // that throws the bed against the top of this short column at higher U.
-    let plateau: Vec<f64> = samples
-        .iter()
-        .filter(|s| s.0 >= 1.5 * u_ergun && s.0 <= 2.5 * u_ergun)
-        .map(|s| s.1)
-        .collect();
-    if plateau.is_empty() {
-        return Err(format!(
-            "no samples between 1.5 and 2.5 U_mf = {u_ergun:.3} m/s (ramp to {u_max} m/s)"
-        ));
-    }
-    let dp_plateau = plateau.iter().sum::<f64>() / plateau.len() as f64;
-    // Its standard error from 5 batch means in time order (the samples of
-    // a bubbling bed are correlated over many milliseconds).
-    let nb = 5.min(plateau.len());
-    let per = plateau.len() / nb;
-    let batches: Vec<f64> = (0..nb)
-        .map(|b| plateau[b * per..(b + 1) * per].iter().sum::<f64>() / per as f64)
-        .collect();
-    let bm = batches.iter().sum::<f64>() / nb as f64;
-    let var = batches.iter().map(|x| (x - bm).powi(2)).sum::<f64>() / (nb as f64 - 1.0).max(1.0);
-    let plateau_se = (var / nb as f64).sqrt();
+    // The plateau: the held inflow (the last hold).
+    let hold = holds.last().ok_or("no hold")?;
     out.measured
-        .push(Measured::value("dp_plateau_rel_standard_error", plateau_se / weight));
+        .push(Measured::value("dp_plateau_rel_standard_error", hold.se / weight));
     out.measured.push(Measured::against(
         "dp_plateau",
-        dp_plateau,
+        hold.dp_mean,
         weight,
         "bed weight per area, N m_p g (1 - rho/rho_p) / A",
+    ));
+    out.measured.push(Measured::against(
+        "dp_vs_fluid_force_on_bed",
+        hold.dp_mean,
+        hold.fluid,
+        "the gas's force on the particles (drag and pressure gradient, less the gas column's buoyancy) per area over the window",
     ));
     out.measured.push(Measured::against(
         "u_mf_vs_ergun",
@@ -1122,20 +1252,47 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
         u_wen_yu,
         "Wen & Yu (1966): Re_mf = sqrt(33.7^2 + 0.0408 Ar) - 33.7",
     ));
+    out.measured
+        .push(Measured::value("wall_force_rel_weight", hold.wall.abs() / weight));
+    out.measured.push(Measured::value(
+        "particle_balance_rel_residual",
+        (hold.fluid + hold.wall - hold.dmom - weight).abs() / weight,
+    ));
+    let mut hold_summary = String::from(
+        "U_over_Umf_ergun,U_m_s,window_s,dp_mean_Pa,dp_standard_error_Pa,fluid_force_Pa,wall_force_Pa,momentum_change_Pa,weight_Pa\n",
+    );
+    for (k, h) in holds.iter().enumerate() {
+        let _ = writeln!(
+            hold_summary,
+            "{},{:.5},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{weight:.3}",
+            HOLDS[k].0, h.u, h.t_win, h.dp_mean, h.se, h.fluid, h.wall, h.dmom
+        );
+    }
+    let path = ctx.out.join("min_fluidisation_holds.csv");
+    std::fs::write(&path, &hold_summary).map_err(e2s)?;
+    out.artifacts.push(path);
+    let path = ctx.out.join("min_fluidisation_hold_series.csv");
+    std::fs::write(&path, &hold_csv).map_err(e2s)?;
+    out.artifacts.push(path);
     let path = ctx.out.join("min_fluidisation.csv");
     std::fs::write(&path, &csv).map_err(e2s)?;
     out.artifacts.push(path);
     // The fluidisation curve: dp against U, with the bed weight and U_mf.
     let plot = Plot::new(
-        "Fluidisation curve (0.85 mm glass, rising inflow)",
+        "Fluidisation curve (0.85 mm glass, rising and held inflow)",
         "superficial velocity U [m/s]",
         "bed pressure drop [Pa]",
     )
     .with(Series::new("cfddem", samples.clone(), Style::Line))
     .with(Series::new(
         format!("bed weight / area {weight:.0} Pa"),
-        vec![(0.0, weight), (u_max, weight)],
+        vec![(0.0, weight), (u, weight)],
         Style::Dashed,
+    ))
+    .with(Series::new(
+        "held inflow: mean over the hold",
+        holds.iter().map(|h| (h.u, h.dp_mean)).collect(),
+        Style::Markers,
     ))
     .with(Series::new(
         format!("U_mf = {u_mf:.3} m/s"),
@@ -1148,6 +1305,27 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
         Style::Dashed,
     ));
     let svg = ctx.out.join("min_fluidisation.svg");
+    plot.write(&svg).map_err(e2s)?;
+    out.artifacts.push(svg);
+    // The held inflow against time, with the window's mean and the weight.
+    let (t0, t1) = (hold.series.first().map_or(0.0, |s| s.0), hold.series.last().map_or(1.0, |s| s.0));
+    let plot = Plot::new(
+        format!("Bed pressure drop at a held inflow U = {:.3} m/s", hold.u),
+        "time [s]",
+        "bed pressure drop [Pa]",
+    )
+    .with(Series::new("cfddem", hold.series.clone(), Style::Line))
+    .with(Series::new(
+        format!("bed weight / area {weight:.1} Pa"),
+        vec![(t0, weight), (t1, weight)],
+        Style::Dashed,
+    ))
+    .with(Series::new(
+        format!("mean over the window {:.1} Pa", hold.dp_mean),
+        vec![(t1 - hold.t_win, hold.dp_mean), (t1, hold.dp_mean)],
+        Style::Dashed,
+    ));
+    let svg = ctx.out.join("min_fluidisation_hold.svg");
     plot.write(&svg).map_err(e2s)?;
     out.artifacts.push(svg);
     Ok(out)
