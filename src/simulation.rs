@@ -183,8 +183,22 @@ impl Simulation {
         }
     }
 
-    /// One step of every part.
+    /// One step of every part, on a worker of the current rayon pool.
+    ///
+    /// Called from outside a pool (a test, a bench, a library user), the step
+    /// is handed to the global pool once, rather than every parallel loop
+    /// inside it separately: with those per-loop hand-offs, a reduced-riser
+    /// run on one thread took 2.8 times as long (108 s against 39 s, most of
+    /// it waiting for the hand-offs). [`Simulation::run`] hands over the
+    /// whole run once.
     pub fn step(&mut self) -> Result<(), RunError> {
+        if rayon::current_thread_index().is_some() {
+            return self.step_here();
+        }
+        rayon::scope(|_| self.step_here())
+    }
+
+    fn step_here(&mut self) -> Result<(), RunError> {
         if let (Some(c), Some(gas), Some(dem)) = (&mut self.coupling, &mut self.gas, &mut self.dem) {
             let info = c.step(gas, dem, &mut self.timers)?;
             if let Some(s) = &mut self.sampler {
@@ -242,7 +256,14 @@ impl Simulation {
 
     /// Run to the case's duration, sampling the time series; `progress` is
     /// called after every sample with the fraction done.
-    pub fn run(&mut self, mut progress: impl FnMut(&Simulation, f64)) -> (Summary, Result<(), RunError>) {
+    pub fn run(&mut self, progress: impl FnMut(&Simulation, f64) + Send) -> (Summary, Result<(), RunError>) {
+        if rayon::current_thread_index().is_some() {
+            return self.run_here(progress);
+        }
+        rayon::scope(|_| self.run_here(progress))
+    }
+
+    fn run_here(&mut self, mut progress: impl FnMut(&Simulation, f64)) -> (Summary, Result<(), RunError>) {
         let duration = self.case.simulation.duration;
         let dt = self.dt();
         let n_steps = (duration / dt - 1e-9).ceil().max(0.0) as u64;
