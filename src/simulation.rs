@@ -280,7 +280,7 @@ impl Simulation {
         }
         let mut result = Ok(());
         for s in self.steps_done + 1..=n_steps {
-            if let Err(e) = self.step() {
+            if let Err(e) = self.step_here() {
                 result = Err(e);
                 break;
             }

@@ -186,20 +186,6 @@ fn integral(xp: f64, a: f64, lo: f64, hi: f64) -> f64 {
     p_int((hi - xp) / a) - p_int((lo - xp) / a)
 }
 
-/// Integral over `[lo, hi]` plus its mirror images at both ends of a
-/// non-periodic axis. On a periodic axis the volumes are visited unwrapped
-/// (their indices wrapped afterwards), so every piece of the kernel is
-/// counted once, without images.
-#[inline]
-fn with_images(ax: &Axis, xp: f64, a: f64, lo: f64, hi: f64) -> f64 {
-    if ax.periodic {
-        return integral(xp, a, lo, hi);
-    }
-    let x0 = ax.x0;
-    let x1 = ax.x0 + ax.length();
-    integral(xp, a, lo, hi) + integral(xp, a, 2.0 * x0 - hi, 2.0 * x0 - lo) + integral(xp, a, 2.0 * x1 - hi, 2.0 * x1 - lo)
-}
-
 /// Check that a kernel of half-width `a` (m) fits the axis: `Err` says why.
 pub fn check_width(ax: &Axis, a: f64) -> Result<(), String> {
     let l = ax.length();
@@ -236,17 +222,20 @@ fn floor_i(v: f64) -> isize {
     }
 }
 
-/// The kernel's integrals over `m` consecutive volumes with bounds
-/// `bounds[0..=m]` into `w[0..m]`: each bound's `P` evaluated once and
-/// shared by its two volumes, and the mirror images added only where the
-/// kernel reaches past an end of a non-periodic axis. Both are exactly what
-/// [`with_images`] computes per volume (the same expressions; an image that
-/// lies beyond the kernel's support is `P(-1) - P(-1) = 0` exactly), so the
-/// weights are bit-identical to it.
+/// The kernel's integrals over `m` consecutive volumes, volume `q` spanning
+/// `[bound(q), bound(q + 1)]`, into `w[0..m]`, with the mirror images at
+/// both ends of a non-periodic axis (`[lo, hi]` mirrored at `x0` is
+/// `[2 x0 - hi, 2 x0 - lo]`). On a periodic axis the volumes are visited
+/// unwrapped (their indices wrapped afterwards), so every piece of the
+/// kernel is counted once, without images.
 ///
-/// The bounds come from `bound(q)`, computed on the fly (bounds stored
-/// into an array and read back as vectors stalled store forwarding: a third
-/// of the time).
+/// Each bound's `P` is evaluated once and shared by its two volumes, and
+/// the images are added only where the kernel reaches past an end: an image
+/// beyond the kernel's support is `P(-1) - P(-1) = 0` exactly, so the
+/// weights are bit-identical to adding both images to every volume. The
+/// bounds come from `bound(q)`, computed on the fly (bounds stored into an
+/// array and read back as vectors stalled store forwarding: a third of the
+/// time).
 #[inline(always)]
 fn integrate_volumes(ax: &Axis, xp: f64, a: f64, bound: impl Fn(usize) -> f64, m: usize, w: &mut [f64; MAX_W]) {
     let mut prev = p_int((bound(0) - xp) / a);
@@ -264,9 +253,22 @@ fn integrate_volumes(ax: &Axis, xp: f64, a: f64, bound: impl Fn(usize) -> f64, m
     let x1 = ax.x0 + ax.length();
     if xp - x0 <= reach || x1 - xp <= reach {
         for (q, wq) in w.iter_mut().take(m).enumerate() {
-            *wq = with_images(ax, xp, a, bound(q), bound(q + 1));
+            let (lo, hi) = (bound(q), bound(q + 1));
+            *wq = *wq + integral(xp, a, 2.0 * x0 - hi, 2.0 * x0 - lo) + integral(xp, a, 2.0 * x1 - hi, 2.0 * x1 - lo);
         }
     }
+}
+
+/// The axis indices of `m` consecutive volumes from `lo` into `out` (wrapped
+/// into `0..n` on a periodic axis), and its length.
+#[inline]
+fn set_indices(out: &mut Weights1, ax: &Axis, lo: isize, m: usize) {
+    let n = ax.n as isize;
+    for (q, idx) in out.idx.iter_mut().take(m).enumerate() {
+        let i = lo + q as isize;
+        *idx = (if ax.periodic { i.rem_euclid(n) } else { i }) as u32;
+    }
+    out.len = m;
 }
 
 /// Weights of a particle at `x` (m) over the cells of an axis. `a` is the
@@ -296,11 +298,7 @@ pub fn set_cell_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
     }
     let m = (hi - lo + 1) as usize;
     integrate_volumes(ax, xp, a, |q| ax.bound((lo + q as isize) as f64), m, &mut out.w);
-    for q in 0..m {
-        let i = lo + q as isize;
-        out.idx[q] = (if ax.periodic { i.rem_euclid(n) } else { i }) as u32;
-    }
-    out.len = m;
+    set_indices(out, ax, lo, m);
 }
 
 /// Weights of a particle at `x` (m) over the staggered control volumes of
@@ -358,11 +356,7 @@ pub fn set_face_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
         }
     };
     integrate_volumes(ax, xp, a, bound, m, &mut out.w);
-    for q in 0..m {
-        let i = lo + q as isize;
-        out.idx[q] = (if ax.periodic { i.rem_euclid(n) } else { i }) as u32;
-    }
-    out.len = m;
+    set_indices(out, ax, lo, m);
 }
 
 /// The weights of one particle: per axis over cells, and per axis over that

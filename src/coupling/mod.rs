@@ -253,12 +253,9 @@ impl Coupling {
         // spans (cells and staggered volumes): then every particle fits one.
         let mut thickness = 2;
         if let Method::Kernel { half_width_diameters } = params.method {
-            let a = half_width_diameters * 2.0 * dem.particles.max_radius();
-            thickness = (2.0 * a / axes[2].h).floor() as usize + 2;
-        }
-        if let Method::Kernel { half_width_diameters } = params.method {
             let dmax = 2.0 * dem.particles.max_radius();
             let a = half_width_diameters * dmax;
+            thickness = (2.0 * a / axes[2].h).floor() as usize + 2;
             for (d, ax) in axes.iter().enumerate() {
                 kernel::check_width(ax, a).map_err(|m| {
                     CaseError::new(
@@ -568,11 +565,9 @@ impl Coupling {
             arrays.push(kc.as_mut_slice());
             arrays.push(fc.as_mut_slice());
         }
-        for sp in gas.species.iter_mut() {
+        for (s, sp) in gas.species.iter_mut().enumerate() {
             sp.sink_coef.iter_mut().for_each(|v| *v = 0.0);
             sp.sink_rate.iter_mut().for_each(|v| *v = 0.0);
-        }
-        for (s, sp) in gas.species.iter_mut().enumerate() {
             if self.params.k_r[s] != 0.0 {
                 arrays.push(sp.sink_coef.as_mut_slice());
             }

@@ -23,6 +23,7 @@
 //! Soundness: the writer checks every index against its slab's window
 //! (`assert!`), so a wrong binning panics instead of racing.
 
+use crate::grid::SyncPtr;
 use rayon::prelude::*;
 
 /// The smallest slab, z-planes: thin enough for a few hundred slabs on the
@@ -56,16 +57,10 @@ const LEFTOVER: u32 = u32::MAX;
 /// Slab number of a particle that writes nothing.
 const NOTHING: u32 = u32::MAX - 1;
 
-/// A raw pointer that may cross threads; only [`Writer`] dereferences it,
-/// inside the window it checks.
-#[derive(Clone, Copy)]
-struct SendPtr(*mut f64);
-unsafe impl Send for SendPtr {}
-unsafe impl Sync for SendPtr {}
-
 /// Adds into the scattered arrays, within one slab's window.
 pub struct Writer<'a> {
-    ptrs: &'a [SendPtr],
+    /// Only the writer dereferences them, inside the window it checks.
+    ptrs: &'a [SyncPtr],
     lo: usize,
     hi: usize,
 }
@@ -185,7 +180,7 @@ impl Slabs {
             arrays.iter().all(|a| a.len() == self.len),
             "scatter arrays must all have the grid's length"
         );
-        let ptrs: Vec<SendPtr> = arrays.iter_mut().map(|a| SendPtr(a.as_mut_ptr())).collect();
+        let ptrs: Vec<SyncPtr> = arrays.iter_mut().map(|a| SyncPtr(a.as_mut_ptr())).collect();
         let n_slabs = self.start.len().saturating_sub(1);
         let window = self.thickness * self.plane;
         for parity in 0..2 {

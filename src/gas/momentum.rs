@@ -217,11 +217,7 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
         let ne = g.n[e] as isize;
         let inv_h2 = mu / (he * he);
         let (cvf, corr) = (&*cvf, &*corr);
-        let [l0, l1, l2] = &mut op.lo;
-        let lo_e = [l0, l1, l2].into_iter().nth(e).unwrap();
-        let [h0, h1, h2] = &mut op.hi;
-        let hi_e = [h0, h1, h2].into_iter().nth(e).unwrap();
-        g.par_for_each_in(&bx, par, [hi_e, lo_e, &mut op.diag, rhs], |i, j, k, f, out| {
+        g.par_for_each_in(&bx, par, [&mut op.hi[e], &mut op.lo[e], &mut op.diag, rhs], |i, j, k, f, out| {
             let ie = [i, j, k][e];
             let (cm, cp) = (f - sd, f);
             let (fh, fl) = (cvf[f], cvf[f - se]);

@@ -98,29 +98,30 @@ pub(super) fn solve(gas: &mut Gas, g: &Grid, s: usize) -> Result<SolverInfo, Sol
         });
         let corr = &*corr;
         let d_ab = sp.d_ab;
-        let [l0, l1, l2] = &mut op.lo;
-        let lo_e = [l0, l1, l2].into_iter().nth(e).unwrap();
-        let [h0, h1, h2] = &mut op.hi;
-        let hi_e = [h0, h1, h2].into_iter().nth(e).unwrap();
-        g.par_for_each_in(&g.cell_box(), par, [hi_e, lo_e, &mut op.diag, &mut *rhs], |i, j, k, c, out| {
-            let ie = [i, j, k][e];
-            let fh = rho * flux[c + se];
-            let fl = rho * flux[c];
-            let mut diag = 0.0;
-            let b = -(corr[c + se] - corr[c]) / he;
-            if periodic[e] || ie + 1 < ne {
-                let dd = rho * dbed_zehner_schluender(d_ab, 0.5 * (en[c] + en[c + se])) / (he * he);
-                out.set(0, c, (-fh).max(0.0) / he + dd);
-                diag += fh.max(0.0) / he + dd;
-            }
-            if periodic[e] || ie > 0 {
-                let dd = rho * dbed_zehner_schluender(d_ab, 0.5 * (en[c] + en[c - se])) / (he * he);
-                out.set(1, c, fl.max(0.0) / he + dd);
-                diag += (-fl).max(0.0) / he + dd;
-            }
-            out.set(2, c, out.get(2, c) + diag);
-            out.set(3, c, out.get(3, c) + b);
-        });
+        g.par_for_each_in(
+            &g.cell_box(),
+            par,
+            [&mut op.hi[e], &mut op.lo[e], &mut op.diag, &mut *rhs],
+            |i, j, k, c, out| {
+                let ie = [i, j, k][e];
+                let fh = rho * flux[c + se];
+                let fl = rho * flux[c];
+                let mut diag = 0.0;
+                let b = -(corr[c + se] - corr[c]) / he;
+                if periodic[e] || ie + 1 < ne {
+                    let dd = rho * dbed_zehner_schluender(d_ab, 0.5 * (en[c] + en[c + se])) / (he * he);
+                    out.set(0, c, (-fh).max(0.0) / he + dd);
+                    diag += fh.max(0.0) / he + dd;
+                }
+                if periodic[e] || ie > 0 {
+                    let dd = rho * dbed_zehner_schluender(d_ab, 0.5 * (en[c] + en[c - se])) / (he * he);
+                    out.set(1, c, fl.max(0.0) / he + dd);
+                    diag += (-fl).max(0.0) / he + dd;
+                }
+                out.set(2, c, out.get(2, c) + diag);
+                out.set(3, c, out.get(3, c) + b);
+            },
+        );
     }
     // Boundary faces.
     let bc = &gas.bc;

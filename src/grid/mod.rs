@@ -211,7 +211,7 @@ impl Grid {
             arrays.iter().all(|a| a.len() == len),
             "par_for_each_in: arrays of the grid's length"
         );
-        let ptrs = arrays.map(|a| PlanePtr(a.as_mut_ptr()));
+        let ptrs = arrays.map(|a| SyncPtr(a.as_mut_ptr()));
         let plane = self.plane();
         let body = |k: isize| {
             let kk = (k + NG as isize) as usize;
@@ -332,15 +332,18 @@ impl IndexBox {
     }
 }
 
-/// A raw pointer into an array of [`Grid::par_for_each_in`].
+/// A raw pointer that may cross threads, for the parallel loops that write
+/// disjoint entries of one array ([`Grid::par_for_each_in`], the coupling's
+/// slab scatter, the multigrid's line sweeps); each user says why its
+/// threads' entries are disjoint.
 #[derive(Clone, Copy)]
-struct PlanePtr(*mut f64);
-unsafe impl Send for PlanePtr {}
-unsafe impl Sync for PlanePtr {}
+pub(crate) struct SyncPtr(pub(crate) *mut f64);
+unsafe impl Send for SyncPtr {}
+unsafe impl Sync for SyncPtr {}
 
 /// Access to the arrays of [`Grid::par_for_each_in`] within one z-plane.
 pub struct PlaneOut<const N: usize> {
-    ptrs: [PlanePtr; N],
+    ptrs: [SyncPtr; N],
     lo: usize,
     hi: usize,
 }

@@ -535,35 +535,16 @@ impl Operator for FaceLaplacian {
     fn apply(&self, grid: &Grid, x: &[f64], y: &mut [f64]) {
         let (sx, sy, sz) = (grid.stride(0), grid.stride(1), grid.stride(2));
         let [cx, cy, cz] = &self.coef;
-        let plane = sz;
-        let b = self.cells;
-        let k0 = grid.idx(0, 0, 0) / plane;
-        let body = |(kk, yp): (usize, &mut [f64])| {
-            let k = kk as isize - k0 as isize;
-            if k < b.lo[2] || k >= b.hi[2] {
-                return;
-            }
-            let base = kk * plane;
-            for j in b.lo[1]..b.hi[1] {
-                let row = grid.idx(0, j, k);
-                for i in b.lo[0]..b.hi[0] {
-                    let c = row + i as usize;
-                    let xc = x[c];
-                    yp[c - base] = self.shift[c] * xc
-                        + cx[c] * (xc - x[c - sx])
-                        + cx[c + sx] * (xc - x[c + sx])
-                        + cy[c] * (xc - x[c - sy])
-                        + cy[c + sy] * (xc - x[c + sy])
-                        + cz[c] * (xc - x[c - sz])
-                        + cz[c + sz] * (xc - x[c + sz]);
-                }
-            }
-        };
-        if b.count() < PAR_MIN {
-            y.chunks_mut(plane).enumerate().for_each(body);
-        } else {
-            y.par_chunks_mut(plane).enumerate().for_each(body);
-        }
+        grid.par_update_in(&self.cells, PAR_MIN, y, |c, _| {
+            let xc = x[c];
+            self.shift[c] * xc
+                + cx[c] * (xc - x[c - sx])
+                + cx[c + sx] * (xc - x[c + sx])
+                + cy[c] * (xc - x[c - sy])
+                + cy[c + sy] * (xc - x[c + sy])
+                + cz[c] * (xc - x[c - sz])
+                + cz[c + sz] * (xc - x[c + sz])
+        });
     }
     fn singular(&self) -> bool {
         self.is_singular

@@ -33,20 +33,13 @@
 //! Cost per V-cycle: about five fine-grid matrix-vector products.
 
 use super::{FaceLaplacian, Preconditioner};
-use crate::grid::{Grid, Side};
+use crate::grid::{Grid, Side, SyncPtr};
 use rayon::prelude::*;
 
 /// Levels with fewer cells than this are smoothed and their residuals
 /// formed serially (rayon's overhead would dominate); the arithmetic is the
 /// same either way.
 const PAR_LEVEL: usize = 4096;
-
-/// A raw pointer shared by the planes of one red-black line sweep, which
-/// write disjoint cells (see [`Level::sweep_y`]).
-#[derive(Clone, Copy)]
-struct SyncPtr(*mut f64);
-unsafe impl Send for SyncPtr {}
-unsafe impl Sync for SyncPtr {}
 
 /// One level: cells `n`, compact indexing `i + n0 (j + n1 k)`.
 #[derive(Debug, Clone)]
