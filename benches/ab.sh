@@ -13,6 +13,13 @@
 #     shortened), wall and user seconds.
 # Timings on a shared machine drift: compare the two builds only within one
 # run of this script.
+#
+#   SIMULTANEOUS=1 benches/ab.sh BASE_REV
+#
+# runs the two builds at the same time instead, one thread each, pinned to
+# cores 0 and 1 (swapped every repetition), so that both see the same drift
+# of the host: on this 2-vCPU machine consecutive runs of one build differed
+# by up to 25 %, the two halves of a simultaneous pair by a few per cent.
 set -euo pipefail
 BASE=${1:?usage: benches/ab.sh BASE_REV}
 REPS=${REPS:-2}
@@ -33,6 +40,30 @@ B=$(build "$ROOT" "$ROOT/target")
 [ "${B:0:1}" = / ] || B="$ROOT/$B"
 sed 's/^duration = .*/duration = 0.01/' "$ROOT/verification/riser/small_U5.95_kr100.toml" > "$WORK/riser.toml"
 echo "base $BASE against the working tree, $THREADS threads, load $(cut -d' ' -f1-3 /proc/loadavg)"
+one() { # which core -> the bench's and the riser's lines
+    local which=$1 core=$2 X=$A EXE=$ROOT/target/ab-base/release/cfddem
+    if [ "$which" = new ]; then X=$B; EXE=$ROOT/target/release/cfddem; fi
+    local out m s st t
+    out=$(cd "$WORK" && RAYON_NUM_THREADS=1 taskset -c "$core" "$X" --bench 2>&1)
+    m=$(echo "$out" | grep -A1 "map_and_forces$" | grep time: | awk '{print $4}')
+    s=$(echo "$out" | grep -A1 "coupled_step_with_10_dem_substeps$" | grep time: | awk '{print $4}')
+    st=$(echo "$out" | grep '^stage' | awk '{v[$2]=$3; t+=$3} END {c=v["coupling_map:"]+v["coupling_forces:"]; d=v["integration:"]+v["neighbour:"]+v["contacts:"]; printf "share_coupling=%.1f%% share_dem=%.1f%% share_gas=%.1f%% coupling/dem=%.2f", 100*c/t, 100*d/t, 100*v["gas:"]/t, c/d}')
+    echo "coupling_bench $which core=$core map_and_forces_ms=$m coupled_step_ms=$s $st"
+    rm -rf "$WORK/out-$which"
+    t=$( { /usr/bin/time -f "wall_s=%e user_s=%U" taskset -c "$core" "$EXE" run "$WORK/riser.toml" --threads 1 --quiet --out "$WORK/out-$which" >/dev/null; } 2>&1 | tail -1)
+    echo "reduced_riser_0.01s $which core=$core $t"
+}
+if [ "${SIMULTANEOUS:-0}" = 1 ]; then
+    echo "(simultaneous: one thread each, pinned)"
+    for r in $(seq "$REPS"); do
+        c=$(( (r + 1) % 2 ))
+        one base $c > "$WORK/a.txt" &
+        one new $((1 - c)) > "$WORK/b.txt"
+        wait
+        cat "$WORK/a.txt" "$WORK/b.txt"
+    done
+    exit 0
+fi
 for r in $(seq "$REPS"); do
     for which in base new; do
         X=$A; EXE=$ROOT/target/ab-base/release/cfddem

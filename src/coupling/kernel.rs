@@ -36,6 +36,8 @@
 //! ## Centroid method
 //! Weight one on the (staggered) volume that holds the particle centre.
 
+use rayon::prelude::*;
+
 /// The smallest kernel half-width a case may ask for, particle diameters
 /// (`coupling.kernel_half_width`; stability/kernel_width measures it).
 ///
@@ -169,6 +171,12 @@ pub fn p_int(s: f64) -> f64 {
     s * (15.0 / 16.0 + s2 * (-5.0 / 8.0 + s2 * 3.0 / 16.0))
 }
 
+/// Integral of the kernel centred at `xp` (half-width `1 / inv_a`) over `[lo, hi]`.
+#[inline]
+fn integral(xp: f64, inv_a: f64, lo: f64, hi: f64) -> f64 {
+    p_int((hi - xp) * inv_a) - p_int((lo - xp) * inv_a)
+}
+
 /// The kernel value `delta(x)` of half-width `a`, 1/m.
 #[inline]
 pub fn delta(x: f64, a: f64) -> f64 {
@@ -178,12 +186,6 @@ pub fn delta(x: f64, a: f64) -> f64 {
     } else {
         15.0 / (16.0 * a) * (s * s * s * s - 2.0 * s * s + 1.0)
     }
-}
-
-/// Integral of the kernel centred at `xp` (half-width `a`) over `[lo, hi]`.
-#[inline]
-fn integral(xp: f64, a: f64, lo: f64, hi: f64) -> f64 {
-    p_int((hi - xp) / a) - p_int((lo - xp) / a)
 }
 
 /// Check that a kernel of half-width `a` (m) fits the axis: `Err` says why.
@@ -238,9 +240,12 @@ fn floor_i(v: f64) -> isize {
 /// time).
 #[inline(always)]
 fn integrate_volumes(ax: &Axis, xp: f64, a: f64, bound: impl Fn(usize) -> f64, m: usize, w: &mut [f64; MAX_W]) {
-    let mut prev = p_int((bound(0) - xp) / a);
+    // Scaled by 1/a (one division per axis, not one per bound: a tenth of
+    // the weights' time); the shared bounds still give shared values.
+    let inv_a = 1.0 / a;
+    let mut prev = p_int((bound(0) - xp) * inv_a);
     for (q, wq) in w.iter_mut().take(m).enumerate() {
-        let next = p_int((bound(q + 1) - xp) / a);
+        let next = p_int((bound(q + 1) - xp) * inv_a);
         *wq = next - prev;
         prev = next;
     }
@@ -254,7 +259,7 @@ fn integrate_volumes(ax: &Axis, xp: f64, a: f64, bound: impl Fn(usize) -> f64, m
     if xp - x0 <= reach || x1 - xp <= reach {
         for (q, wq) in w.iter_mut().take(m).enumerate() {
             let (lo, hi) = (bound(q), bound(q + 1));
-            *wq = *wq + integral(xp, a, 2.0 * x0 - hi, 2.0 * x0 - lo) + integral(xp, a, 2.0 * x1 - hi, 2.0 * x1 - lo);
+            *wq = *wq + integral(xp, inv_a, 2.0 * x0 - hi, 2.0 * x0 - lo) + integral(xp, inv_a, 2.0 * x1 - hi, 2.0 * x1 - lo);
         }
     }
 }
@@ -290,8 +295,9 @@ pub fn set_cell_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
         out.push(i, 1.0);
         return;
     };
-    let mut lo = floor_i((xp - a - ax.x0) / ax.h);
-    let mut hi = floor_i((xp + a - ax.x0) / ax.h);
+    let inv_h = 1.0 / ax.h;
+    let mut lo = floor_i((xp - a - ax.x0) * inv_h);
+    let mut hi = floor_i((xp + a - ax.x0) * inv_h);
     if !ax.periodic {
         lo = lo.max(0);
         hi = hi.min(n - 1);
@@ -328,8 +334,9 @@ pub fn set_face_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
         out.push(i, 1.0);
         return;
     };
-    let mut lo = floor_i((xp - a - ax.x0) / ax.h + 0.5);
-    let mut hi = floor_i((xp + a - ax.x0) / ax.h + 0.5);
+    let inv_h = 1.0 / ax.h;
+    let mut lo = floor_i((xp - a - ax.x0) * inv_h + 0.5);
+    let mut hi = floor_i((xp + a - ax.x0) * inv_h + 0.5);
     if !ax.periodic {
         // Both ends clamped: a support inside the merged end volume still
         // lands on face 1 (or n-1).
@@ -393,19 +400,250 @@ impl ParticleWeights {
     }
 }
 
+/// One axis's weights of one particle, as [`for_each_weight`] reads them:
+/// [`Weights1`] or a row of the packed [`WeightTable`].
+pub trait AxisWeights {
+    /// Number of volumes.
+    fn count(&self) -> usize;
+    /// Axis index of volume `q` (wrapped on a periodic axis).
+    fn index(&self, q: usize) -> u32;
+    /// Weight of volume `q`.
+    fn weight(&self, q: usize) -> f64;
+}
+
+impl AxisWeights for &Weights1 {
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.len
+    }
+    #[inline(always)]
+    fn index(&self, q: usize) -> u32 {
+        self.idx[q]
+    }
+    #[inline(always)]
+    fn weight(&self, q: usize) -> f64 {
+        self.w[q]
+    }
+}
+
 /// Visit the tensor-product weights `(i, j, k, w)` of one field kind
 /// (always inlined: as a call, with the closure called per weight, it was a
 /// fifth of the coupling's time).
 #[inline(always)]
-pub fn for_each_weight(ws: [&Weights1; 3], mut f: impl FnMut(isize, isize, isize, f64)) {
+pub fn for_each_weight<A: AxisWeights>(ws: [A; 3], mut f: impl FnMut(isize, isize, isize, f64)) {
     let [wx, wy, wz] = ws;
-    for c in 0..wz.len {
-        for b in 0..wy.len {
-            let wyz = wy.w[b] * wz.w[c];
-            for a in 0..wx.len {
-                f(wx.idx[a] as isize, wy.idx[b] as isize, wz.idx[c] as isize, wx.w[a] * wyz);
+    for c in 0..wz.count() {
+        let (kc, wc) = (wz.index(c) as isize, wz.weight(c));
+        for b in 0..wy.count() {
+            let (jb, wyz) = (wy.index(b) as isize, wy.weight(b) * wc);
+            for a in 0..wx.count() {
+                f(wx.index(a) as isize, jb, kc, wx.weight(a) * wyz);
             }
         }
+    }
+}
+
+/// The weights of all particles, packed: per particle six sets (cells along
+/// x, y, z, then each axis's velocity volumes), each its first axis index,
+/// its count and its weights in one row of `stride` values.
+///
+/// A [`ParticleWeights`] takes 624 bytes whatever the kernel (room for
+/// [`MAX_W`] volumes per set, indices stored); a riser row takes 192 (20
+/// weights and a 32-byte head). The coupling reads the weights in four
+/// passes per gas step, and with 50,000 particles the 31 MB of the unpacked
+/// form made voidage, deposition and interpolation memory-bound: the packed
+/// rows halved them (`benches/coupling_step.rs`).
+#[derive(Debug, Clone, Default)]
+pub struct WeightTable {
+    /// Room per set, volumes, and where each set starts in a row.
+    cap: [usize; 6],
+    off: [usize; 6],
+    stride: usize,
+    /// Per axis: `n` on a periodic axis (indices wrap there), else `u32::MAX`.
+    wrap: [u32; 3],
+    heads: Vec<Head>,
+    w: Vec<f64>,
+}
+
+/// A row's head: the first (wrapped) axis index and the count of each set.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Head {
+    lo: [u32; 6],
+    len: [u8; 6],
+}
+
+/// One set of a row, read by [`for_each_weight`].
+#[derive(Debug, Clone, Copy)]
+pub struct Packed1<'a> {
+    lo: u32,
+    wrap: u32,
+    w: &'a [f64],
+}
+
+impl AxisWeights for Packed1<'_> {
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.w.len()
+    }
+    #[inline(always)]
+    fn index(&self, q: usize) -> u32 {
+        let i = self.lo + q as u32;
+        if i >= self.wrap {
+            i - self.wrap
+        } else {
+            i
+        }
+    }
+    #[inline(always)]
+    fn weight(&self, q: usize) -> f64 {
+        self.w[q]
+    }
+}
+
+/// One particle's row of the table.
+#[derive(Debug, Clone, Copy)]
+pub struct Row<'a> {
+    head: &'a Head,
+    w: &'a [f64],
+    off: &'a [usize; 6],
+    wrap: &'a [u32; 3],
+}
+
+impl<'a> Row<'a> {
+    #[inline(always)]
+    fn set(&self, s: usize) -> Packed1<'a> {
+        let (o, l) = (self.off[s], self.head.len[s] as usize);
+        Packed1 {
+            lo: self.head.lo[s],
+            wrap: self.wrap[s % 3],
+            w: &self.w[o..o + l],
+        }
+    }
+    /// The three axis sets of velocity component `d` (or of cells with
+    /// `None`), as [`ParticleWeights::axes`].
+    #[inline(always)]
+    pub fn axes(&self, comp: Option<usize>) -> [Packed1<'a>; 3] {
+        std::array::from_fn(|e| if comp == Some(e) { self.set(3 + e) } else { self.set(e) })
+    }
+}
+
+/// One particle's row, to fill.
+pub struct RowMut<'a> {
+    head: &'a mut Head,
+    w: &'a mut [f64],
+    off: &'a [usize; 6],
+    cap: &'a [usize; 6],
+    wrap: &'a [u32; 3],
+}
+
+impl RowMut<'_> {
+    /// The weights of a particle at `x` (m), kernel half-width `a` (m;
+    /// `None`: centroid), through `scratch`; returns the smallest and largest
+    /// z index its cells and z-velocity volumes touch (`None` without any).
+    /// The weights are those of [`ParticleWeights::set`], bit for bit.
+    #[inline]
+    pub fn set(&mut self, axes: &[Axis; 3], x: [f64; 3], a: Option<f64>, scratch: &mut Weights1) -> Option<(u32, u32)> {
+        let mut z: Option<(u32, u32)> = None;
+        for s in 0..6 {
+            let d = s % 3;
+            if s < 3 {
+                set_cell_weights(scratch, &axes[d], x[d], a);
+            } else {
+                set_face_weights(scratch, &axes[d], x[d], a);
+            }
+            let l = scratch.len;
+            assert!(l <= self.cap[s], "a particle's kernel spans {l} volumes, the weight table has room for {}", self.cap[s]);
+            self.w[self.off[s]..self.off[s] + l].copy_from_slice(&scratch.w[..l]);
+            self.head.len[s] = l as u8;
+            self.head.lo[s] = if l > 0 { scratch.idx[0] } else { 0 };
+            let wrap = self.wrap[d];
+            if wrap != u32::MAX {
+                // The packed form wraps once: `lo + q - n` past the end.
+                let p = Packed1 {
+                    lo: self.head.lo[s],
+                    wrap,
+                    w: &self.w[..l],
+                };
+                assert!((0..l).all(|q| p.index(q) == scratch.idx[q]), "periodic kernel wider than the axis");
+            }
+            if d == 2 {
+                for &i in &scratch.idx[..l] {
+                    z = Some(z.map_or((i, i), |(lo, hi)| (lo.min(i), hi.max(i))));
+                }
+            }
+        }
+        z
+    }
+}
+
+impl WeightTable {
+    /// A table for the grid of `axes` with room for kernels of half-width up
+    /// to `a` (m; `None`: the centroid method, one volume per set).
+    pub fn new(axes: &[Axis; 3], a: Option<f64>) -> Self {
+        let mut t = Self {
+            wrap: std::array::from_fn(|d| if axes[d].periodic { axes[d].n as u32 } else { u32::MAX }),
+            ..Default::default()
+        };
+        t.reserve_width(axes, a);
+        t
+    }
+
+    /// Room for kernels of half-width up to `a` (m): a new layout (the rows'
+    /// contents are lost) when the present one is too small.
+    pub fn reserve_width(&mut self, axes: &[Axis; 3], a: Option<f64>) {
+        let cap: [usize; 6] = std::array::from_fn(|s| match a {
+            None => 1,
+            Some(a) => ((2.0 * a / axes[s % 3].h).floor() as usize + 2).min(MAX_W),
+        });
+        if self.stride > 0 && (0..6).all(|s| cap[s] <= self.cap[s]) {
+            return;
+        }
+        self.cap = cap;
+        let mut o = 0;
+        for (off, c) in self.off.iter_mut().zip(cap) {
+            *off = o;
+            o += c;
+        }
+        self.stride = o;
+        let n = self.heads.len();
+        self.w.clear();
+        self.w.resize(n * o, 0.0);
+    }
+
+    /// Rows for `n` particles.
+    pub fn resize(&mut self, n: usize) {
+        self.heads.resize(n, Head::default());
+        self.w.resize(n * self.stride, 0.0);
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.heads.len()
+    }
+
+    /// True without rows.
+    pub fn is_empty(&self) -> bool {
+        self.heads.is_empty()
+    }
+
+    /// The row of particle `i`.
+    #[inline(always)]
+    pub fn row(&self, i: usize) -> Row<'_> {
+        Row {
+            head: &self.heads[i],
+            w: &self.w[i * self.stride..(i + 1) * self.stride],
+            off: &self.off,
+            wrap: &self.wrap,
+        }
+    }
+
+    /// The rows to fill, in parallel, in particle order.
+    pub fn par_rows_mut(&mut self) -> impl IndexedParallelIterator<Item = RowMut<'_>> {
+        let (off, cap, wrap) = (&self.off, &self.cap, &self.wrap);
+        self.heads
+            .par_iter_mut()
+            .zip(self.w.par_chunks_mut(self.stride.max(1)))
+            .map(move |(head, w)| RowMut { head, w, off, cap, wrap })
     }
 }
 
@@ -497,6 +735,40 @@ mod tests {
         assert!(check_width(&ax(4, 1e-3, false), 4.5e-3).is_err());
         assert!(check_width(&ax(4, 1e-3, true), 2.5e-3).is_err());
         assert!(check_width(&ax(100, 1e-3, false), 3.6e-3).is_err());
+    }
+
+    /// The packed rows hold the weights of [`ParticleWeights`] bit for bit,
+    /// with the same (wrapped) indices, on walled and periodic axes, for the
+    /// kernel and the centroid method, after the table grows for a wider one.
+    #[test]
+    fn packed_rows_match_particle_weights() {
+        let axes = [ax(5, 1e-3, false), ax(3, 1.2e-3, true), ax(7, 1e-3, true)];
+        let xs: Vec<[f64; 3]> = (0..200)
+            .map(|k| {
+                let t = k as f64 / 199.0;
+                [0.1 + 5e-3 * t, 0.1 + 3.6e-3 * (1.0 - t), 0.1 + 7e-3 * (t * 7.3).fract()]
+            })
+            .collect();
+        for a in [Some(0.5e-3), None, Some(1.7e-3)] {
+            let mut t = WeightTable::new(&axes, Some(0.5e-3));
+            t.reserve_width(&axes, a);
+            t.resize(xs.len());
+            let mut scratch = Weights1::default();
+            let mut rows: Vec<RowMut> = t.par_rows_mut().collect();
+            for (r, x) in rows.iter_mut().zip(&xs) {
+                r.set(&axes, *x, a, &mut scratch);
+            }
+            drop(rows);
+            for (i, x) in xs.iter().enumerate() {
+                let pw = ParticleWeights::new(&axes, *x, a);
+                for comp in [None, Some(0), Some(1), Some(2)] {
+                    let (mut u, mut v) = (Vec::new(), Vec::new());
+                    for_each_weight(pw.axes(comp), |i, j, k, w| u.push((i, j, k, w.to_bits())));
+                    for_each_weight(t.row(i).axes(comp), |i, j, k, w| v.push((i, j, k, w.to_bits())));
+                    assert_eq!(u, v, "particle {i} at {x:?}, a {a:?}, component {comp:?}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -82,7 +82,7 @@ use crate::closures::mass_transfer::{self, MassTransferInput, MassTransferLaw, M
 use crate::dem::Dem;
 use crate::gas::Gas;
 use crate::grid::Grid;
-use kernel::{for_each_weight, Axis, Method, ParticleWeights};
+use kernel::{for_each_weight, Axis, Method, Row, WeightTable, Weights1};
 use rayon::prelude::*;
 use scatter::Slabs;
 use std::f64::consts::PI;
@@ -205,7 +205,7 @@ impl std::error::Error for CouplingError {}
 pub struct Coupling {
     pub params: CouplingParams,
     axes: [Axis; 3],
-    pub(crate) weights: Vec<ParticleWeights>,
+    pub(crate) weights: WeightTable,
     /// Drag coefficient `K_p`, kg/s.
     pub k_drag: Vec<f64>,
     /// The particle velocity the deposition used, m/s.
@@ -284,10 +284,11 @@ impl Coupling {
                 p.active[i] &= draw;
             }
         }
+        let method = params.method;
         let mut c = Coupling {
             params,
             axes,
-            weights: Vec::new(),
+            weights: WeightTable::new(&axes, Self::half_width(method, dem.particles.max_radius())),
             k_drag: Vec::new(),
             v_dep: Vec::new(),
             u_p: Vec::new(),
@@ -319,7 +320,7 @@ impl Coupling {
         if self.weights.len() == n {
             return;
         }
-        self.weights.resize(n, ParticleWeights::default());
+        self.weights.resize(n);
         self.k_drag.resize(n, 0.0);
         self.v_dep.resize(n, Vec3::zeros());
         self.u_p.resize(n, Vec3::zeros());
@@ -361,21 +362,19 @@ impl Coupling {
         let (axes, method) = (self.axes, self.params.method);
         let ng = crate::grid::NG;
         let t = self.slabs.thickness();
+        // Room in the table for the widest kernel now present (particles
+        // may have been inserted since the last step).
+        self.weights.reserve_width(&axes, Self::half_width(method, p.max_radius()));
+        self.weights.resize(p.len());
         let slab_of = self.slabs.slab_of_mut(self.weights.len());
         self.weights
-            .par_iter_mut()
+            .par_rows_mut()
             .zip(slab_of.par_iter_mut())
             .enumerate()
-            .for_each(|(i, (w, s))| {
+            .for_each_init(Weights1::default, |scratch, (i, (mut w, s))| {
                 let x = p.x[i];
-                w.set(&axes, [x[0], x[1], x[2]], Self::half_width(method, p.radius[i]));
-                let (c, f) = (&w.cell[2], &w.face[2]);
-                let it = c.idx[..c.len].iter().chain(&f.idx[..f.len]);
-                let planes = it
-                    .clone()
-                    .min()
-                    .zip(it.max())
-                    .map(|(lo, hi)| (*lo as usize + ng, *hi as usize + ng));
+                let z = w.set(&axes, [x[0], x[1], x[2]], Self::half_width(method, p.radius[i]), scratch);
+                let planes = z.map(|(lo, hi)| (lo as usize + ng, hi as usize + ng));
                 *s = Slabs::slab_for(t, planes);
             });
         self.slabs.sort();
@@ -394,7 +393,8 @@ impl Coupling {
         let ws = &self.weights;
         self.slabs.scatter(&mut [phi.as_mut_slice()], |i, out| {
             let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
-            for_each_weight(ws[i].axes(None), |a, b, c, wt| out.add(0, g.idx(a, b, c), vp * wt * inv_v));
+            let [mut l] = out.lanes([0]);
+            for_each_weight(ws.row(i).axes(None), |a, b, c, wt| l.add(g.idx(a, b, c), vp * wt * inv_v));
         });
         let floor = self.params.voidage_floor;
         let mut deposited = 0.0;
@@ -457,7 +457,7 @@ impl Coupling {
 
     /// Interpolate a face field (component `d`) at a particle.
     #[inline(always)]
-    fn interp(g: &Grid, w: &ParticleWeights, comp: Option<usize>, field: &[f64]) -> f64 {
+    fn interp(g: &Grid, w: &Row, comp: Option<usize>, field: &[f64]) -> f64 {
         let mut s = 0.0;
         for_each_weight(w.axes(comp), |a, b, c, wt| s += wt * field[g.idx(a, b, c)]);
         s
@@ -477,7 +477,7 @@ impl Coupling {
             .zip(dg.f.par_iter_mut().zip(dg.id.par_iter_mut()))
             .enumerate()
             .for_each(|(i, (((k, vd), (ep, re)), (fo, id)))| {
-                let w = &ws[i];
+                let w = &ws.row(i);
                 let eps = Self::interp(g, w, None, eps_f);
                 let ug = Vec3::new(
                     Self::interp(g, w, Some(0), &u[0]),
@@ -574,21 +574,23 @@ impl Coupling {
         }
         let (ws, kd, vd, alpha) = (&self.weights, &self.k_drag, &self.v_dep, &self.alpha);
         self.slabs.scatter(&mut arrays, |i, out| {
-            let w = &ws[i];
+            let w = &ws.row(i);
             let k = kd[i] * inv_v;
             let v = vd[i];
             for d in 0..3 {
                 let kv = k * v[d];
+                let [mut kc, mut fc] = out.lanes([2 * d, 2 * d + 1]);
                 for_each_weight(w.axes(Some(d)), |a, b, c, wt| {
                     let f = g.idx(a, b, c);
-                    out.add(2 * d, f, k * wt);
-                    out.add(2 * d + 1, f, kv * wt);
+                    kc.add(f, k * wt);
+                    fc.add(f, kv * wt);
                 });
             }
             for (q, &s) in reacting.iter().enumerate() {
                 let al = alpha[s][i] * inv_v;
                 if al != 0.0 {
-                    for_each_weight(w.axes(None), |a, b, c, wt| out.add(6 + q, g.idx(a, b, c), al * wt));
+                    let [mut sc] = out.lanes([6 + q]);
+                    for_each_weight(w.axes(None), |a, b, c, wt| sc.add(g.idx(a, b, c), al * wt));
                 }
             }
         });
@@ -635,7 +637,7 @@ impl Coupling {
             .zip(self.f_pressure.par_iter_mut().zip(self.u_p.par_iter_mut()))
             .enumerate()
             .for_each(|(i, (fd, (fp, up)))| {
-                let w = &ws[i];
+                let w = &ws.row(i);
                 let ug = Vec3::new(
                     Self::interp(g, w, Some(0), &u[0]),
                     Self::interp(g, w, Some(1), &u[1]),
@@ -682,7 +684,7 @@ impl Coupling {
                 .zip(self.diag.consumed[s].par_iter_mut())
                 .enumerate()
                 .for_each(|(i, (wp, cons))| {
-                    let wi = Self::interp(g, &ws[i], None, w_gas);
+                    let wi = Self::interp(g, &ws.row(i), None, w_gas);
                     let d = 2.0 * p.radius[i];
                     let av = 6.0 / d;
                     let kr = if p.active[i] { k_r } else { 0.0 };

@@ -65,7 +65,49 @@ pub struct Writer<'a> {
     hi: usize,
 }
 
-impl Writer<'_> {
+/// One array of a [`Writer`], its pointer held in a register: adds through a
+/// `Writer` reload the array's pointer after every store (the compiler cannot
+/// tell that a store into the grid leaves the pointer table alone), which
+/// made the deposition's adds wait on loads.
+#[derive(Clone, Copy)]
+pub struct Lane<'w> {
+    p: *mut f64,
+    lo: usize,
+    hi: usize,
+    _writer: std::marker::PhantomData<&'w mut ()>,
+}
+
+impl Lane<'_> {
+    /// `array[idx] += v`.
+    ///
+    /// # Panics
+    /// If `idx` lies outside the slab's window (see [`Writer::add`]).
+    #[inline(always)]
+    pub fn add(&mut self, idx: usize, v: f64) {
+        assert!(
+            idx >= self.lo && idx < self.hi,
+            "scatter index {idx} outside the slab window {}..{}",
+            self.lo,
+            self.hi
+        );
+        // SAFETY: as in `Writer::add`; a lane lives no longer than its
+        // writer, which lives within one slab's (or the serial) pass.
+        unsafe { *self.p.add(idx) += v }
+    }
+}
+
+impl<'a> Writer<'a> {
+    /// Lanes for the arrays `ks`.
+    #[inline(always)]
+    pub fn lanes<const K: usize>(&mut self, ks: [usize; K]) -> [Lane<'_>; K] {
+        ks.map(|k| Lane {
+            p: self.ptrs[k].0,
+            lo: self.lo,
+            hi: self.hi,
+            _writer: std::marker::PhantomData,
+        })
+    }
+
     /// `arrays[k][idx] += v`.
     ///
     /// # Panics

@@ -174,25 +174,25 @@ fn drag_modes() -> Result<BedTheory, String> {
     for (d, lam) in lambda.iter_mut().enumerate() {
         let nf = gas.drag_coef[d].len();
         let mut den = vec![0.0; nf];
-        for (i, w) in c.weights.iter().enumerate() {
-            crate::coupling::kernel::for_each_weight(w.axes(Some(d)), |a, b, cc, wt| den[g.idx(a, b, cc)] += c.k_drag[i] * wt);
+        for i in 0..n {
+            crate::coupling::kernel::for_each_weight(c.weights.row(i).axes(Some(d)), |a, b, cc, wt| den[g.idx(a, b, cc)] += c.k_drag[i] * wt);
         }
         let mut rng = crate::rng::Rng::new(5 + d as u64);
         let mut v: Vec<f64> = (0..n).map(|_| rng.range(-1.0, 1.0)).collect();
         let mut est = 0.0;
         for _ in 0..400 {
             let mut num = vec![0.0; nf];
-            for (i, w) in c.weights.iter().enumerate() {
-                crate::coupling::kernel::for_each_weight(w.axes(Some(d)), |a, b, cc, wt| num[g.idx(a, b, cc)] += c.k_drag[i] * wt * v[i]);
+            for (i, vi) in v.iter().enumerate() {
+                crate::coupling::kernel::for_each_weight(c.weights.row(i).axes(Some(d)), |a, b, cc, wt| num[g.idx(a, b, cc)] += c.k_drag[i] * wt * vi);
             }
             let mut y = vec![0.0; n];
-            for (i, w) in c.weights.iter().enumerate() {
+            for (i, yi) in y.iter_mut().enumerate() {
                 let mut pv = 0.0;
-                crate::coupling::kernel::for_each_weight(w.axes(Some(d)), |a, b, cc, wt| {
+                crate::coupling::kernel::for_each_weight(c.weights.row(i).axes(Some(d)), |a, b, cc, wt| {
                     let f = g.idx(a, b, cc);
                     pv += wt * num[f] / den[f];
                 });
-                y[i] = rates[i] / max * (v[i] - pv);
+                *yi = rates[i] / max * (v[i] - pv);
             }
             let norm = y.iter().map(|a| a * a).sum::<f64>().sqrt();
             let prev = v.iter().map(|a| a * a).sum::<f64>().sqrt();

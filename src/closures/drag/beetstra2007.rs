@@ -31,8 +31,13 @@ impl DragLaw for Beetstra2007 {
             return f0;
         }
         let re = i.re;
-        let num = 0.413 * re / (24.0 * e2) * (1.0 / eps + 3.0 * phi * eps + 8.4 * re.powf(-0.343));
-        let den = 1.0 + 10f64.powf(3.0 * phi) * re.powf(-(1.0 + 4.0 * phi) / 2.0);
+        // The three powers from one logarithm: Re^-0.343 and
+        // 10^(3 phi) Re^(-(1 + 4 phi)/2) = exp(3 phi ln 10 - (1 + 4 phi)/2 ln Re)
+        // (one ln and two exp cost half of three powf; the same value to
+        // round-off).
+        let ln_re = re.ln();
+        let num = 0.413 * re / (24.0 * e2) * (1.0 / eps + 3.0 * phi * eps + 8.4 * (-0.343 * ln_re).exp());
+        let den = 1.0 + (3.0 * phi * std::f64::consts::LN_10 - 0.5 * (1.0 + 4.0 * phi) * ln_re).exp();
         f0 + num / den
     }
 }

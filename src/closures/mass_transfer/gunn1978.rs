@@ -21,7 +21,10 @@ impl MassTransferLaw for Gunn1978 {
         let e = i.eps;
         let re = i.re.max(0.0);
         let sc3 = i.sc.cbrt();
-        (7.0 - 10.0 * e + 5.0 * e * e) * (1.0 + 0.7 * re.powf(0.2) * sc3) + (1.33 - 2.4 * e + 1.2 * e * e) * re.powf(0.7) * sc3
+        // Re^0.7 = Re^0.2 Re^0.5: one powf and a square root.
+        let re02 = re.powf(0.2);
+        let re07 = re02 * re.sqrt();
+        (7.0 - 10.0 * e + 5.0 * e * e) * (1.0 + 0.7 * re02 * sc3) + (1.33 - 2.4 * e + 1.2 * e * e) * re07 * sc3
     }
 }
 
