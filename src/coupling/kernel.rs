@@ -111,12 +111,6 @@ impl Weights1 {
     pub fn sum(&self) -> f64 {
         self.w[..self.len].iter().sum()
     }
-    #[inline]
-    fn push(&mut self, i: isize, w: f64) {
-        self.idx[self.len] = i as u32;
-        self.w[self.len] = w;
-        self.len += 1;
-    }
 }
 
 /// One axis of the grid: low corner `x0` (m), spacing `h` (m), `n` cells.
@@ -239,12 +233,13 @@ fn floor_i(v: f64) -> isize {
 /// array and read back as vectors stalled store forwarding: a third of the
 /// time).
 #[inline(always)]
-fn integrate_volumes(ax: &Axis, xp: f64, a: f64, bound: impl Fn(usize) -> f64, m: usize, w: &mut [f64; MAX_W]) {
+fn integrate_volumes(ax: &Axis, xp: f64, a: f64, bound: impl Fn(usize) -> f64, m: usize, w: &mut [f64]) {
     // Scaled by 1/a (one division per axis, not one per bound: a tenth of
     // the weights' time); the shared bounds still give shared values.
     let inv_a = 1.0 / a;
+    let w = &mut w[..m];
     let mut prev = p_int((bound(0) - xp) * inv_a);
-    for (q, wq) in w.iter_mut().take(m).enumerate() {
+    for (q, wq) in w.iter_mut().enumerate() {
         let next = p_int((bound(q + 1) - xp) * inv_a);
         *wq = next - prev;
         prev = next;
@@ -257,7 +252,7 @@ fn integrate_volumes(ax: &Axis, xp: f64, a: f64, bound: impl Fn(usize) -> f64, m
     let x0 = ax.x0;
     let x1 = ax.x0 + ax.length();
     if xp - x0 <= reach || x1 - xp <= reach {
-        for (q, wq) in w.iter_mut().take(m).enumerate() {
+        for (q, wq) in w.iter_mut().enumerate() {
             let (lo, hi) = (bound(q), bound(q + 1));
             *wq = *wq + integral(xp, inv_a, 2.0 * x0 - hi, 2.0 * x0 - lo) + integral(xp, inv_a, 2.0 * x1 - hi, 2.0 * x1 - lo);
         }
@@ -269,9 +264,15 @@ fn integrate_volumes(ax: &Axis, xp: f64, a: f64, bound: impl Fn(usize) -> f64, m
 #[inline]
 fn set_indices(out: &mut Weights1, ax: &Axis, lo: isize, m: usize) {
     let n = ax.n as isize;
-    for (q, idx) in out.idx.iter_mut().take(m).enumerate() {
-        let i = lo + q as isize;
-        *idx = (if ax.periodic { i.rem_euclid(n) } else { i }) as u32;
+    let idx = &mut out.idx[..m];
+    if ax.periodic {
+        for (q, i) in idx.iter_mut().enumerate() {
+            *i = (lo + q as isize).rem_euclid(n) as u32;
+        }
+    } else {
+        for (q, i) in idx.iter_mut().enumerate() {
+            *i = (lo + q as isize) as u32;
+        }
     }
     out.len = m;
 }
@@ -287,13 +288,19 @@ pub fn cell_weights(ax: &Axis, x: f64, a: Option<f64>) -> Weights1 {
 /// [`cell_weights`] into `out`, in place.
 #[inline]
 pub fn set_cell_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
-    out.len = 0;
+    let (lo, m) = cell_set(ax, x, a, &mut out.w);
+    set_indices(out, ax, lo, m);
+}
+
+/// The cell weights of a particle at `x` into `w[..m]`: returns the first
+/// cell's axis index (not wrapped) and `m`.
+#[inline(always)]
+fn cell_set(ax: &Axis, x: f64, a: Option<f64>, w: &mut [f64]) -> (isize, usize) {
     let n = ax.n as isize;
     let xp = ax.inside(x);
     let Some(a) = a else {
-        let i = floor_i((xp - ax.x0) / ax.h).clamp(0, n - 1);
-        out.push(i, 1.0);
-        return;
+        w[0] = 1.0;
+        return (floor_i((xp - ax.x0) / ax.h).clamp(0, n - 1), 1);
     };
     let inv_h = 1.0 / ax.h;
     let mut lo = floor_i((xp - a - ax.x0) * inv_h);
@@ -303,8 +310,9 @@ pub fn set_cell_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
         hi = hi.min(n - 1);
     }
     let m = (hi - lo + 1) as usize;
-    integrate_volumes(ax, xp, a, |q| ax.bound((lo + q as isize) as f64), m, &mut out.w);
-    set_indices(out, ax, lo, m);
+    assert!(m <= w.len(), "a kernel over {m} volumes, room for {}", w.len());
+    integrate_volumes(ax, xp, a, |q| ax.bound((lo + q as isize) as f64), m, w);
+    (lo, m)
 }
 
 /// Weights of a particle at `x` (m) over the staggered control volumes of
@@ -319,10 +327,18 @@ pub fn face_weights(ax: &Axis, x: f64, a: Option<f64>) -> Weights1 {
 /// [`face_weights`] into `out`, in place.
 #[inline]
 pub fn set_face_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
-    out.len = 0;
+    let (lo, m) = face_set(ax, x, a, &mut out.w);
+    set_indices(out, ax, lo, m);
+}
+
+/// The staggered-volume weights of a particle at `x` into `w[..m]`:
+/// returns the first face's axis index (not wrapped) and `m` (0 on a
+/// non-periodic single-cell axis).
+#[inline(always)]
+fn face_set(ax: &Axis, x: f64, a: Option<f64>, w: &mut [f64]) -> (isize, usize) {
     let n = ax.n as isize;
     if !ax.periodic && n < 2 {
-        return;
+        return (0, 0);
     }
     let xp = ax.inside(x);
     // Face i owns [x0 + (i - 1/2) h, x0 + (i + 1/2) h]; on a non-periodic
@@ -330,9 +346,8 @@ pub fn set_face_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
     let (first, last) = if ax.periodic { (isize::MIN, isize::MAX) } else { (1, n - 1) };
     let Some(a) = a else {
         let i = floor_i((xp - ax.x0) / ax.h + 0.5);
-        let i = if ax.periodic { i.rem_euclid(n) } else { i.clamp(first, last) };
-        out.push(i, 1.0);
-        return;
+        w[0] = 1.0;
+        return (if ax.periodic { i } else { i.clamp(first, last) }, 1);
     };
     let inv_h = 1.0 / ax.h;
     let mut lo = floor_i((xp - a - ax.x0) * inv_h + 0.5);
@@ -344,6 +359,7 @@ pub fn set_face_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
         hi = hi.clamp(first, last);
     }
     let m = (hi - lo + 1) as usize;
+    assert!(m <= w.len(), "a kernel over {m} volumes, room for {}", w.len());
     // Volume q spans [bound(q), bound(q + 1)]; neighbours share the
     // bound x0 + (i + 1/2) h (i + 1/2 is exact in f64).
     let bound = |q: usize| {
@@ -362,8 +378,8 @@ pub fn set_face_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
             }
         }
     };
-    integrate_volumes(ax, xp, a, bound, m, &mut out.w);
-    set_indices(out, ax, lo, m);
+    integrate_volumes(ax, xp, a, bound, m, w);
+    (lo, m)
 }
 
 /// The weights of one particle: per axis over cells, and per axis over that
@@ -538,41 +554,52 @@ pub struct RowMut<'a> {
 
 impl RowMut<'_> {
     /// The weights of a particle at `x` (m), kernel half-width `a` (m;
-    /// `None`: centroid), through `scratch`; returns the smallest and largest
-    /// z index its cells and z-velocity volumes touch (`None` without any).
-    /// The weights are those of [`ParticleWeights::set`], bit for bit.
+    /// `None`: centroid), straight into the row; returns the smallest and
+    /// largest z index its cells and z-velocity volumes touch (`None`
+    /// without any). The weights are those of [`ParticleWeights::set`], bit
+    /// for bit.
     #[inline]
-    pub fn set(&mut self, axes: &[Axis; 3], x: [f64; 3], a: Option<f64>, scratch: &mut Weights1) -> Option<(u32, u32)> {
+    pub fn set(&mut self, axes: &[Axis; 3], x: [f64; 3], a: Option<f64>) -> Option<(u32, u32)> {
         let mut z: Option<(u32, u32)> = None;
-        for s in 0..6 {
-            let d = s % 3;
-            if s < 3 {
-                set_cell_weights(scratch, &axes[d], x[d], a);
-            } else {
-                set_face_weights(scratch, &axes[d], x[d], a);
-            }
-            let l = scratch.len;
-            assert!(l <= self.cap[s], "a particle's kernel spans {l} volumes, the weight table has room for {}", self.cap[s]);
-            self.w[self.off[s]..self.off[s] + l].copy_from_slice(&scratch.w[..l]);
-            self.head.len[s] = l as u8;
-            self.head.lo[s] = if l > 0 { scratch.idx[0] } else { 0 };
-            let wrap = self.wrap[d];
-            if wrap != u32::MAX {
-                // The packed form wraps once: `lo + q - n` past the end.
-                let p = Packed1 {
-                    lo: self.head.lo[s],
-                    wrap,
-                    w: &self.w[..l],
-                };
-                assert!((0..l).all(|q| p.index(q) == scratch.idx[q]), "periodic kernel wider than the axis");
-            }
-            if d == 2 {
-                for &i in &scratch.idx[..l] {
-                    z = Some(z.map_or((i, i), |(lo, hi)| (lo.min(i), hi.max(i))));
-                }
-            }
+        // Two loops by set kind: one loop over the six sets with the kind
+        // chosen inside ran more instructions (callgrind).
+        for d in 0..3 {
+            let r = cell_set(&axes[d], x[d], a, self.slot(d));
+            self.put(d, r, &mut z);
+        }
+        for d in 0..3 {
+            let r = face_set(&axes[d], x[d], a, self.slot(3 + d));
+            self.put(3 + d, r, &mut z);
         }
         z
+    }
+
+    #[inline(always)]
+    fn slot(&mut self, s: usize) -> &mut [f64] {
+        &mut self.w[self.off[s]..self.off[s] + self.cap[s]]
+    }
+
+    /// The head of set `s` from its first (unwrapped) index and count, and
+    /// the z span of the row.
+    #[inline(always)]
+    fn put(&mut self, s: usize, (lo, m): (isize, usize), z: &mut Option<(u32, u32)>) {
+        let d = s % 3;
+        let wrap = self.wrap[d];
+        let lo = if wrap == u32::MAX {
+            lo as u32
+        } else {
+            // The packed form wraps once: `lo + q - n` past the end.
+            let l = lo.rem_euclid(wrap as isize) as u32;
+            assert!(l as usize + m <= 2 * wrap as usize, "periodic kernel wider than the axis");
+            l
+        };
+        self.head.lo[s] = lo;
+        self.head.len[s] = m as u8;
+        if d == 2 && m > 0 {
+            let hi = lo + m as u32 - 1;
+            let span = if hi < wrap { (lo, hi) } else { (0, wrap - 1) };
+            *z = Some(z.map_or(span, |(a, b)| (a.min(span.0), b.max(span.1))));
+        }
     }
 }
 
@@ -753,10 +780,9 @@ mod tests {
             let mut t = WeightTable::new(&axes, Some(0.5e-3));
             t.reserve_width(&axes, a);
             t.resize(xs.len());
-            let mut scratch = Weights1::default();
             let mut rows: Vec<RowMut> = t.par_rows_mut().collect();
             for (r, x) in rows.iter_mut().zip(&xs) {
-                r.set(&axes, *x, a, &mut scratch);
+                r.set(&axes, *x, a);
             }
             drop(rows);
             for (i, x) in xs.iter().enumerate() {

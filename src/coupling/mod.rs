@@ -82,7 +82,7 @@ use crate::closures::mass_transfer::{self, MassTransferInput, MassTransferLaw, M
 use crate::dem::Dem;
 use crate::gas::Gas;
 use crate::grid::Grid;
-use kernel::{for_each_weight, Axis, Method, Row, WeightTable, Weights1};
+use kernel::{for_each_weight, Axis, Method, Row, WeightTable};
 use rayon::prelude::*;
 use scatter::Slabs;
 use std::f64::consts::PI;
@@ -371,9 +371,9 @@ impl Coupling {
             .par_rows_mut()
             .zip(slab_of.par_iter_mut())
             .enumerate()
-            .for_each_init(Weights1::default, |scratch, (i, (mut w, s))| {
+            .for_each(|(i, (mut w, s))| {
                 let x = p.x[i];
-                let z = w.set(&axes, [x[0], x[1], x[2]], Self::half_width(method, p.radius[i]), scratch);
+                let z = w.set(&axes, [x[0], x[1], x[2]], Self::half_width(method, p.radius[i]));
                 let planes = z.map(|(lo, hi)| (lo as usize + ng, hi as usize + ng));
                 *s = Slabs::slab_for(t, planes);
             });

@@ -175,7 +175,9 @@ fn drag_modes() -> Result<BedTheory, String> {
         let nf = gas.drag_coef[d].len();
         let mut den = vec![0.0; nf];
         for i in 0..n {
-            crate::coupling::kernel::for_each_weight(c.weights.row(i).axes(Some(d)), |a, b, cc, wt| den[g.idx(a, b, cc)] += c.k_drag[i] * wt);
+            crate::coupling::kernel::for_each_weight(c.weights.row(i).axes(Some(d)), |a, b, cc, wt| {
+                den[g.idx(a, b, cc)] += c.k_drag[i] * wt
+            });
         }
         let mut rng = crate::rng::Rng::new(5 + d as u64);
         let mut v: Vec<f64> = (0..n).map(|_| rng.range(-1.0, 1.0)).collect();
@@ -183,7 +185,9 @@ fn drag_modes() -> Result<BedTheory, String> {
         for _ in 0..400 {
             let mut num = vec![0.0; nf];
             for (i, vi) in v.iter().enumerate() {
-                crate::coupling::kernel::for_each_weight(c.weights.row(i).axes(Some(d)), |a, b, cc, wt| num[g.idx(a, b, cc)] += c.k_drag[i] * wt * vi);
+                crate::coupling::kernel::for_each_weight(c.weights.row(i).axes(Some(d)), |a, b, cc, wt| {
+                    num[g.idx(a, b, cc)] += c.k_drag[i] * wt * vi
+                });
             }
             let mut y = vec![0.0; n];
             for (i, yi) in y.iter_mut().enumerate() {
