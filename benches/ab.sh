@@ -39,7 +39,8 @@ B=$(build "$ROOT" "$ROOT/target")
 [ "${A:0:1}" = / ] || A="$WORK/base/$A"
 [ "${B:0:1}" = / ] || B="$ROOT/$B"
 sed 's/^duration = .*/duration = 0.01/' "$ROOT/verification/riser/small_U5.95_kr100.toml" > "$WORK/riser.toml"
-echo "base $BASE against the working tree, $THREADS threads, load $(cut -d' ' -f1-3 /proc/loadavg)"
+if [ "${SIMULTANEOUS:-0}" = 1 ]; then THREADS=1; fi
+echo "base $BASE against the working tree, $THREADS thread(s), load $(cut -d' ' -f1-3 /proc/loadavg)"
 one() { # which core -> the bench's and the riser's lines
     local which=$1 core=$2 X=$A EXE=$ROOT/target/ab-base/release/cfddem
     if [ "$which" = new ]; then X=$B; EXE=$ROOT/target/release/cfddem; fi
