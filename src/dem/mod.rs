@@ -154,6 +154,10 @@ pub struct Dem {
     skin_fraction: f64,
     /// Impulse-window contact integration (see [`integrate`]).
     pub windowed: bool,
+    /// The window's partial-contact branch (on; off is a diagnostic only:
+    /// stability/dem_step shows with it that this branch is what lowers the
+    /// windowed scheme's limit in an oscillating packing).
+    pub partial_window: bool,
     /// Continuous insertion, if the case has one.
     pub inserter: Option<insertion::Inserter>,
     /// Outlets that remove particles.
@@ -207,6 +211,7 @@ impl Dem {
             last: DemStepInfo::default(),
             skin_fraction: s.skin,
             windowed: s.contact_integration == crate::case::ContactIntegration::Windowed,
+            partial_window: true,
             inserter: s.insertion.as_ref().map(|i| insertion::Inserter::new(i, s, seed)),
             outlets: insertion::Outlets::new(&s.outlets),
             initial_mobile: (0, 0.0),
@@ -402,14 +407,15 @@ impl Dem {
     fn forces(&mut self, max_speed: f64, kick: bool) -> (ContactStats, ContactStats) {
         let reach = if self.windowed { 2.0 * max_speed * self.dt } else { 0.0 };
         let windowed = self.windowed;
+        let partial = self.partial_window;
         // The predicted velocities of `windowed` (see `integrate`), except
         // in the initial state (`prime`), where the velocities are used as they are.
         let predict = windowed && kick;
         let p = &mut self.particles;
         let dt = self.dt;
         let pair = match &self.pair_law {
-            Law::Linear(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, predict, reach),
-            Law::Hertz(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, predict, reach),
+            Law::Linear(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, partial, predict, reach),
+            Law::Hertz(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, partial, predict, reach),
         };
         let body = contacts::BodyForces {
             gravity: self.gravity,
@@ -426,6 +432,7 @@ impl Dem {
                 body,
                 dt,
                 windowed,
+                partial,
                 predict,
                 kick,
             ),
@@ -438,6 +445,7 @@ impl Dem {
                 body,
                 dt,
                 windowed,
+                partial,
                 predict,
                 kick,
             ),

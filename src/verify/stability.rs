@@ -21,6 +21,12 @@
 //! The limits are quoted as `dt / t_c` with the pair contact time
 //! `t_c = pi sqrt(m_ab / k_n)`, `m_ab = m/2`.
 //!
+//! Out of equilibrium (walls overlapped by a quarter of the neighbours'
+//! overlap) the contacts oscillate close to opening, and the windowed
+//! scheme fails early; the same bisection with the window's partial-contact
+//! branch turned off (`windowed_no_partial`, [`crate::dem::Dem::partial_window`])
+//! shows that this branch is the cause.
+//!
 //! A run is unstable when it stops (runaway overlap, non-finite state) or
 //! its kinetic energy exceeds 100 times the largest value of its first 200
 //! steps within 3000 steps; the bisection brackets the limit to 0.5 %.
@@ -59,6 +65,9 @@ fn lattice(mu: f64, scheme: &str, f: f64, wall: f64) -> Result<Simulation, Strin
     let s = 0.99 * D;
     let first = 0.5 * D - wall * (D - s);
     let l = 2.0 * first + (N - 1) as f64 * s;
+    // `windowed_no_partial`: the windowed scheme without the window's
+    // partial-contact branch (a diagnostic, `Dem::partial_window`).
+    let integration = if scheme == "windowed_no_partial" { "windowed" } else { scheme };
     let mut rng = crate::rng::Rng::new(11);
     let (mut xs, mut vs) = (Vec::new(), Vec::new());
     for k in 0..N {
@@ -70,7 +79,7 @@ fn lattice(mu: f64, scheme: &str, f: f64, wall: f64) -> Result<Simulation, Strin
         }
     }
     let text = format!(
-        "[simulation]\nduration = 1.0\nseed = 5\n[particles]\ndt = {:e}\ninitial_overlap = 0.03\nmax_overlap = 0.5\ncontact_integration = \"{scheme}\"\n\
+        "[simulation]\nduration = 1.0\nseed = 5\n[particles]\ndt = {:e}\ninitial_overlap = 0.03\nmax_overlap = 0.5\ncontact_integration = \"{integration}\"\n\
          contact = {{ model = \"linear_spring_dashpot\", k_n = {K_N}, e_n = 1.0, e_t = 1.0, mu = {mu} }}\n\
          walls = [{{ kind = \"box\", min = [0.0, 0.0, 0.0], max = [{l:e}, {l:e}, {l:e}] }}]\n{}",
         0.05 * t_c(),
@@ -81,6 +90,7 @@ fn lattice(mu: f64, scheme: &str, f: f64, wall: f64) -> Result<Simulation, Strin
     let dem = sim.dem.as_mut().ok_or("lattice has particles")?;
     // Past the case guard (t_c/5) on purpose: the limit itself is sought.
     dem.dt = f * t_c();
+    dem.partial_window = scheme != "windowed_no_partial";
     dem.prime();
     Ok(sim)
 }
@@ -160,6 +170,18 @@ fn dem_step(ctx: &CheckContext) -> Result<CheckOutput, String> {
             guard = guard.min(found);
         }
     }
+    // The windowed scheme without its partial-contact branch, on the
+    // oscillating lattice: frictionless and undamped, it differs from the
+    // classic scheme only in that branch, so meeting the theory here shows
+    // that the branch is what lowers the windowed limit there.
+    let found = limit(0.0, "windowed_no_partial", 0.25, 0.2, 0.8)?;
+    let _ = writeln!(csv, "oscillating,windowed_no_partial,{found:.5},{theory:.5}");
+    out.measured.push(Measured::against(
+        "dem_step_limit_oscillating_windowed_no_partial",
+        found,
+        theory,
+        "velocity Verlet on the chains' highest mode: 2/omega_max over t_c",
+    ));
     out.measured.push(Measured::value("guard_margin", guard / MAX_DT_OVER_TC));
     let path = ctx.out.join("dem_step_limits.csv");
     std::fs::create_dir_all(ctx.out).map_err(|e| e.to_string())?;
