@@ -80,9 +80,11 @@
 //!   from the floor and the top, over that slab: the voidage from the bed
 //!   height counts the rough top, 0.464 against 0.434 inside for the
 //!   400-bead bed, and Ergun's U_mf goes about as eps^3 / (1 - eps), so it
-//!   put the shallow bed's reference 19 % high). dp is the inlet-face pressure (extrapolated from the two
-//!   lowest cell centres) minus the outlet's, less the gas column: the
-//!   half cell below the first centre holds a tenth of a shallow bed.
+//!   put the shallow bed's reference 19 % high). dp is the mean pressure of the lowest cells (centres
+//!   half a cell above the inlet) minus the outlet's, less the gas column
+//!   above those centres: the gas's whole force on the beads, the measure of
+//!   coupling/min_fluidisation (the inlet-face extrapolation used before
+//!   counted the bottom half cell twice).
 //! - Lines: stiffness k_n = 400, 1600, 6400, 25,600 N/m with the DEM step
 //!   at t_c/10 and the gas step fixed (t_c(400)/2), i.e. 5, 10, 20, 40
 //!   sub-steps; sub-steps 1, 5, 10, 50 at k_n = 1600 N/m and t_c/10 (the
@@ -810,12 +812,13 @@ fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64) -> Result<Fluid, 
                 .sum::<f64>()
                 / 4.0
         };
-        // Bed pressure drop: the pressure at the inlet face (extrapolated
-        // linearly from the two lowest cell centres: the beads below the
-        // first centre, half a cell, carry a good part of a shallow bed's
-        // weight) minus the outlet's, less the gas column.
-        let p_inlet = 1.5 * mean_p(0) - 0.5 * mean_p(1);
-        let dp = p_inlet - RHO * G * BED_LZ;
+        // Bed pressure drop: the mean pressure of the lowest cells (centres
+        // half a cell above the inlet) minus the outlet's, less the gas
+        // column above those centres: the gas's whole force on the beads in
+        // this discretisation, as in coupling/min_fluidisation (an
+        // extrapolation to the inlet face counts the bottom half cell twice:
+        // the kernel merges it into the first z face's volume).
+        let dp = mean_p(0) - RHO * G * (BED_LZ - 0.5 * h);
         curve.push((u, dp));
         if u >= 0.3 * bed.u_ergun && u <= 0.6 * bed.u_ergun {
             let dpdz = (mean_p(k1) - mean_p(k2)) / ((k2 - k1) as f64 * h) - RHO * G;
