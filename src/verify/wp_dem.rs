@@ -772,6 +772,10 @@ struct Fluid {
     u_mf: f64,
     /// The plateau (mean dp for U in [1.4, 2.0] U_mf), Pa.
     plateau: f64,
+    /// The walls' mean z force on the beads over the plateau's samples
+    /// (`Dem::wall_impulse`; the side walls are frictionless, so the floor's),
+    /// over the bed weight.
+    floor_share: f64,
     curve: Vec<(f64, f64)>,
 }
 
@@ -793,6 +797,8 @@ fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64) -> Result<Fluid, 
     // Interior planes: the cell centres k1 = 1 and k2 at 70 % of the bed height.
     let (k1, k2) = (1isize, ((0.7 * bed.h_bed / h - 0.5).floor() as isize).max(2));
     let mut curve = Vec::new();
+    // (time, wall impulse) at the first and the last plateau sample.
+    let mut floor: Option<((f64, f64), (f64, f64))> = None;
     let (mut dp_err_sum, mut dp_err_n) = (0.0, 0.0);
     for s in 0..n_ramp {
         let u = u_max * (s + 1) as f64 / n_ramp as f64;
@@ -820,6 +826,10 @@ fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64) -> Result<Fluid, 
         // the kernel merges it into the first z face's volume).
         let dp = mean_p(0) - RHO * G * (BED_LZ - 0.5 * h);
         curve.push((u, dp));
+        if u >= 1.4 * bed.u_ergun && u <= 2.0 * bed.u_ergun {
+            let now = (t, sim.dem.as_ref().unwrap().wall_impulse[2]);
+            floor = Some((floor.map_or(now, |f| f.0), now));
+        }
         if u >= 0.3 * bed.u_ergun && u <= 0.6 * bed.u_ergun {
             let dpdz = (mean_p(k1) - mean_p(k2)) / ((k2 - k1) as f64 * h) - RHO * G;
             let (mut se, mut ne) = (0.0, 0.0);
@@ -859,6 +869,10 @@ fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64) -> Result<Fluid, 
         return Err("no plateau or packed-bed samples".into());
     }
     let plateau = pl.iter().sum::<f64>() / pl.len() as f64;
+    let floor_share = match floor {
+        Some((a, b)) if b.0 > a.0 => (b.1 - a.1) / (b.0 - a.0) / (BED_L * BED_L) / bed.weight,
+        _ => 0.0,
+    };
     let u_mf = if b.abs() > 1e-12 {
         (-a + (a * a + 4.0 * b * plateau).sqrt()) / (2.0 * b)
     } else {
@@ -868,13 +882,14 @@ fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64) -> Result<Fluid, 
         dp_error: (dp_err_sum / dp_err_n).abs(),
         u_mf,
         plateau,
+        floor_share,
         curve,
     })
 }
 
 /// One fluidisation run: cost (s), packed-bed error, U_mf (m/s), plateau
 /// (Pa), the curve (U, dp).
-type RunResult = (f64, f64, f64, f64, Vec<(f64, f64)>);
+type RunResult = (f64, f64, f64, f64, f64, Vec<(f64, f64)>);
 
 /// Relative error allowed of an adequate setting beyond the finest's error.
 const BED_TOL: f64 = 0.05;
@@ -919,12 +934,12 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let mut runs: Vec<(String, String, f64, f64, f64, f64)> = Vec::new();
     let mut done: Vec<((f64, usize), RunResult)> = Vec::new();
     for (line, label, k_n, sub) in settings {
-        let (cost, dp_error, u_mf, plateau, curve) = match done.iter().find(|d| d.0 == (k_n, sub)) {
+        let (cost, dp_error, u_mf, plateau, floor_share, curve) = match done.iter().find(|d| d.0 == (k_n, sub)) {
             Some(d) => d.1.clone(),
             None => {
                 let dt = bed_t_c(k_n) / 10.0;
                 let (f, cost) = timed(1, || fluidise(&bed, k_n, sub, dt))?;
-                let r = (cost, f.dp_error, f.u_mf, f.plateau, f.curve);
+                let r = (cost, f.dp_error, f.u_mf, f.plateau, f.floor_share, f.curve);
                 done.push(((k_n, sub), r.clone()));
                 r
             }
@@ -932,7 +947,7 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
         let mf_err = (u_mf - bed.u_ergun).abs() / bed.u_ergun;
         let pl_err = (plateau - bed.weight) / bed.weight;
         eprintln!(
-            "{line} {label}: dp err {dp_error:.4e} U_mf {u_mf:.4} ({mf_err:.4e}) plateau {plateau:.2} ({pl_err:+.3e}) cost {cost:.2} s"
+            "{line} {label}: dp err {dp_error:.4e} U_mf {u_mf:.4} ({mf_err:.4e}) plateau {plateau:.2} ({pl_err:+.3e}) floor {floor_share:.3e} of the weight, cost {cost:.2} s"
         );
         for &(u, dp) in &curve {
             let _ = writeln!(csv, "{line} {label},{u:.5},{dp:.4}");
@@ -945,6 +960,7 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
         p.extra.push(("sub_steps".into(), sub as f64));
         p.extra.push(("u_mf".into(), u_mf));
         p.extra.push(("plateau_error".into(), pl_err));
+        p.extra.push(("floor_share".into(), floor_share));
         runs.push((line.into(), label, cost, dp_error, mf_err, pl_err));
     }
     // The finest: the stiffest bed (a DEM step of t_c/10 at 25,600 N/m is
