@@ -681,9 +681,9 @@ fn bed_t_c(k_n: f64) -> f64 {
 
 /// The fluidisation column with the particles `init` (a `[[particles.init]]`
 /// block), stiffness `k_n`, DEM step `dt` and `sub_steps` per gas step.
-fn bed_scene(init: &str, k_n: f64, dt: f64, sub_steps: usize) -> Result<Simulation, String> {
+fn bed_scene(init: &str, k_n: f64, dt: f64, sub_steps: usize, nz: usize) -> Result<Simulation, String> {
     let dt_gas = dt * sub_steps as f64;
-    let (l, lz, nz) = (BED_L, BED_LZ, BED_NZ);
+    let (l, lz) = (BED_L, BED_LZ);
     let text = format!(
         "[simulation]\nduration = 10.0\nseed = 2\n[particles]\ndt = {dt:e}\ngravity = [0.0, 0.0, -{G}]\ninitial_overlap = 0.05\n\
          contact = {{ model = \"linear_spring_dashpot\", k_n = {k_n}, e_n = {BED_E_N}, e_t = 0.33, mu = 0.15 }}\n\
@@ -732,7 +732,7 @@ fn pour(n: usize) -> Result<Poured, String> {
     let init = format!(
         "[[particles.init]]\nkind = \"lattice\"\nmin = [0.0, 0.0, 0.0]\nmax = [{BED_L}, {BED_L}, {BED_LZ}]\nspacing = 1.0e-3\ndiameter = {D:e}\njitter = 0.5\ncount = {n}\n"
     );
-    let mut sim = bed_scene(&init, k_n, dt, 10)?;
+    let mut sim = bed_scene(&init, k_n, dt, 10, BED_NZ)?;
     if sim.dem.as_ref().unwrap().particles.len() != n {
         return Err("the lattice did not hold the particles".into());
     }
@@ -782,9 +782,11 @@ struct Fluid {
 /// From the poured bed: stiffness `k_n`, `sub_steps`, DEM step t_c/10;
 /// 0.02 s at rest to re-settle at the new stiffness, then the superficial
 /// inflow rises linearly from 0 to 2.1 U_mf (Ergun) over 0.3 s.
-fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64) -> Result<Fluid, String> {
+/// The fluidisation curve of the poured bed on a gas grid of `nz` cells
+/// along z (the pour's is [`BED_NZ`]).
+fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64, nz: usize) -> Result<Fluid, String> {
     let init = particle_list(&bed.xs, None, D, false);
-    let mut sim = bed_scene(&init, k_n, dt, sub_steps)?;
+    let mut sim = bed_scene(&init, k_n, dt, sub_steps, nz)?;
     let dt_gas = dt * sub_steps as f64;
     for _ in 0..(0.02 / dt_gas).round() as usize {
         sim.step().map_err(e2s)?;
@@ -793,7 +795,7 @@ fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64) -> Result<Fluid, 
     let n_ramp = (t_ramp / dt_gas).round() as usize;
     let sample = 5e-4;
     let mut next = sample;
-    let h = BED_LZ / BED_NZ as f64;
+    let h = BED_LZ / nz as f64;
     // Interior planes: the cell centres k1 = 1 and k2 at 70 % of the bed height.
     let (k1, k2) = (1isize, ((0.7 * bed.h_bed / h - 0.5).floor() as isize).max(2));
     let mut curve = Vec::new();
@@ -918,6 +920,7 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
         "relative error of U_mf against Ergun",
     );
     let mut csv = String::from("setting,U_m_s,dp_Pa\n");
+    let mut floor_csv = String::from("cell_height_z_m,floor_share_of_weight\n");
     // (line, label, k_n, sub-steps). The stiffness line at a fixed gas step
     // (t_c(400 N/m)/2): sub-steps 5, 10, 20, 40 keep the DEM step at t_c/10
     // as k_n rises by 4. The sub-step line at the riser's k_n = 1600 N/m, DEM
@@ -938,7 +941,7 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
             Some(d) => d.1.clone(),
             None => {
                 let dt = bed_t_c(k_n) / 10.0;
-                let (f, cost) = timed(1, || fluidise(&bed, k_n, sub, dt))?;
+                let (f, cost) = timed(1, || fluidise(&bed, k_n, sub, dt, BED_NZ))?;
                 let r = (cost, f.dp_error, f.u_mf, f.plateau, f.floor_share, f.curve);
                 done.push(((k_n, sub), r.clone()));
                 r
@@ -991,6 +994,27 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
     out.measured.push(Measured::value("u_mf_error_spread", mf_spread));
     let pl_max = runs.iter().map(|r| r.5.abs()).fold(0.0, f64::max);
     out.measured.push(Measured::value("plateau_error_max", pl_max));
+    // The floor's share under the fluidising inflow against the gas grid:
+    // the same poured bed at k_n = 1600 N/m and 10 sub-steps, fluidised on
+    // z cells half as high. A discretisation error of the cells next to the
+    // inflow shrinks with them; physics would not.
+    let coarse = done
+        .iter()
+        .find(|d| d.0 == (1600.0, 10))
+        .map(|d| d.1 .4)
+        .ok_or("no k_n = 1600, n = 10 run")?;
+    let fine = fluidise(&bed, 1600.0, 10, bed_t_c(1600.0) / 10.0, 2 * BED_NZ)?;
+    let h = BED_LZ / BED_NZ as f64;
+    eprintln!(
+        "floor share at k_n = 1600, n = 10: {coarse:.4e} on {:.2} mm cells, {:.4e} on {:.3} mm (plateau {:+.3e})",
+        h * 1e3,
+        fine.floor_share,
+        0.5 * h * 1e3,
+        (fine.plateau - bed.weight) / bed.weight
+    );
+    let _ = writeln!(floor_csv, "{:.5e},{coarse:.5e}\n{:.5e},{:.5e}", h, 0.5 * h, fine.floor_share);
+    out.measured
+        .push(Measured::value("floor_share_refinement_ratio", fine.floor_share / coarse));
     // The softest bed's cost against the finest's: printed, not checked
     // (timings on a shared machine are too noisy for a test).
     if let Some(soft) = runs.iter().find(|r| r.1 == "k_n=400") {
@@ -1000,6 +1024,9 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
     out.artifacts.extend(mf_study.write(ctx.out, "wp_substeps_stiffness_u_mf")?);
     let path = ctx.out.join("wp_substeps_stiffness_curves.csv");
     crate::output::write_atomic(&path, csv.as_bytes()).map_err(e2s)?;
+    out.artifacts.push(path);
+    let path = ctx.out.join("wp_substeps_stiffness_floor_share.csv");
+    crate::output::write_atomic(&path, floor_csv.as_bytes()).map_err(e2s)?;
     out.artifacts.push(path);
     Ok(out)
 }
