@@ -983,10 +983,20 @@ struct HoldResult {
     series: Vec<(f64, f64)>,
 }
 
+/// Gas cells along z of coupling/min_fluidisation (80 mm column): 1.25 mm,
+/// half the riser's 2.5 mm. On 2.5 mm cells the floor kept 4.3 % of the
+/// weight under the held inflow and the plateau sat 5.2 % below it; on
+/// 1.25 mm cells 2.7 % and 2.5 % (2026-12-15). What the floor keeps is a
+/// discretisation error of the cells next to the inflow
+/// (stability/wp_substeps_stiffness, `floor_share_refinement_ratio`), so the
+/// check runs on the finer cells (13 min at 2 threads).
+const MF_NZ: usize = 64;
+
 fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let mut out = CheckOutput::default();
     let (d, n, l, lz) = (0.85e-3f64, 10_000usize, 0.02f64, 0.08f64);
-    // Cells of 2.5 mm (about 3 d) across, as in the riser.
+    // Cells of 2.5 mm (about 3 d) across, as in the riser; 1.25 mm along z
+    // (`MF_NZ`).
     let nc = (l / 2.5e-3).round() as usize;
     let text = format!(
         "[simulation]\nduration = 1.0\nseed = 2\n[particles]\ndt = 5e-6\ngravity = [0.0, 0.0, -9.81]\n\
@@ -994,7 +1004,7 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
          wall_contact = {{ model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.86, e_t = 0.33, mu = 0.0 }}\n\
          walls = [{{ kind = \"box\", min = [0.0, 0.0, 0.0], max = [{l}, {l}, {lz}] }}]\n\
          [[particles.init]]\nkind = \"lattice\"\nmin = [0.0, 0.0, 0.0]\nmax = [{l}, {l}, {lz}]\nspacing = 1.0e-3\ndiameter = {d:e}\njitter = 0.5\ncount = {n}\n\
-         [gas]\ncells = [{nc}, {nc}, 32]\nextent = [{l}, {l}, {lz}]\nrho = {RHO}\nmu = {MU}\ndt = 5e-5\ngravity = [0.0, 0.0, -9.81]\n\
+         [gas]\ncells = [{nc}, {nc}, {MF_NZ}]\nextent = [{l}, {l}, {lz}]\nrho = {RHO}\nmu = {MU}\ndt = 5e-5\ngravity = [0.0, 0.0, -9.81]\n\
          walls = {{ default = \"free_slip\" }}\n\
          [[gas.patches]]\nkind = \"inflow\"\nname = \"inlet\"\nside = \"z_lo\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\nsuperficial_velocity = 0.0\n\
          [[gas.patches]]\nkind = \"outflow\"\nname = \"outlet\"\nside = \"z_hi\"\nlo = [0.0, 0.0]\nhi = [{l}, {l}]\npressure = 0.0\n\
@@ -1078,7 +1088,7 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
     // the gas's whole force on the bed (dp_vs_fluid_force_on_bed measures
     // it). Extrapolating to the inlet face, 1.5 p_0 - 0.5 p_1, counted the
     // bottom half cell twice (+14 % in the fluidised bed, 2026-12-15).
-    let h_z = lz / 32.0;
+    let h_z = lz / MF_NZ as f64;
     let bed_dp = |sim: &Simulation| mean_p(sim.gas.as_ref().unwrap(), 0) - RHO * 9.81 * (lz - 0.5 * h_z);
     let face_dp = |sim: &Simulation| {
         let gas = sim.gas.as_ref().unwrap();

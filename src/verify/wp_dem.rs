@@ -91,6 +91,12 @@
 //!   gas step varies). One timing per run (each costs tens of seconds).
 //! - The finest setting is the stiffest bed (smallest step); adequate is
 //!   within 5 percentage points of its error.
+//! - The floor's share of the weight over the plateau's samples
+//!   (`Dem::wall_impulse`), and the same poured bed at k_n = 1600 N/m and 10
+//!   sub-steps fluidised on z cells half as high: the share must fall at
+//!   least as fast as the cell height (`floor_share_refinement_ratio`), the
+//!   sign that what the floor keeps under a fluidising inflow is a
+//!   discretisation error of the cells next to the inflow.
 
 use crate::case::Case;
 use crate::closures::contact::{ContactLaw, HertzMindlin, LinearSpringDashpot};
