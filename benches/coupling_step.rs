@@ -10,61 +10,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use std::path::Path;
 
 fn riser(n: usize) -> Simulation {
-    let text = format!(
-        r#"
-[simulation]
-duration = 1.0
-[particles]
-dt = 5e-6
-gravity = [0.0, 0.0, -9.81]
-contact = {{ model = "linear_spring_dashpot", k_n = 1600.0, e_n = 0.96, e_t = 0.33, mu = 0.15 }}
-wall_contact = {{ model = "linear_spring_dashpot", k_n = 1600.0, e_n = 0.86, e_t = 0.33, mu = 0.15 }}
-walls = [{{ kind = "box", min = [0.0, 0.0, 0.0], max = [0.07, 0.006, 1.57] }}]
-[[particles.init]]
-kind = "lattice"
-min = [0.0, 0.0, 0.0]
-max = [0.07, 0.006, 1.57]
-spacing = 2.0e-3
-diameter = 0.85e-3
-jitter = 0.5
-count = {n}
-velocity = [0.0, 0.0, 1.0]
-[gas]
-cells = [28, 5, 628]
-extent = [0.07, 0.006, 1.57]
-rho = 1.2
-mu = 2e-5
-dt = 5e-5
-gravity = [0.0, 0.0, -9.81]
-walls = {{ default = "no_slip" }}
-[[gas.species]]
-name = "reactant"
-d_ab = 1.6e-5
-initial = 1.0
-[[gas.patches]]
-kind = "inflow"
-name = "inlet"
-side = "z_lo"
-lo = [0.0, 0.0]
-hi = [0.07, 0.006]
-velocity = 5.95
-species = {{ reactant = 1.0 }}
-[[gas.patches]]
-kind = "outflow"
-name = "outlet"
-side = "x_lo"
-lo = [0.0, 1.5]
-hi = [0.006, 1.57]
-pressure = 0.0
-[coupling]
-sub_steps = 10
-kernel_half_width = 1.5
-[[coupling.reactions]]
-species = "reactant"
-k_r = 100.0
-"#
-    );
-    let case = Case::from_toml(&text, Path::new(".")).expect("riser case");
+    assert_eq!(n, 50_000, "benches/riser_50k.toml holds 50,000 beads");
+    let text = include_str!("riser_50k.toml");
+    let case = Case::from_toml(text, Path::new(".")).expect("riser case");
     Simulation::new(case).expect("riser simulation")
 }
 
