@@ -466,9 +466,10 @@ pub fn for_each_weight<A: AxisWeights>(ws: [A; 3], mut f: impl FnMut(isize, isiz
 /// A [`ParticleWeights`] takes 624 bytes whatever the kernel (room for
 /// [`MAX_W`] volumes per set, indices stored); a riser row takes 192 (20
 /// weights and a 32-byte head). The coupling reads the weights in four
-/// passes per gas step, and with 50,000 particles the 31 MB of the unpacked
-/// form made voidage, deposition and interpolation memory-bound: the packed
-/// rows halved them (`benches/coupling_step.rs`).
+/// passes per gas step (voidage, drag, deposition, forces); with 50,000
+/// particles the unpacked form streams 31 MB through each. Together with
+/// the scatter lanes this took map and forces to 0.93 times their time
+/// (`SIMULTANEOUS=1 benches/ab.sh c09fab9`, median of three pairs).
 #[derive(Debug, Clone, Default)]
 pub struct WeightTable {
     /// Room per set, volumes, and where each set starts in a row.
