@@ -467,9 +467,10 @@ pub fn for_each_weight<A: AxisWeights>(ws: [A; 3], mut f: impl FnMut(isize, isiz
 /// [`MAX_W`] volumes per set, indices stored); a riser row takes 192 (20
 /// weights and a 32-byte head). The coupling reads the weights in four
 /// passes per gas step (voidage, drag, deposition, forces); with 50,000
-/// particles the unpacked form streams 31 MB through each. Together with
-/// the scatter lanes this took map and forces to 0.93 times their time
-/// (`SIMULTANEOUS=1 benches/ab.sh c09fab9`, median of three pairs).
+/// particles the unpacked form streams 31 MB through each. With the scatter
+/// lanes and cheaper drag and Sherwood powers (the same commits) map and
+/// forces took 0.93 times their time (`SIMULTANEOUS=1 benches/ab.sh
+/// c09fab9`, median of three pairs).
 #[derive(Debug, Clone, Default)]
 pub struct WeightTable {
     /// Room per set, volumes, and where each set starts in a row.
