@@ -182,6 +182,13 @@ pub fn delta(x: f64, a: f64) -> f64 {
     }
 }
 
+/// The most volumes of spacing `h` (m) that a kernel of half-width `a` (m)
+/// touches along one axis (cells or staggered volumes): `floor(2 a / h) + 2`.
+#[inline]
+pub fn max_span(a: f64, h: f64) -> usize {
+    (2.0 * a / h).floor() as usize + 2
+}
+
 /// Check that a kernel of half-width `a` (m) fits the axis: `Err` says why.
 pub fn check_width(ax: &Axis, a: f64) -> Result<(), String> {
     let l = ax.length();
@@ -196,7 +203,7 @@ pub fn check_width(ax: &Axis, a: f64) -> Result<(), String> {
             "the kernel half-width {a:e} m exceeds the domain length {l:e} m (its mirror image would leave the domain)"
         ));
     }
-    let count = (2.0 * a / ax.h).floor() as usize + 2;
+    let count = max_span(a, ax.h);
     if count > MAX_W {
         return Err(format!(
             "the kernel spans up to {count} cells of {:e} m; at most {MAX_W} are supported (half-width <= 3 cells)",
@@ -622,7 +629,7 @@ impl WeightTable {
     pub fn reserve_width(&mut self, axes: &[Axis; 3], a: Option<f64>) {
         let cap: [usize; 6] = std::array::from_fn(|s| match a {
             None => 1,
-            Some(a) => ((2.0 * a / axes[s % 3].h).floor() as usize + 2).min(MAX_W),
+            Some(a) => max_span(a, axes[s % 3].h).min(MAX_W),
         });
         if self.stride > 0 && (0..6).all(|s| cap[s] <= self.cap[s]) {
             return;

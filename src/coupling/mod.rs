@@ -255,7 +255,7 @@ impl Coupling {
         if let Method::Kernel { half_width_diameters } = params.method {
             let dmax = 2.0 * dem.particles.max_radius();
             let a = half_width_diameters * dmax;
-            thickness = (2.0 * a / axes[2].h).floor() as usize + 2;
+            thickness = kernel::max_span(a, axes[2].h);
             for (d, ax) in axes.iter().enumerate() {
                 kernel::check_width(ax, a).map_err(|m| {
                     CaseError::new(

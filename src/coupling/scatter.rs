@@ -81,7 +81,8 @@ impl Lane<'_> {
     /// `array[idx] += v`.
     ///
     /// # Panics
-    /// If `idx` lies outside the slab's window (see [`Writer::add`]).
+    /// If `idx` lies outside the window of the slab being scattered (a
+    /// binning error).
     #[inline(always)]
     pub fn add(&mut self, idx: usize, v: f64) {
         assert!(
@@ -90,8 +91,11 @@ impl Lane<'_> {
             self.lo,
             self.hi
         );
-        // SAFETY: as in `Writer::add`; a lane lives no longer than its
-        // writer, which lives within one slab's (or the serial) pass.
+        // SAFETY: `idx < hi <= len` of every array (checked in `scatter`),
+        // and the windows of slabs scattered at the same time are disjoint,
+        // so no other thread touches this element meanwhile; a lane lives no
+        // longer than its writer, which lives within one slab's (or the
+        // serial) pass.
         unsafe { *self.p.add(idx) += v }
     }
 }
@@ -115,17 +119,8 @@ impl<'a> Writer<'a> {
     /// binning error) or `k` names no array.
     #[inline]
     pub fn add(&mut self, k: usize, idx: usize, v: f64) {
-        assert!(
-            idx >= self.lo && idx < self.hi,
-            "scatter index {idx} outside the slab window {}..{}",
-            self.lo,
-            self.hi
-        );
-        let p = self.ptrs[k].0;
-        // SAFETY: `idx < hi <= len` of every array (checked in `scatter`),
-        // and the windows of slabs scattered at the same time are disjoint,
-        // so no other thread touches this element meanwhile.
-        unsafe { *p.add(idx) += v }
+        let [mut lane] = self.lanes([k]);
+        lane.add(idx, v);
     }
 }
 

@@ -47,11 +47,12 @@ const PAIR_CHUNK: usize = 2048;
 /// Fraction of the impulse window in contact and the overlap to evaluate the
 /// law at, for signed overlap `psi` (m) and approach rate `u` (m/s); `None`
 /// when out of contact. Without the window: in contact iff `psi > 0`.
-/// `partial = false` (a diagnostic, [`crate::dem::Dem::partial_window`])
-/// drops the partial-contact branch: in contact iff `psi > 0`, as without the
-/// window.
+/// The kernels pass `windowed && partial`: without the partial-contact
+/// branch (the diagnostic [`crate::dem::Dem::partial_window`]) the window's
+/// other two branches agree with this test, so the contact is the unwindowed
+/// one.
 #[inline(always)]
-pub fn window(psi: f64, u: f64, dt: f64, windowed: bool, partial: bool) -> Option<(f64, f64)> {
+pub fn window(psi: f64, u: f64, dt: f64, windowed: bool) -> Option<(f64, f64)> {
     if !windowed {
         return if psi > 0.0 { Some((1.0, psi)) } else { None };
     }
@@ -61,12 +62,6 @@ pub fn window(psi: f64, u: f64, dt: f64, windowed: bool, partial: bool) -> Optio
         None
     } else if psi - half >= 0.0 {
         Some((1.0, psi))
-    } else if !partial {
-        if psi > 0.0 {
-            Some((1.0, psi))
-        } else {
-            None
-        }
     } else {
         Some((hi / (2.0 * half), 0.5 * hi))
     }
@@ -218,7 +213,7 @@ pub fn pair_forces<L: ContactLaw>(
                     let ((vpa, wpa), (vpb, wpb)) = unsafe { (vel.at(ia), vel.at(ib)) };
                     let v_ab = vpa - vpb + ((ra - h) * wpa + (rb - h) * wpb).cross(nrm);
                     let u = v_ab.dot(nrm);
-                    let Some((frac, delta)) = window(psi, u, dt, windowed, partial) else {
+                    let Some((frac, delta)) = window(psi, u, dt, windowed && partial) else {
                         if touching[k] != 0 {
                             touching[k] = 0;
                             hist[k] = Vec3::zeros();
@@ -394,7 +389,7 @@ pub fn particle_forces<L: ContactLaw>(
                             let v_ab = vpi + (arm * wpi).cross(n);
                             let u = v_ab.dot(n);
                             let contact = if wall.covers(&x[i]) {
-                                window(psi, u, dt, windowed, partial)
+                                window(psi, u, dt, windowed && partial)
                             } else {
                                 None
                             };

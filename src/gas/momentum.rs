@@ -186,10 +186,7 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
     // loops run by z-planes in parallel on large grids (each entry the same
     // expression: the same bits for any thread count).
     let par = crate::linsolve::PAR_MIN;
-    for e in 0..3 {
-        op.lo[e].iter_mut().for_each(|v| *v = 0.0);
-        op.hi[e].iter_mut().for_each(|v| *v = 0.0);
-    }
+    op.clear_neighbours();
     g.par_for_each_in(&bx, par, [&mut op.diag, rhs], |_, _, _, f, out| {
         let (cm, cp) = (f - sd, f);
         let efo = 0.5 * (eo[cm] + eo[cp]);

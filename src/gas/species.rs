@@ -62,10 +62,7 @@ pub(super) fn solve(gas: &mut Gas, g: &Grid, s: usize) -> Result<SolverInfo, Sol
     // The loops run by z-planes in parallel on large grids (each entry the
     // same expression: the same bits for any thread count).
     let par = linsolve::PAR_MIN;
-    for e in 0..3 {
-        op.lo[e].iter_mut().for_each(|v| *v = 0.0);
-        op.hi[e].iter_mut().for_each(|v| *v = 0.0);
-    }
+    op.clear_neighbours();
     let (sink_coef, sink_rate) = (&sp.sink_coef, &sp.sink_rate);
     g.par_for_each_in(&g.cell_box(), par, [&mut op.diag, &mut *rhs], |_, _, _, c, out| {
         out.set(0, c, rho * en[c] / dt + sink_coef[c]);

@@ -1069,27 +1069,13 @@ fn min_fluidisation(ctx: &CheckContext) -> Result<CheckOutput, String> {
     // its hold time; the pressure drop is averaged over each hold after its
     // first HOLD_SKIP seconds.
     let rate = u_max / t_ramp;
-    let mean_p = |gas: &crate::gas::Gas, k: isize| {
-        let g = &gas.grid;
-        let mut pb = 0.0;
-        for j in 0..nc as isize {
-            for i in 0..nc as isize {
-                pb += gas.p[g.idx(i, j, k)];
-            }
-        }
-        pb / (nc * nc) as f64
-    };
-    // Bed pressure drop: the mean pressure of the lowest cells (centres
-    // half a cell above the inlet) minus the outlet's, less the gas column
-    // above those centres. The kernel merges the half control volume below
-    // the first interior z face into that face (coupling::kernel), so the
-    // drag of the beads below the first centres acts on the gas above them
-    // and the pressure pair sums to (p_0 - p_top) A: this pressure drop is
-    // the gas's whole force on the bed (dp_vs_fluid_force_on_bed measures
-    // it). Extrapolating to the inlet face, 1.5 p_0 - 0.5 p_1, counted the
-    // bottom half cell twice (+14 % in the fluidised bed, 2026-12-15).
-    let h_z = lz / MF_NZ as f64;
-    let bed_dp = |sim: &Simulation| mean_p(sim.gas.as_ref().unwrap(), 0) - RHO * 9.81 * (lz - 0.5 * h_z);
+    let mean_p = crate::verify::plane_mean_pressure;
+    // Bed pressure drop (crate::verify::bed_pressure_drop): the gas's whole
+    // force on the bed (dp_vs_fluid_force_on_bed measures it); the
+    // extrapolation to the inlet face, kept for comparison in the CSVs,
+    // counted the bottom half cell twice (+14 % in the fluidised bed,
+    // 2026-12-15).
+    let bed_dp = |sim: &Simulation| crate::verify::bed_pressure_drop(sim.gas.as_ref().unwrap());
     let face_dp = |sim: &Simulation| {
         let gas = sim.gas.as_ref().unwrap();
         1.5 * mean_p(gas, 0) - 0.5 * mean_p(gas, 1) - RHO * 9.81 * lz

@@ -324,6 +324,32 @@ pub(crate) fn ergun_u_mf(eps: f64, d: f64, rho: f64, mu: f64, rho_p: f64, g: f64
     (-eb + (eb * eb + 4.0 * ea * ec).sqrt()) / (2.0 * ea)
 }
 
+/// Mean gas pressure over the cells of z-plane `k`, Pa.
+pub(crate) fn plane_mean_pressure(gas: &crate::gas::Gas, k: isize) -> f64 {
+    let g = &gas.grid;
+    let mut sum = 0.0;
+    for j in 0..g.n[1] as isize {
+        for i in 0..g.n[0] as isize {
+            sum += gas.p[g.idx(i, j, k)];
+        }
+    }
+    sum / (g.n[0] * g.n[1]) as f64
+}
+
+/// The bed pressure drop of a column fed from below with a zero-pressure
+/// outflow on top, Pa: the mean pressure of the lowest cells (centres half a
+/// cell above the inlet) less the gas column above those centres. The
+/// kernel merges the half control volume below the first interior z face
+/// into that face (`coupling::kernel`), so the drag of the beads below the
+/// first centres acts on the gas above them and this is the gas's whole
+/// force on the beads per area; extrapolating the pressure to the inlet
+/// face, `1.5 p_0 - 0.5 p_1`, counts the bottom half cell twice.
+pub(crate) fn bed_pressure_drop(gas: &crate::gas::Gas) -> f64 {
+    let g = &gas.grid;
+    let lz = g.h[2] * g.n[2] as f64;
+    plane_mean_pressure(gas, 0) + gas.params.rho * gas.params.gravity[2] * (lz - 0.5 * g.h[2])
+}
+
 pub(crate) fn e2s<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }

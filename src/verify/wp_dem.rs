@@ -769,6 +769,7 @@ fn pour(n: usize) -> Result<Poured, String> {
 }
 
 /// What one fluidisation run gave.
+#[derive(Clone)]
 struct Fluid {
     /// Packed-bed error: mean relative deviation of the interior pressure
     /// gradient from the drag law's, over the samples with U in
@@ -785,11 +786,10 @@ struct Fluid {
     curve: Vec<(f64, f64)>,
 }
 
-/// From the poured bed: stiffness `k_n`, `sub_steps`, DEM step t_c/10;
-/// 0.02 s at rest to re-settle at the new stiffness, then the superficial
-/// inflow rises linearly from 0 to 2.1 U_mf (Ergun) over 0.3 s.
-/// The fluidisation curve of the poured bed on a gas grid of `nz` cells
-/// along z (the pour's is [`BED_NZ`]).
+/// From the poured bed, on a gas grid of `nz` cells along z (the pour's is
+/// [`BED_NZ`]): stiffness `k_n`, `sub_steps`, DEM step `dt` (t_c/10); 0.02 s
+/// at rest to re-settle at the new stiffness, then the superficial inflow
+/// rises linearly from 0 to 2.1 U_mf (Ergun) over 0.3 s.
 fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64, nz: usize) -> Result<Fluid, String> {
     let init = particle_list(&bed.xs, None, D, false);
     let mut sim = bed_scene(&init, k_n, dt, sub_steps, nz)?;
@@ -819,20 +819,10 @@ fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64, nz: usize) -> Res
         next += sample;
         let gas = sim.gas.as_ref().unwrap();
         let g = &gas.grid;
-        let mean_p = |k: isize| {
-            (0..2)
-                .flat_map(|j| (0..2).map(move |i| (i, j)))
-                .map(|(i, j)| gas.p[g.idx(i, j, k)])
-                .sum::<f64>()
-                / 4.0
-        };
-        // Bed pressure drop: the mean pressure of the lowest cells (centres
-        // half a cell above the inlet) minus the outlet's, less the gas
-        // column above those centres: the gas's whole force on the beads in
-        // this discretisation, as in coupling/min_fluidisation (an
-        // extrapolation to the inlet face counts the bottom half cell twice:
-        // the kernel merges it into the first z face's volume).
-        let dp = mean_p(0) - RHO * G * (BED_LZ - 0.5 * h);
+        let mean_p = |k: isize| crate::verify::plane_mean_pressure(gas, k);
+        // The gas's whole force on the beads per area, as in
+        // coupling/min_fluidisation.
+        let dp = crate::verify::bed_pressure_drop(gas);
         curve.push((u, dp));
         if u >= 1.4 * bed.u_ergun && u <= 2.0 * bed.u_ergun {
             let now = (t, sim.dem.as_ref().unwrap().wall_impulse[2]);
@@ -895,10 +885,6 @@ fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64, nz: usize) -> Res
     })
 }
 
-/// One fluidisation run: cost (s), packed-bed error, U_mf (m/s), plateau
-/// (Pa), the curve (U, dp).
-type RunResult = (f64, f64, f64, f64, f64, Vec<(f64, f64)>);
-
 /// Relative error allowed of an adequate setting beyond the finest's error.
 const BED_TOL: f64 = 0.05;
 
@@ -941,18 +927,25 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
     }
     // (line, label, cost, packed-bed error, U_mf error, plateau error)
     let mut runs: Vec<(String, String, f64, f64, f64, f64)> = Vec::new();
-    let mut done: Vec<((f64, usize), RunResult)> = Vec::new();
+    // Runs already made, by (k_n, sub-steps): their cost (s) and result.
+    let mut done: Vec<((f64, usize), (f64, Fluid))> = Vec::new();
     for (line, label, k_n, sub) in settings {
-        let (cost, dp_error, u_mf, plateau, floor_share, curve) = match done.iter().find(|d| d.0 == (k_n, sub)) {
+        let (cost, f) = match done.iter().find(|d| d.0 == (k_n, sub)) {
             Some(d) => d.1.clone(),
             None => {
                 let dt = bed_t_c(k_n) / 10.0;
                 let (f, cost) = timed(1, || fluidise(&bed, k_n, sub, dt, BED_NZ))?;
-                let r = (cost, f.dp_error, f.u_mf, f.plateau, f.floor_share, f.curve);
-                done.push(((k_n, sub), r.clone()));
-                r
+                done.push(((k_n, sub), (cost, f.clone())));
+                (cost, f)
             }
         };
+        let Fluid {
+            dp_error,
+            u_mf,
+            plateau,
+            floor_share,
+            curve,
+        } = f;
         let mf_err = (u_mf - bed.u_ergun).abs() / bed.u_ergun;
         let pl_err = (plateau - bed.weight) / bed.weight;
         eprintln!(
@@ -1007,7 +1000,7 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
     let coarse = done
         .iter()
         .find(|d| d.0 == (1600.0, 10))
-        .map(|d| d.1 .4)
+        .map(|d| d.1 .1.floor_share)
         .ok_or("no k_n = 1600, n = 10 run")?;
     let fine = fluidise(&bed, 1600.0, 10, bed_t_c(1600.0) / 10.0, 2 * BED_NZ)?;
     let h = BED_LZ / BED_NZ as f64;
