@@ -32,6 +32,14 @@ pub struct ParticlesSection {
     /// `classic` (LIGGGHTS's scheme); see `dem::integrate`.
     #[serde(default)]
     pub contact_integration: ContactIntegration,
+    /// Step-consistent normal damping (see `dem::calibration`): the linear
+    /// law's `eta_n` scaled so that a lone contact at this `dt` rebounds,
+    /// averaged over start phases, with the input `e_n` (the continuous
+    /// coefficient loses 3.6 % of `e_n = 0.5` at `t_c/10`). Default: on for
+    /// linear laws under the `windowed` integration; `true` is refused with
+    /// `classic` (LIGGGHTS's scheme, kept as it is) and ignored for a Hertz law.
+    #[serde(default)]
+    pub calibrate_damping: Option<bool>,
     /// Overlap tolerated in the initial state, as a fraction of the smaller
     /// radius (default 1e-9: none). A settled bed read from a file has small
     /// contact overlaps; give their size here (e.g. 0.01) to accept it.
@@ -336,6 +344,12 @@ pub const DIAMETER_RANGE: (f64, f64) = (1e-6, 0.5);
 impl ParticlesSection {
     pub(crate) fn validate(&self, key: &str, base: &Path) -> Result<(), CaseError> {
         check_positive(&format!("{key}.dt"), self.dt, "s")?;
+        if self.calibrate_damping == Some(true) && self.contact_integration == ContactIntegration::Classic {
+            return Err(CaseError::new(
+                format!("{key}.calibrate_damping"),
+                "the step calibration of the damping belongs to the windowed integration; `classic` reproduces LIGGGHTS's scheme unchanged",
+            ));
+        }
         check_range(&format!("{key}.dt"), self.dt, 1e-12, 1.0, "s")?;
         check_vec(&format!("{key}.gravity"), &self.gravity)?;
         check_range(&format!("{key}.skin"), self.skin, 0.0, 2.0, "diameters")?;

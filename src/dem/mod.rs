@@ -8,6 +8,7 @@
 //! 4. `integration`: second half kick;
 //! 5. guards: non-finite state and runaway overlap stop the run with an error.
 
+pub mod calibration;
 pub mod contacts;
 pub mod init;
 pub mod insertion;
@@ -17,7 +18,7 @@ pub mod particles;
 pub mod walls;
 
 use crate::case::{CaseError, ContactSpec, ParticlesSection};
-use crate::closures::contact::{ContactLaw, HertzMindlin, LinearSpringDashpot, Vec3};
+use crate::closures::contact::{CalibratedLinear, ContactLaw, HertzMindlin, LinearSpringDashpot, Vec3};
 use crate::timers::StageTimers;
 use contacts::ContactStats;
 use neighbor::{CellGrid, PairList};
@@ -28,7 +29,21 @@ use walls::Wall;
 #[derive(Debug, Clone, Copy)]
 pub enum Law {
     Linear(LinearSpringDashpot),
+    /// The linear law with its damping calibrated to the step (`calibration`).
+    CalibratedLinear(CalibratedLinear),
     Hertz(HertzMindlin),
+}
+
+/// `$body` with `$l` bound to the law inside `$law` (a `&Law`), one
+/// monomorphised kernel per law type.
+macro_rules! with_law {
+    ($law:expr, |$l:ident| $body:expr) => {
+        match $law {
+            Law::Linear($l) => $body,
+            Law::CalibratedLinear($l) => $body,
+            Law::Hertz($l) => $body,
+        }
+    };
 }
 
 impl Law {
@@ -47,10 +62,7 @@ impl Law {
 
     /// Contact duration, s (see [`ContactLaw::contact_time`]).
     pub fn contact_time(&self, m_eff: f64, r_eff: f64, v: f64) -> f64 {
-        match self {
-            Law::Linear(l) => l.contact_time(m_eff, r_eff, v),
-            Law::Hertz(l) => l.contact_time(m_eff, r_eff, v),
-        }
+        with_law!(self, |l| l.contact_time(m_eff, r_eff, v))
     }
 }
 
@@ -233,12 +245,42 @@ impl Dem {
                 ),
             ));
         }
+        if dem.windowed && s.calibrate_damping.unwrap_or(true) {
+            // The lightest contacts: two of the lightest particles, and one at
+            // a wall, with their effective masses computed as the kernels do
+            // (so that the table's shortcut for them hits).
+            let (m, _) = dem.lightest();
+            let inv = 1.0 / m;
+            let wall_spec = s.wall_contact.as_ref().unwrap_or(&s.contact);
+            for (law, spec, m_eff, key) in [
+                (&mut dem.pair_law, &s.contact, 1.0 / (inv + inv), "particles.contact.e_n"),
+                (
+                    &mut dem.wall_law,
+                    wall_spec,
+                    1.0 / inv,
+                    if s.wall_contact.is_some() {
+                        "particles.wall_contact.e_n"
+                    } else {
+                        "particles.contact.e_n"
+                    },
+                ),
+            ] {
+                if let (Law::Linear(l), ContactSpec::LinearSpringDashpot { e_n, .. }) = (&*law, spec) {
+                    let cal = calibration::calibrate(l, *e_n, s.dt, m_eff)
+                        .map_err(|e| CaseError::new(key, format!("{e}: lower particles.dt or set particles.calibrate_damping = false")))?;
+                    if let Some(c) = cal {
+                        *law = Law::CalibratedLinear(c);
+                    }
+                }
+            }
+        }
         dem.prime();
         Ok(dem)
     }
 
-    /// Contact times and the step's fraction of them, for the lightest mobile particle.
-    pub fn derived(&self, s: &ParticlesSection) -> DemDerived {
+    /// Mass (kg) and radius (m) of the lightest mobile particle, those still
+    /// to be inserted included; infinite mass when there is none.
+    fn lightest(&self) -> (f64, f64) {
         let p = &self.particles;
         let mut best: Option<usize> = None;
         for i in 0..p.len() {
@@ -250,12 +292,17 @@ impl Dem {
             Some(i) => (p.mass[i], p.radius[i]),
             None => (f64::INFINITY, 1.0),
         };
-        // Particles still to be inserted count too.
         if let Some(ins) = &self.inserter {
             if ins.particle_mass < m {
                 (m, r) = (ins.particle_mass, 0.5 * ins.spec.diameter);
             }
         }
+        (m, r)
+    }
+
+    /// Contact times and the step's fraction of them, for the lightest mobile particle.
+    pub fn derived(&self, s: &ParticlesSection) -> DemDerived {
+        let (m, r) = self.lightest();
         let v = match s.contact {
             ContactSpec::HertzMindlin {
                 characteristic_velocity, ..
@@ -265,7 +312,7 @@ impl Dem {
         let tpp = self.pair_law.contact_time(0.5 * m, 0.5 * r, v);
         let tpw = self.wall_law.contact_time(m, r, v);
         DemDerived {
-            particles: p.len(),
+            particles: self.particles.len(),
             contact_time_pp: tpp,
             contact_time_pw: tpw,
             dt_over_tc: s.dt / tpp.min(tpw),
@@ -413,43 +460,34 @@ impl Dem {
         let predict = windowed && kick;
         let p = &mut self.particles;
         let dt = self.dt;
-        let pair = match &self.pair_law {
-            Law::Linear(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, partial, predict, reach),
-            Law::Hertz(l) => contacts::pair_forces(l, p, &mut self.list, dt, windowed, partial, predict, reach),
-        };
+        let pair = with_law!(&self.pair_law, |l| contacts::pair_forces(
+            l,
+            p,
+            &mut self.list,
+            dt,
+            windowed,
+            partial,
+            predict,
+            reach
+        ));
         let body = contacts::BodyForces {
             gravity: self.gravity,
             external: &self.external_force,
             max_speed,
         };
-        let wall = match &self.wall_law {
-            Law::Linear(l) => contacts::particle_forces(
-                l,
-                p,
-                &self.list,
-                &self.walls,
-                &mut self.wall_hist,
-                body,
-                dt,
-                windowed,
-                partial,
-                predict,
-                kick,
-            ),
-            Law::Hertz(l) => contacts::particle_forces(
-                l,
-                p,
-                &self.list,
-                &self.walls,
-                &mut self.wall_hist,
-                body,
-                dt,
-                windowed,
-                partial,
-                predict,
-                kick,
-            ),
-        };
+        let wall = with_law!(&self.wall_law, |l| contacts::particle_forces(
+            l,
+            p,
+            &self.list,
+            &self.walls,
+            &mut self.wall_hist,
+            body,
+            dt,
+            windowed,
+            partial,
+            predict,
+            kick,
+        ));
         (pair, wall)
     }
 

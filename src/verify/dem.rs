@@ -37,7 +37,8 @@ fn linear_params(s: &ContactSpec) -> Result<(f64, f64, f64, f64), String> {
     }
 }
 
-/// Start phases per setting: the contact starts at these fractions of a step.
+/// Start phases per setting: the contact starts at these fractions of a step
+/// (offset by the 2 µm of the smallest gap).
 const PHASES: usize = 8;
 
 /// Result of one two-body collision.
@@ -228,7 +229,11 @@ fn collision_check(ctx: &CheckContext, wall: bool) -> Result<CheckOutput, String
             let mut worst_t: Option<(f64, f64)> = None;
             let dt = frac * setting_contact_time(&base, wall, e)?;
             for k in 0..PHASES {
-                let gap0 = 2e-6 + (k as f64 / PHASES as f64) * 1.0 * dt;
+                // At least one step of gap (at 1 m/s): a contact already
+                // inside the first step's impulse window would lose the part
+                // of that window before t = 0 (half its first impulse), a
+                // start-up effect, not the scheme's restitution.
+                let gap0 = 2e-6 + (1.0 + k as f64 / PHASES as f64) * dt;
                 let (c, t_c) = binary_collision(&base, wall, e, dt, gap0, 1.0, ContactIntegration::Windowed)?;
                 let _ = writeln!(csv, "{e},{frac},{},{},{},{}", k as f64 / PHASES as f64, c.e, c.duration, t_c);
                 if (c.e - e).abs() > (worst_e - e).abs() {
@@ -522,18 +527,25 @@ fn bounce(ctx: &CheckContext) -> Result<CheckOutput, String> {
         0.0,
         "exact conservation in ballistic flight",
     ));
-    // Observed order of the restitution error of a single bounce-free impact.
+    // Observed order of the restitution error of a single bounce-free impact,
+    // of the windowed scheme itself: without the step calibration of the
+    // damping (`dem::calibration`), which removes the mean error at each
+    // step and leaves the phase spread, converging faster.
+    let mut scheme = base.clone();
+    if let Some(s) = scheme.particles.as_mut() {
+        s.calibrate_damping = Some(false);
+    }
     let mut errs = Vec::new();
     for frac in [0.1, 0.05, 0.025] {
         let mut worst: f64 = 0.0;
         let dt = frac * setting_contact_time(&base, true, e)?;
         for k in 0..PHASES {
             let (c, _) = binary_collision(
-                &base,
+                &scheme,
                 true,
                 e,
                 dt,
-                2e-6 + k as f64 / PHASES as f64 * dt,
+                2e-6 + (1.0 + k as f64 / PHASES as f64) * dt,
                 1.0,
                 ContactIntegration::Windowed,
             )?;
@@ -783,6 +795,39 @@ fn liggghts_collisions(ctx: &CheckContext) -> Result<CheckOutput, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `dem::calibration` replays the windowed kernel for one contact: its
+    /// restitution must be the DEM's (head-on and at a wall, continuous
+    /// damping, several start phases) to round-off.
+    #[test]
+    fn calibration_replica_matches_the_dem() {
+        use crate::closures::contact::{damping_factor, ContactLaw};
+        use crate::dem::calibration::discrete_restitution;
+        let mut base = Case::from_file(std::path::Path::new("verification/dem/head_on/case.toml")).unwrap();
+        base.particles.as_mut().unwrap().calibrate_damping = Some(false);
+        let s = base.particles.as_ref().unwrap();
+        let (k_n, _, _, _) = linear_params(&s.contact).unwrap();
+        let d = match s.init.first() {
+            Some(InitSpec::List { particles, .. }) => particles[0].d,
+            _ => unreachable!(),
+        };
+        let m = mass(d, s.materials[0].density);
+        for (wall, m_eff) in [(false, 0.5 * m), (true, m)] {
+            for e in [0.5, 0.86] {
+                let t_c = LinearSpringDashpot::new(k_n, e, 1.0, 0.0).contact_time(m_eff, 0.0, 0.0);
+                let dt = t_c / 10.0;
+                for phase in [0.1, 0.45, 0.8] {
+                    let (c, _) = binary_collision(&base, wall, e, dt, (1.0 + phase) * dt, 1.0, ContactIntegration::Windowed).unwrap();
+                    let replica = discrete_restitution(damping_factor(e), k_n * dt * dt / m_eff, phase);
+                    assert!(
+                        (c.e - replica).abs() < 1e-9,
+                        "wall {wall} e {e} phase {phase}: DEM {} replica {replica}",
+                        c.e
+                    );
+                }
+            }
+        }
+    }
 
     /// The DEM oblique impact converges to the reference as dt shrinks.
     #[test]

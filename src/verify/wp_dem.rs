@@ -15,7 +15,9 @@
 //! wall time is measurable and scales with the number of collisions.
 //! - Laws: the linear spring-dashpot (k_n = 1600 N/m, e_n = 0.9) and
 //!   Hertz–Mindlin (E = 5e7 Pa, nu = 0.45, e_n = 0.9); integrations:
-//!   `windowed` and `classic`. Four lines.
+//!   `windowed` and `classic`, and for the linear law also `windowed`
+//!   without the step calibration of the damping (`dem::calibration`), the
+//!   line `windowed_uncalibrated`. Five lines.
 //! - Steps: t_c/5, t_c/10, t_c/20, t_c/50, t_c/100, with t_c the linear
 //!   law's exact damped contact time, `sqrt(m_ab (pi^2 + ln^2 e_n) / k_n)`,
 //!   and Hertz's undamped estimate `2.87 (m*^2/(R* E*^2 v))^(1/5)` at 1 m/s
@@ -189,8 +191,14 @@ fn batch(law: LawKind, scheme: &str, dt: f64, pairs: usize) -> Result<Batch, Str
         xs.push([r + 0.5 * gap, y, z]);
         vs.push([-0.5 * V_REL, 0.0, 0.0]);
     }
+    // `windowed_uncalibrated`: the windowed scheme with the continuous damping
+    // coefficient (no step calibration, `dem::calibration`).
+    let (integration, calibrate) = match scheme {
+        "windowed_uncalibrated" => ("windowed", "calibrate_damping = false\n"),
+        s => (s, ""),
+    };
     let text = format!(
-        "[simulation]\nduration = 1.0\n[particles]\ndt = {dt:e}\nsort_interval = 0\ncontact_integration = \"{scheme}\"\ncontact = {}\n{}",
+        "[simulation]\nduration = 1.0\n[particles]\ndt = {dt:e}\nsort_interval = 0\ncontact_integration = \"{integration}\"\n{calibrate}contact = {}\n{}",
         law.toml(),
         particle_list(&xs, Some(&vs), D, false)
     );
@@ -314,7 +322,12 @@ fn dem_step(ctx: &CheckContext) -> Result<CheckOutput, String> {
                 (b.e[2], b.t[2])
             }
         };
-        for scheme in ["windowed", "classic"] {
+        // The step calibration of the damping exists for the linear law only.
+        let schemes: &[&str] = match law {
+            LawKind::Linear => &["windowed", "windowed_uncalibrated", "classic"],
+            LawKind::Hertz => &["windowed", "classic"],
+        };
+        for &scheme in schemes {
             let method = format!("{} {scheme}", law.name());
             let (mut pe, mut pt) = (Vec::new(), Vec::new());
             for n in divisors {

@@ -36,6 +36,34 @@ pub struct LinearSpringDashpot {
     pub pi2_ln2_en: f64,
 }
 
+/// Nodes of a [`DampingTable`].
+pub const DAMPING_NODES: usize = 17;
+
+/// The factor on `eta_n` that makes the discrete restitution of a step
+/// equal the input `e_n`, tabulated in `x = k_n dt^2 / m_eff` (built by
+/// `crate::dem::calibration::calibrate`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DampingTable {
+    /// `k_n dt^2`, kg.
+    pub k_dt2: f64,
+    /// Nodes per unit of `x` (node `i` at `x = i / inv_dx`).
+    pub inv_dx: f64,
+    /// The factor at each node; the first (`x = 0`) is 1.
+    pub factor: [f64; DAMPING_NODES],
+}
+
+impl DampingTable {
+    /// The factor for effective mass `m_eff` (kg): linear between nodes,
+    /// the last node's beyond the table.
+    #[inline(always)]
+    pub fn factor(&self, m_eff: f64) -> f64 {
+        let s = (self.k_dt2 / m_eff * self.inv_dx).min((DAMPING_NODES - 1) as f64);
+        let i = (s as usize).min(DAMPING_NODES - 2);
+        let w = s - i as f64;
+        self.factor[i] + w * (self.factor[i + 1] - self.factor[i])
+    }
+}
+
 impl LinearSpringDashpot {
     /// Coefficients from `k_n` (N/m), `e_n`, `e_t` in (0, 1], `mu >= 0`.
     pub fn new(k_n: f64, e_n: f64, e_t: f64, mu: f64) -> Self {
@@ -83,6 +111,44 @@ impl ContactLaw for LinearSpringDashpot {
 
     fn contact_time(&self, m_eff: f64, _r_eff: f64, _v: f64) -> f64 {
         (m_eff * self.pi2_ln2_en / self.k_n).sqrt()
+    }
+}
+
+/// The linear law with its normal damping calibrated to the DEM step
+/// (`crate::dem::calibration`): `eta_n` times the table's factor at the
+/// contact's effective mass. A type of its own, so that the uncalibrated
+/// law's kernels are not touched.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CalibratedLinear {
+    pub law: LinearSpringDashpot,
+    pub table: DampingTable,
+    /// The effective mass (kg) whose calibrated `c_n` is `c_n_fast`: the
+    /// case's lightest contact, in a one-size bed nearly every contact.
+    pub m_fast: f64,
+    /// `c_n` times the table's factor at `m_fast`.
+    pub c_n_fast: f64,
+}
+
+impl ContactLaw for CalibratedLinear {
+    #[inline(always)]
+    fn coefficients(&self, delta: f64, r_eff: f64, m_eff: f64) -> Coefficients {
+        let mut c = self.law.coefficients(delta, r_eff, m_eff);
+        let c_n = if m_eff == self.m_fast {
+            self.c_n_fast
+        } else {
+            self.law.c_n * self.table.factor(m_eff)
+        };
+        c.eta_n = c_n * m_eff.sqrt();
+        c
+    }
+
+    #[inline(always)]
+    fn friction(&self) -> f64 {
+        self.law.mu
+    }
+
+    fn contact_time(&self, m_eff: f64, r_eff: f64, v: f64) -> f64 {
+        self.law.contact_time(m_eff, r_eff, v)
     }
 }
 

@@ -29,7 +29,7 @@ pub mod hertz_mindlin;
 pub mod linear_spring_dashpot;
 
 pub use hertz_mindlin::HertzMindlin;
-pub use linear_spring_dashpot::LinearSpringDashpot;
+pub use linear_spring_dashpot::{CalibratedLinear, DampingTable, LinearSpringDashpot, DAMPING_NODES};
 
 /// A 3-vector, m or m/s or N by context.
 pub type Vec3 = Vector3<f64>;
