@@ -172,6 +172,11 @@ fn main() -> ExitCode {
                             d.dt_over_tc,
                             100.0 * d.dt_over_tc
                         );
+                        if let (Some(pp), Some(pw)) = (d.damping_factor_pp, d.damping_factor_pw) {
+                            println!(
+                                "normal damping calibrated to the step: x {pp:.4} particle-particle, x {pw:.4} particle-wall (particles.calibrate_damping)"
+                            );
+                        }
                     }
                     if let Some(note) = sim
                         .gas

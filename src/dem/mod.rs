@@ -60,6 +60,15 @@ impl Law {
         }
     }
 
+    /// The step calibration's factor on the normal damping of the case's
+    /// lightest contact; `None` for an uncalibrated law.
+    pub fn damping_factor(&self) -> Option<f64> {
+        match self {
+            Law::CalibratedLinear(c) => Some(c.c_n_fast / c.law.c_n),
+            _ => None,
+        }
+    }
+
     /// Contact duration, s (see [`ContactLaw::contact_time`]).
     pub fn contact_time(&self, m_eff: f64, r_eff: f64, v: f64) -> f64 {
         with_law!(self, |l| l.contact_time(m_eff, r_eff, v))
@@ -188,6 +197,11 @@ pub struct DemDerived {
     pub contact_time_pw: f64,
     /// DEM step over the shorter contact time.
     pub dt_over_tc: f64,
+    /// Factor on the normal damping of the lightest particle–particle and
+    /// particle–wall contacts from the step calibration (`calibration`;
+    /// `None` when the law is not calibrated).
+    pub damping_factor_pp: Option<f64>,
+    pub damping_factor_pw: Option<f64>,
 }
 
 /// The largest `dt / t_c` accepted. Velocity Verlet on one undamped linear
@@ -316,6 +330,8 @@ impl Dem {
             contact_time_pp: tpp,
             contact_time_pw: tpw,
             dt_over_tc: s.dt / tpp.min(tpw),
+            damping_factor_pp: self.pair_law.damping_factor(),
+            damping_factor_pw: self.wall_law.damping_factor(),
         }
     }
 
