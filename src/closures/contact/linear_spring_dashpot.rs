@@ -131,15 +131,19 @@ pub struct CalibratedLinear {
 
 impl ContactLaw for CalibratedLinear {
     #[inline(always)]
-    fn coefficients(&self, delta: f64, r_eff: f64, m_eff: f64) -> Coefficients {
-        let mut c = self.law.coefficients(delta, r_eff, m_eff);
+    fn coefficients(&self, _delta: f64, _r_eff: f64, m_eff: f64) -> Coefficients {
+        let sm = m_eff.sqrt();
         let c_n = if m_eff == self.m_fast {
             self.c_n_fast
         } else {
             self.law.c_n * self.table.factor(m_eff)
         };
-        c.eta_n = c_n * m_eff.sqrt();
-        c
+        Coefficients {
+            k_n: self.law.k_n,
+            eta_n: c_n * sm,
+            k_t: self.law.k_t,
+            eta_t: self.law.c_t * sm,
+        }
     }
 
     #[inline(always)]
