@@ -43,9 +43,10 @@
 
 use crate::grid::{others, Boundaries, FaceBc, Field, Grid, IndexBox, PatchKind, Side, Wall, NG};
 use crate::linsolve::{
-    self, FaceLaplacian, KrylovWork, PressurePre, PressurePreconditioner, SolverError, SolverInfo, SolverParams, Stencil7,
+    self, FaceLaplacian, KrylovWork, PressurePre, PressurePreconditioner, SolverError, SolverInfo, SolverParams, Stencil7, PAR_MIN,
 };
 
+pub mod bench_cases;
 pub mod budget;
 pub mod convection;
 mod momentum;
@@ -241,6 +242,7 @@ pub struct Gas {
     /// The predictor's boundary force per component of the last step, N
     /// (with [`GasParams::budgets`]; see [`momentum::boundary_force`]).
     boundary_force: [f64; 3],
+    tsign: TangentialSigns,
 }
 
 impl Gas {
@@ -293,6 +295,7 @@ impl Gas {
             work: KrylovWork::new(&grid),
             ustar: [f.clone(), f.clone(), f],
             boundary_force: [0.0; 3],
+            tsign: TangentialSigns::new(&grid, &bc),
             grid,
             bc,
             params,
@@ -309,17 +312,36 @@ impl Gas {
     pub fn cfl(&self) -> (f64, [isize; 3]) {
         let g = &self.grid;
         let dt = self.params.dt;
-        let mut best = (0.0, [0isize; 3]);
-        g.for_each_cell(|i, j, k, c| {
-            let mut s = 0.0;
-            for d in 0..3 {
-                let a = self.u[d][c].abs().max(self.u[d][c + g.stride(d)].abs());
-                s += a * dt / g.h[d];
-            }
+        // The serial rule (the first cell of the largest value, the last
+        // NaN) per z-plane in parallel, then the same rule over the planes
+        // in order: the same cell as one serial scan.
+        let keep = |best: &mut (f64, [isize; 3]), s: f64, cell: [isize; 3]| {
             if s > best.0 || s.is_nan() {
-                best = (s, [i, j, k]);
+                *best = (s, cell);
             }
-        });
+        };
+        let plane = |k: isize| {
+            let mut best = (0.0, [0isize; 3]);
+            for j in 0..g.n[1] as isize {
+                let row = g.idx(0, j, k);
+                for i in 0..g.n[0] as isize {
+                    let c = row + i as usize;
+                    let mut s = 0.0;
+                    for d in 0..3 {
+                        let a = self.u[d][c].abs().max(self.u[d][c + g.stride(d)].abs());
+                        s += a * dt / g.h[d];
+                    }
+                    keep(&mut best, s, [i, j, k]);
+                }
+            }
+            best
+        };
+        use rayon::prelude::*;
+        let planes: Vec<(f64, [isize; 3])> = (0..g.n[2] as isize).into_par_iter().map(plane).collect();
+        let mut best = (0.0, [0isize; 3]);
+        for (s, cell) in planes {
+            keep(&mut best, s, cell);
+        }
         best
     }
 
@@ -360,13 +382,21 @@ impl Gas {
         let g = self.grid.clone();
         let t0 = std::time::Instant::now();
         // 0. Voidage checks and ghosts.
-        let mut bad = None;
-        g.for_each_cell(|i, j, k, c| {
-            let e = self.eps_next[c];
-            if bad.is_none() && !(e > 0.0 && e <= 1.0) {
-                bad = Some(([i, j, k], e));
-            }
-        });
+        let bad = {
+            use rayon::prelude::*;
+            let en = &self.eps_next;
+            (0..g.n[2] as isize).into_par_iter().find_map_first(|k| {
+                for j in 0..g.n[1] as isize {
+                    let row = g.idx(0, j, k);
+                    for (i, &e) in en[row..row + g.n[0]].iter().enumerate() {
+                        if !(e > 0.0 && e <= 1.0) {
+                            return Some(([i as isize, j, k], e));
+                        }
+                    }
+                }
+                None
+            })
+        };
         if let Some((cell, value)) = bad {
             return Err(self.err("voidage", Some(cell), GasErrorKind::BadVoidage { value }));
         }
@@ -411,11 +441,14 @@ impl Gas {
                 drag: &self.drag_coef[d],
                 force: &self.force[d],
                 div: &self.div_u,
+                tsign: &self.tsign,
             };
             let ta = std::time::Instant::now();
             momentum::assemble(&ctx, d, &mut self.op, &mut self.rhs, &mut self.corr, &mut self.cvf);
             self.timers.add("gas.assemble", ta.elapsed());
+            let tb = std::time::Instant::now();
             let r = linsolve::bicgstab(&g, &self.op, &self.rhs, &mut self.ustar[d], &self.params.momentum, &mut self.work);
+            self.timers.add("gas.momentum.solve", tb.elapsed());
             match r {
                 Ok(i) => info.momentum[d] = i,
                 Err(e) => return Err(self.err("momentum", None, GasErrorKind::Solver(e))),
@@ -546,6 +579,54 @@ fn tangential_sign(g: &Grid, bc: &Boundaries, d: usize, s: Side, f: [isize; 3]) 
     }
 }
 
+/// [`tangential_sign`] worked out once for every face position next to
+/// every side that is not normal to the component (the momentum assembly
+/// asks for it at every boundary face, every step).
+#[derive(Debug, Clone)]
+pub(crate) struct TangentialSigns {
+    /// `[d][side]`: signs over `(f[d], f[b])`, `b` the third direction,
+    /// both from `-NG` to `n + NG` (padded face range).
+    signs: [[Vec<f64>; 6]; 3],
+    m: [usize; 3],
+}
+
+impl TangentialSigns {
+    fn new(g: &Grid, bc: &Boundaries) -> TangentialSigns {
+        let gi = NG as isize;
+        let m = [g.n[0] + 2 * NG + 1, g.n[1] + 2 * NG + 1, g.n[2] + 2 * NG + 1];
+        let signs = std::array::from_fn(|d| {
+            std::array::from_fn(|si| {
+                let s = Side::ALL[si];
+                let e = s.dir();
+                if e == d {
+                    return Vec::new();
+                }
+                let b = 3 - d - e;
+                let mut v = vec![0.0; m[d] * m[b]];
+                for q in -gi..g.n[b] as isize + gi + 1 {
+                    for r in -gi..g.n[d] as isize + gi + 1 {
+                        let mut f = [0isize; 3];
+                        f[d] = r;
+                        f[b] = q;
+                        v[(r + gi) as usize + m[d] * (q + gi) as usize] = tangential_sign(g, bc, d, s, f);
+                    }
+                }
+                v
+            })
+        });
+        TangentialSigns { signs, m }
+    }
+
+    /// [`tangential_sign`] of component `d` next to side `s` at face `f`.
+    #[inline]
+    pub(crate) fn get(&self, d: usize, s: Side, f: [isize; 3]) -> f64 {
+        let e = s.dir();
+        let b = 3 - d - e;
+        let gi = NG as isize;
+        self.signs[d][s.index()][(f[d] + gi) as usize + self.m[d] * (f[b] + gi) as usize]
+    }
+}
+
 /// A boundary face with a set normal velocity: face, adjacent cell, the
 /// inflow patch (none: a wall), the sign into the domain.
 type SetFace = (usize, usize, Option<usize>, f64);
@@ -559,13 +640,58 @@ type SetFace = (usize, usize, Option<usize>, f64);
 pub struct VelocityBc {
     periodic: [bool; 3],
     sets: [Vec<SetFace>; 3],
-    copies: [Vec<(usize, usize, f64)>; 3],
+    copies: [Vec<CopyRun>; 3],
+}
+
+/// A run of ghost copies `u[dst + t ds] = sign u[src + t ss]`, `t < len`.
+#[derive(Debug, Clone, Copy)]
+struct CopyRun {
+    dst: usize,
+    src: usize,
+    ds: isize,
+    ss: isize,
+    len: usize,
+    sign: f64,
+}
+
+/// The copies `(dst, src, sign)` in their order as runs of constant
+/// strides and sign.
+fn copy_runs(list: &[(usize, usize, f64)]) -> Vec<CopyRun> {
+    let mut runs: Vec<CopyRun> = Vec::new();
+    for &(dst, src, sign) in list {
+        if let Some(r) = runs.last_mut() {
+            let (nd, ns) = (dst as isize, src as isize);
+            let end_d = r.dst as isize + r.ds * (r.len as isize - 1);
+            let end_s = r.src as isize + r.ss * (r.len as isize - 1);
+            if r.sign.to_bits() == sign.to_bits() {
+                if r.len == 1 {
+                    r.ds = nd - r.dst as isize;
+                    r.ss = ns - r.src as isize;
+                    r.len = 2;
+                    continue;
+                }
+                if nd - end_d == r.ds && ns - end_s == r.ss {
+                    r.len += 1;
+                    continue;
+                }
+            }
+        }
+        runs.push(CopyRun {
+            dst,
+            src,
+            ds: 0,
+            ss: 0,
+            len: 1,
+            sign,
+        });
+    }
+    runs
 }
 
 impl VelocityBc {
     pub fn new(g: &Grid, bc: &Boundaries) -> VelocityBc {
         let mut sets: [Vec<SetFace>; 3] = Default::default();
-        let mut copies: [Vec<(usize, usize, f64)>; 3] = Default::default();
+        let mut copies: [Vec<CopyRun>; 3] = Default::default();
         bc.for_each_boundary_face(g, |s, face, cell, fbc| {
             let d = s.dir();
             match fbc {
@@ -577,22 +703,26 @@ impl VelocityBc {
         let gi = NG as isize;
         for (d, cd) in copies.iter_mut().enumerate() {
             // Beyond the boundary faces along d: constant extrapolation.
+            // Within each block below no copy reads an entry another copy
+            // of the block writes (the destinations are ghosts beyond the
+            // sources), so a block's copies may run in any order: rows first,
+            // so that they form long runs. The blocks keep their order.
+            let mut list = Vec::new();
             if !bc.periodic[d] {
                 let n = g.n[d] as isize;
                 let (a, b) = others(d);
-                for q in -gi..g.n[b] as isize + gi + 1 {
-                    for r in -gi..g.n[a] as isize + gi + 1 {
-                        for l in 1..=gi {
-                            let mut lo = [0isize; 3];
-                            lo[a] = r;
-                            lo[b] = q;
-                            let mut src = lo;
-                            lo[d] = -l;
-                            src[d] = 0;
-                            cd.push((g.idx(lo[0], lo[1], lo[2]), g.idx(src[0], src[1], src[2]), 1.0));
-                            lo[d] = n + l;
-                            src[d] = n;
-                            cd.push((g.idx(lo[0], lo[1], lo[2]), g.idx(src[0], src[1], src[2]), 1.0));
+                for l in 1..=gi {
+                    for (dl, sl) in [(-l, 0), (n + l, n)] {
+                        for q in -gi..g.n[b] as isize + gi + 1 {
+                            for r in -gi..g.n[a] as isize + gi + 1 {
+                                let mut lo = [0isize; 3];
+                                lo[a] = r;
+                                lo[b] = q;
+                                let mut src = lo;
+                                lo[d] = dl;
+                                src[d] = sl;
+                                list.push((g.idx(lo[0], lo[1], lo[2]), g.idx(src[0], src[1], src[2]), 1.0));
+                            }
                         }
                     }
                 }
@@ -604,28 +734,31 @@ impl VelocityBc {
                 let n = g.n[e] as isize;
                 let b = 3 - d - e;
                 for s in [Side::ALL[2 * e], Side::ALL[2 * e + 1]] {
-                    for q in -gi..g.n[b] as isize + gi + 1 {
-                        for r in -gi..g.n[d] as isize + gi + 1 {
-                            let mut f = [0isize; 3];
-                            f[d] = r;
-                            f[b] = q;
-                            let sign = tangential_sign(g, bc, d, s, f);
-                            for l in 0..gi {
-                                let (dst, src) = if s.is_hi() {
-                                    (n + l, (n - 1 - l).max(0))
-                                } else {
-                                    (-1 - l, l.min(n - 1))
-                                };
+                    for l in 0..gi {
+                        let (dst, src) = if s.is_hi() {
+                            (n + l, (n - 1 - l).max(0))
+                        } else {
+                            (-1 - l, l.min(n - 1))
+                        };
+                        // The inner loop along the lower of d and b (memory order).
+                        let (inner, outer) = if d < b { (d, b) } else { (b, d) };
+                        for q in -gi..g.n[outer] as isize + gi + 1 {
+                            for r in -gi..g.n[inner] as isize + gi + 1 {
+                                let mut f = [0isize; 3];
+                                f[inner] = r;
+                                f[outer] = q;
+                                let sign = tangential_sign(g, bc, d, s, f);
                                 let mut fd = f;
                                 fd[e] = dst;
                                 let mut fs = f;
                                 fs[e] = src;
-                                cd.push((g.idx(fd[0], fd[1], fd[2]), g.idx(fs[0], fs[1], fs[2]), sign));
+                                list.push((g.idx(fd[0], fd[1], fd[2]), g.idx(fs[0], fs[1], fs[2]), sign));
                             }
                         }
                     }
                 }
             }
+            *cd = copy_runs(&list);
         }
         VelocityBc {
             periodic: bc.periodic,
@@ -651,8 +784,11 @@ impl VelocityBc {
                 };
             }
             g.sync_periodic(ud, self.periodic);
-            for &(dst, src, sign) in &self.copies[d] {
-                ud[dst] = sign * ud[src];
+            for r in &self.copies[d] {
+                for t in 0..r.len as isize {
+                    let (dst, src) = ((r.dst as isize + t * r.ds) as usize, (r.src as isize + t * r.ss) as usize);
+                    ud[dst] = r.sign * ud[src];
+                }
             }
         }
     }
@@ -666,7 +802,13 @@ pub fn flux_eps_u(g: &Grid, eps: &[f64], u: &[Field; 3], flux: &mut [Field; 3], 
         let mut b = g.cell_box();
         b.hi[d] += 1;
         let fd = &mut flux[d];
-        g.for_each_in(&b, |_, _, _, f| fd[f] = 0.5 * (eps[f - s] + eps[f]) * u[d][f]);
+        let ud = &u[d];
+        g.par_rows(&b, crate::linsolve::PAR_MIN, [&mut **fd], |f0, [fd], _: &mut [f64; 0]| {
+            for (i, v) in fd.iter_mut().enumerate() {
+                let f = f0 + i;
+                *v = 0.5 * (eps[f - s] + eps[f]) * ud[f];
+            }
+        });
         g.sync_periodic(fd, periodic);
     }
 }
@@ -697,9 +839,13 @@ impl Gas {
             coef.iter_mut().for_each(|v| *v = 0.0);
             let bx = unknown_box(g, periodic, d);
             let drag = &self.drag_coef[d];
-            g.for_each_in(&bx, |_, _, _, f| {
-                let ef = 0.5 * (en[f - s] + en[f]);
-                coef[f] = ef * ef / (rho * ef / dt + drag[f]) * inv_h2;
+            g.par_rows(&bx, PAR_MIN, [&mut **coef], |f0, [coef], _: &mut [f64; 0]| {
+                let n = coef.len();
+                let (em, ep, dr) = (&en[f0 - s..f0 - s + n], &en[f0..f0 + n], &drag[f0..f0 + n]);
+                for i in 0..n {
+                    let ef = 0.5 * (em[i] + ep[i]);
+                    coef[i] = ef * ef / (rho * ef / dt + dr[i]) * inv_h2;
+                }
             });
             g.sync_periodic(coef, periodic);
         }
@@ -722,20 +868,27 @@ impl Gas {
             });
         }
         self.lap.finish(g);
+        let tu = std::time::Instant::now();
         self.pre.update(g, &self.lap);
+        self.timers.add("gas.pressure.precond_update", tu.elapsed());
         // Right-hand side: -(div(eps u*) + d eps / dt).
         let eo = &self.eps;
         let u = &self.u;
         let rhs = &mut self.rhs;
         let (sx, sy, sz) = (g.stride(0), g.stride(1), g.stride(2));
         let ef = |c: usize, s: usize| 0.5 * (en[c - s] + en[c]);
-        g.for_each_cell(|_, _, _, c| {
-            let div = (ef(c + sx, sx) * u[0][c + sx] - ef(c, sx) * u[0][c]) / g.h[0]
-                + (ef(c + sy, sy) * u[1][c + sy] - ef(c, sy) * u[1][c]) / g.h[1]
-                + (ef(c + sz, sz) * u[2][c + sz] - ef(c, sz) * u[2][c]) / g.h[2];
-            rhs[c] = -(div + (en[c] - eo[c]) / dt);
+        let h = g.h;
+        g.par_rows(&g.cell_box(), PAR_MIN, [&mut **rhs], |c0, [rhs], _: &mut [f64; 0]| {
+            for (i, r) in rhs.iter_mut().enumerate() {
+                let c = c0 + i;
+                let div = (ef(c + sx, sx) * u[0][c + sx] - ef(c, sx) * u[0][c]) / h[0]
+                    + (ef(c + sy, sy) * u[1][c + sy] - ef(c, sy) * u[1][c]) / h[1]
+                    + (ef(c + sz, sz) * u[2][c + sz] - ef(c, sz) * u[2][c]) / h[2];
+                *r = -(div + (en[c] - eo[c]) / dt);
+            }
         });
         self.dp.iter_mut().for_each(|v| *v = 0.0);
+        let ts = std::time::Instant::now();
         let info = linsolve::pcg(
             g,
             &self.lap,
@@ -746,6 +899,7 @@ impl Gas {
             &mut self.work,
         )
         .map_err(|e| self.err("pressure", None, GasErrorKind::Solver(e)))?;
+        self.timers.add("gas.pressure.solve", ts.elapsed());
         g.sync_periodic(&mut self.dp, periodic);
         // Correct the velocities and the pressure.
         let dp = &self.dp;
@@ -755,9 +909,12 @@ impl Gas {
             let h = g.h[d];
             let drag = &self.drag_coef[d];
             let ud = &mut self.u[d];
-            g.for_each_in(&bx, |_, _, _, f| {
-                let ef = 0.5 * (en[f - s] + en[f]);
-                ud[f] -= ef / (rho * ef / dt + drag[f]) * (dp[f] - dp[f - s]) / h;
+            g.par_rows(&bx, PAR_MIN, [&mut **ud], |f0, [ud], _: &mut [f64; 0]| {
+                for (i, u) in ud.iter_mut().enumerate() {
+                    let f = f0 + i;
+                    let ef = 0.5 * (en[f - s] + en[f]);
+                    *u -= ef / (rho * ef / dt + drag[f]) * (dp[f] - dp[f - s]) / h;
+                }
             });
         }
         {
@@ -774,7 +931,11 @@ impl Gas {
             });
         }
         let p = &mut self.p;
-        g.for_each_cell(|_, _, _, c| p[c] += dp[c]);
+        g.par_rows(&g.cell_box(), PAR_MIN, [&mut **p], |c0, [p], _: &mut [f64; 0]| {
+            for (pc, d) in p.iter_mut().zip(&dp[c0..]) {
+                *pc += d;
+            }
+        });
         g.sync_periodic(p, periodic);
         self.vbc.apply(g, &self.bc, &self.eps_next, &mut self.u);
         Ok(info)

@@ -9,7 +9,7 @@
 //! fluxes `rho eps_f u` (at time n) that meet there, so the momentum control
 //! volume sees the mean of the continuity of its two cells.
 
-use super::{convection::face_value, inside, tangential_sign, unknown_box, GasParams};
+use super::{convection::face_value, inside, unknown_box, GasParams, TangentialSigns};
 use crate::grid::{Boundaries, Field, Grid, Side};
 use crate::linsolve::Stencil7;
 
@@ -27,6 +27,7 @@ pub(super) struct Ctx<'a> {
     pub force: &'a Field,
     /// `div u^n` per cell, ghost cells included (see [`divergence`]).
     pub div: &'a Field,
+    pub tsign: &'a TangentialSigns,
 }
 
 /// `div u` per cell over the cell box grown by one layer (the momentum
@@ -39,8 +40,11 @@ pub(super) fn divergence(g: &Grid, u: &[Field; 3], div: &mut Field) {
     }
     let (sx, sy, sz) = (g.stride(0), g.stride(1), g.stride(2));
     let [hx, hy, hz] = g.h;
-    g.for_each_in(&b, |_, _, _, c| {
-        div[c] = (u[0][c + sx] - u[0][c]) / hx + (u[1][c + sy] - u[1][c]) / hy + (u[2][c + sz] - u[2][c]) / hz;
+    g.par_rows(&b, crate::linsolve::PAR_MIN, [&mut **div], |c0, [div], _: &mut [f64; 0]| {
+        for (i, v) in div.iter_mut().enumerate() {
+            let c = c0 + i;
+            *v = (u[0][c + sx] - u[0][c]) / hx + (u[1][c + sy] - u[1][c]) / hy + (u[2][c + sz] - u[2][c]) / hz;
+        }
     });
 }
 
@@ -125,7 +129,7 @@ pub(super) fn boundary_force(ctx: &Ctx, d: usize, ustar: &Field) -> f64 {
                 let (dl, nb) = if is_d {
                     (inv_h2 * en[cm], ud[f - se])
                 } else {
-                    let s = tangential_sign(g, ctx.bc, d, Side::ALL[2 * e], [i, j, k]);
+                    let s = ctx.tsign.get(d, Side::ALL[2 * e], [i, j, k]);
                     (inv_h2 * 0.25 * (en[cm] + en[cp] + en[cm - se] + en[cp - se]), s * ustar[f])
                 };
                 let phi = fl.max(0.0) * nb + fl.min(0.0) * ustar[f] - dl * he * (ustar[f] - nb) + deferred(ctx, d, e, f - se, ie - 1, fl);
@@ -141,7 +145,7 @@ pub(super) fn boundary_force(ctx: &Ctx, d: usize, ustar: &Field) -> f64 {
                 let (dh, nb) = if is_d {
                     (inv_h2 * en[cp], ud[f + se])
                 } else {
-                    let s = tangential_sign(g, ctx.bc, d, Side::ALL[2 * e + 1], [i, j, k]);
+                    let s = ctx.tsign.get(d, Side::ALL[2 * e + 1], [i, j, k]);
                     (inv_h2 * 0.25 * (en[cm] + en[cp] + en[cm + se] + en[cp + se]), s * ustar[f])
                 };
                 let phi = fh.max(0.0) * ustar[f] + fh.min(0.0) * nb - dh * he * (nb - ustar[f]) + deferred(ctx, d, e, f, ie, fh);
@@ -186,7 +190,8 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
     // loops run by z-planes in parallel on large grids (each entry the same
     // expression: the same bits for any thread count).
     let par = crate::linsolve::PAR_MIN;
-    op.clear_neighbours();
+    // No clearing of the neighbour coefficients: the loops over e below
+    // set lo[e] and hi[e] at every unknown, and the solver reads no other.
     g.par_for_each_in(&bx, par, [&mut op.diag, rhs], |_, _, _, f, out| {
         let (cm, cp) = (f - sd, f);
         let efo = 0.5 * (eo[cm] + eo[cp]);
@@ -250,11 +255,11 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
                 } else {
                     // Neighbours that are ghosts: fold the reflection into the diagonal.
                     if ie + 1 == ne {
-                        diag -= tangential_sign(g, ctx.bc, d, Side::ALL[2 * e + 1], [i, j, k]) * hi;
+                        diag -= ctx.tsign.get(d, Side::ALL[2 * e + 1], [i, j, k]) * hi;
                         hi = 0.0;
                     }
                     if ie == 0 {
-                        diag -= tangential_sign(g, ctx.bc, d, Side::ALL[2 * e], [i, j, k]) * lo;
+                        diag -= ctx.tsign.get(d, Side::ALL[2 * e], [i, j, k]) * lo;
                         lo = 0.0;
                     }
                 }

@@ -235,6 +235,68 @@ impl Grid {
         }
     }
 
+    /// A row-wise pass over the box, by z-planes in parallel when the box
+    /// holds at least `par_min` entries: `f(c0, rows, sums)` for every
+    /// x-row of the box, where `c0` is the flat index of the row's first
+    /// entry, `rows[a]` the row `c0..c0 + len` of `arrays[a]` (`len` the
+    /// box's extent in x) and `sums` the plane's `M` accumulators, which
+    /// start at 0 in every plane. Returns the plane sums added in plane
+    /// order. Rows run in j order within a plane, so a sum accumulated
+    /// entry by entry in `f` is added in the same order as a cell-by-cell
+    /// loop over the plane: the same bits for any thread count, and the
+    /// same as [`crate::linsolve::dot`]. Slices let the compiler drop the
+    /// per-entry bounds checks and vectorise the rows.
+    pub fn par_rows<const N: usize, const M: usize>(
+        &self,
+        b: &IndexBox,
+        par_min: usize,
+        arrays: [&mut [f64]; N],
+        f: impl Fn(usize, &mut [&mut [f64]; N], &mut [f64; M]) + Sync,
+    ) -> [f64; M] {
+        let len = self.len();
+        assert!(arrays.iter().all(|a| a.len() == len), "par_rows: arrays of the grid's length");
+        let g = NG as isize;
+        assert!(
+            (0..3).all(|d| b.hi[d] <= b.lo[d] || (b.lo[d] >= -g && b.hi[d] <= self.m[d] as isize - g)),
+            "par_rows: box outside the padded grid"
+        );
+        let ptrs = arrays.map(|a| SyncPtr(a.as_mut_ptr()));
+        let plane = self.plane();
+        let n0 = (b.hi[0] - b.lo[0]).max(0) as usize;
+        let body = |k: isize| -> [f64; M] {
+            let kk = (k + g) as usize;
+            let base = kk * plane;
+            // SAFETY: plane kk lies inside every array (checked above), and
+            // each call of `body` has a plane of its own.
+            let mut planes: [&mut [f64]; N] = ptrs.map(|p| unsafe { std::slice::from_raw_parts_mut(p.0.add(base), plane) });
+            let mut sums = [0.0; M];
+            for j in b.lo[1]..b.hi[1] {
+                let c0 = (self.idx(0, j, k) as isize + b.lo[0]) as usize;
+                let off = c0 - base;
+                let mut rows = planes.each_mut().map(|p| &mut p[off..off + n0]);
+                f(c0, &mut rows, &mut sums);
+            }
+            sums
+        };
+        let add = |mut a: [f64; M], x: &[f64; M]| {
+            for m in 0..M {
+                a[m] += x[m];
+            }
+            a
+        };
+        if b.count() < par_min {
+            let mut acc = [0.0; M];
+            for k in b.lo[2]..b.hi[2] {
+                acc = add(acc, &body(k));
+            }
+            acc
+        } else {
+            use rayon::prelude::*;
+            let parts: Vec<[f64; M]> = (b.lo[2]..b.hi[2]).into_par_iter().map(body).collect();
+            parts.iter().fold([0.0; M], add)
+        }
+    }
+
     /// The box of interior cells.
     pub fn cell_box(&self) -> IndexBox {
         IndexBox {
@@ -275,6 +337,9 @@ impl Grid {
     /// across non-periodic sides and by wrapping across periodic ones.
     pub fn fill_ghosts_mirror(&self, x: &mut [f64], periodic: [bool; 3]) {
         let g = NG as isize;
+        // Directions in order (y and z copy the x-ghosts that x wrote);
+        // within a direction no copy reads what another writes, so the y
+        // and z layers go as whole rows.
         for d in 0..3 {
             if periodic[d] {
                 continue;
@@ -284,14 +349,21 @@ impl Grid {
             for layer in 0..g {
                 for (dst_d, src_d) in [(-1 - layer, layer), (n + layer, n - 1 - layer)] {
                     for q in -g..self.n[b] as isize + g {
-                        for p in -g..self.n[a] as isize + g {
-                            let mut dst = [0isize; 3];
+                        if d == 0 {
+                            for p in -g..self.n[a] as isize + g {
+                                let row = self.idx(0, p, q) as isize;
+                                x[(row + dst_d) as usize] = x[(row + src_d) as usize];
+                            }
+                        } else {
+                            // a = 0: the row from x = -NG to n_x + NG - 1.
+                            let (mut dst, mut s) = ([-g, 0, 0], [-g, 0, 0]);
                             dst[d] = dst_d;
-                            dst[a] = p;
                             dst[b] = q;
-                            let mut s = dst;
                             s[d] = src_d;
-                            x[self.idx(dst[0], dst[1], dst[2])] = x[self.idx(s[0], s[1], s[2])];
+                            s[b] = q;
+                            let (di, si) = (self.idx(dst[0], dst[1], dst[2]), self.idx(s[0], s[1], s[2]));
+                            let len = self.n[0] + 2 * NG;
+                            x.copy_within(si..si + len, di);
                         }
                     }
                 }

@@ -79,6 +79,12 @@ pub trait Operator: Sync {
     fn singular(&self) -> bool {
         false
     }
+    /// `y = A x` and `sum x y` over the box (`x` prepared); operators may
+    /// fuse the two, with the sum in the order of [`dot`].
+    fn apply_dot(&self, grid: &Grid, x: &[f64], y: &mut [f64]) -> f64 {
+        self.apply(grid, x, y);
+        dot(grid, &self.index_box(), x, y)
+    }
 }
 
 /// A preconditioner `z = M^-1 r` over the operator's box.
@@ -172,11 +178,6 @@ pub fn dot(grid: &Grid, b: &IndexBox, x: &[f64], y: &[f64]) -> f64 {
     plane_sum(grid, b, |c| x[c] * y[c])
 }
 
-/// `y += alpha x` over the box.
-fn axpy(grid: &Grid, b: &IndexBox, alpha: f64, x: &[f64], y: &mut [f64]) {
-    grid.par_update_in(b, PAR_MIN, y, |c, yc| yc + alpha * x[c]);
-}
-
 /// Subtract the box mean (for singular operators).
 fn remove_mean(grid: &Grid, b: &IndexBox, x: &mut [f64]) {
     let mean = plane_sum(grid, b, |c| x[c]) / b.count() as f64;
@@ -252,8 +253,7 @@ pub fn pcg(
     let mut rz = dot(grid, &bx, &w.r, &w.z);
     for it in 1..=params.max_iter {
         op.prepare(grid, &mut w.p);
-        op.apply(grid, &w.p, &mut w.q);
-        let pq = dot(grid, &bx, &w.p, &w.q);
+        let pq = op.apply_dot(grid, &w.p, &mut w.q);
         if pq <= 0.0 || !pq.is_finite() {
             return Err(SolverError::Breakdown {
                 iteration: it,
@@ -261,9 +261,21 @@ pub fn pcg(
             });
         }
         let alpha = rz / pq;
-        axpy(grid, &bx, alpha, &w.p, x);
-        axpy(grid, &bx, -alpha, &w.q, &mut w.r);
-        rnorm = dot(grid, &bx, &w.r, &w.r).sqrt();
+        // x += alpha p, r -= alpha q and |r|^2 in one pass (the same
+        // expressions and sum order as `axpy` and `dot`).
+        let [rr] = {
+            let (p, q) = (&w.p, &w.q);
+            grid.par_rows(&bx, PAR_MIN, [&mut *x, &mut w.r], |c0, [x, r], [rr]| {
+                let n = x.len();
+                let (p, q) = (&p[c0..c0 + n], &q[c0..c0 + n]);
+                for i in 0..n {
+                    x[i] += alpha * p[i];
+                    r[i] += -alpha * q[i];
+                    *rr += r[i] * r[i];
+                }
+            })
+        };
+        rnorm = rr.sqrt();
         if !rnorm.is_finite() {
             return Err(SolverError::NonFinite { iteration: it });
         }
@@ -327,8 +339,14 @@ pub fn bicgstab(
     }
     let (mut rho, mut alpha, mut omega) = (1.0, 1.0, 1.0);
     let mut restarts = 0;
+    // The vector updates and the dot products that follow them run fused,
+    // a few passes per iteration; every entry and every plane sum is the
+    // same expression in the same order as the unfused loops (`dot`,
+    // `axpy`), so the iterates keep their bits.
+    let mut r0r = dot(grid, &bx, &w.r0, &w.r);
+    let KrylovWork { r, z, p, s, t, r0, v, .. } = w;
     for it in 1..=params.max_iter {
-        let mut rho_new = dot(grid, &bx, &w.r0, &w.r);
+        let mut rho_new = r0r;
         if rho_new == 0.0 || omega == 0.0 {
             // A (near-)symmetric residual can make r0.r or t.s exactly zero
             // (e.g. a square wave's two fronts): restart from the current
@@ -342,31 +360,27 @@ pub fn bicgstab(
                 });
             }
             restarts += 1;
-            {
-                let (r0, r, p, v) = (&mut w.r0, &w.r, &mut w.p, &mut w.v);
-                grid.for_each_in(&bx, |_, _, _, c| {
-                    r0[c] = r[c];
-                    p[c] = 0.0;
-                    v[c] = 0.0;
-                });
-            }
+            grid.for_each_in(&bx, |_, _, _, c| {
+                r0[c] = r[c];
+                p[c] = 0.0;
+                v[c] = 0.0;
+            });
             (rho, alpha, omega) = (1.0, 1.0, 1.0);
             rho_new = rnorm * rnorm;
         }
         let beta = (rho_new / rho) * (alpha / omega);
         rho = rho_new;
-        {
-            let (p, r, v) = (&mut w.p, &w.r, &w.v);
-            grid.par_update_in(&bx, PAR_MIN, p, |c, pc| r[c] + beta * (pc - omega * v[c]));
-        }
-        // z = M^-1 p
-        {
-            let (z, p) = (&mut w.z, &w.p);
-            grid.par_update_in(&bx, PAR_MIN, z, |c, _| p[c] / op.diag[c]);
-        }
-        op.prepare(grid, &mut w.z);
-        op.apply(grid, &w.z, &mut w.v);
-        let r0v = dot(grid, &bx, &w.r0, &w.v);
+        // p = r + beta (p - omega v), z = M^-1 p
+        grid.par_rows(&bx, PAR_MIN, [&mut **p, &mut **z], |c0, [p, z], _: &mut [f64; 0]| {
+            let n = p.len();
+            let (r, v, dg) = (&r[c0..c0 + n], &v[c0..c0 + n], &op.diag[c0..c0 + n]);
+            for i in 0..n {
+                p[i] = r[i] + beta * (p[i] - omega * v[i]);
+                z[i] = p[i] / dg[i];
+            }
+        });
+        op.prepare(grid, z);
+        let [r0v] = op.apply_dot(grid, z, v, r0);
         if r0v == 0.0 || !r0v.is_finite() {
             return Err(SolverError::Breakdown {
                 iteration: it,
@@ -374,35 +388,43 @@ pub fn bicgstab(
             });
         }
         alpha = rho / r0v;
-        axpy(grid, &bx, alpha, &w.z, x);
-        {
-            let (s, r, v) = (&mut w.s, &w.r, &w.v);
-            grid.par_update_in(&bx, PAR_MIN, s, |c, _| r[c] - alpha * v[c]);
-        }
-        let snorm = dot(grid, &bx, &w.s, &w.s).sqrt();
+        // x += alpha z, s = r - alpha v, |s|^2, z = M^-1 s
+        let [ss] = grid.par_rows(&bx, PAR_MIN, [&mut *x, &mut **s, &mut **z], |c0, [x, s, z], [ss]| {
+            let n = x.len();
+            let (r, v, dg) = (&r[c0..c0 + n], &v[c0..c0 + n], &op.diag[c0..c0 + n]);
+            for i in 0..n {
+                x[i] += alpha * z[i];
+                s[i] = r[i] - alpha * v[i];
+                *ss += s[i] * s[i];
+                z[i] = s[i] / dg[i];
+            }
+        });
+        let snorm = ss.sqrt();
         if snorm <= target {
             return Ok(info(it, snorm));
         }
-        {
-            let (z, s) = (&mut w.z, &w.s);
-            grid.par_update_in(&bx, PAR_MIN, z, |c, _| s[c] / op.diag[c]);
-        }
-        op.prepare(grid, &mut w.z);
-        op.apply(grid, &w.z, &mut w.t);
-        let tt = dot(grid, &bx, &w.t, &w.t);
+        op.prepare(grid, z);
+        let [tt, ts] = op.apply_dot2(grid, z, t, s);
         if tt == 0.0 {
             return Err(SolverError::Breakdown {
                 iteration: it,
                 what: "t = 0",
             });
         }
-        omega = dot(grid, &bx, &w.t, &w.s) / tt;
-        axpy(grid, &bx, omega, &w.z, x);
-        {
-            let (r, s, t) = (&mut w.r, &w.s, &w.t);
-            grid.par_update_in(&bx, PAR_MIN, r, |c, _| s[c] - omega * t[c]);
-        }
-        rnorm = dot(grid, &bx, &w.r, &w.r).sqrt();
+        omega = ts / tt;
+        // x += omega z, r = s - omega t, |r|^2, r0.r
+        let [rr, rr0] = grid.par_rows(&bx, PAR_MIN, [&mut *x, &mut **r], |c0, [x, r], [rr, rr0]| {
+            let n = x.len();
+            let (z, s, t, r0) = (&z[c0..c0 + n], &s[c0..c0 + n], &t[c0..c0 + n], &r0[c0..c0 + n]);
+            for i in 0..n {
+                x[i] += omega * z[i];
+                r[i] = s[i] - omega * t[i];
+                *rr += r[i] * r[i];
+                *rr0 += r0[i] * r[i];
+            }
+        });
+        r0r = rr0;
+        rnorm = rr.sqrt();
         if !rnorm.is_finite() {
             return Err(SolverError::NonFinite { iteration: it });
         }
@@ -457,16 +479,62 @@ impl Operator for Stencil7 {
         grid.sync_periodic(x, self.periodic);
     }
     fn apply(&self, grid: &Grid, x: &[f64], y: &mut [f64]) {
+        let [] = self.apply_rows(grid, x, y, |_, _, _: &mut [f64; 0]| {});
+    }
+}
+
+impl Stencil7 {
+    /// `y = A x` over the box by rows, calling `acc(c0, y_row, sums)` on
+    /// each finished row (the fused dot products of [`bicgstab`]).
+    #[inline]
+    fn apply_rows<const M: usize>(
+        &self,
+        grid: &Grid,
+        x: &[f64],
+        y: &mut [f64],
+        acc: impl Fn(usize, &[f64], &mut [f64; M]) + Sync,
+    ) -> [f64; M] {
         let (sx, sy, sz) = (grid.stride(0), grid.stride(1), grid.stride(2));
-        grid.par_update_in(&self.unknowns, PAR_MIN, y, |c, _| {
-            self.diag[c] * x[c]
-                - self.lo[0][c] * x[c - sx]
-                - self.hi[0][c] * x[c + sx]
-                - self.lo[1][c] * x[c - sy]
-                - self.hi[1][c] * x[c + sy]
-                - self.lo[2][c] * x[c - sz]
-                - self.hi[2][c] * x[c + sz]
-        });
+        grid.par_rows(&self.unknowns, PAR_MIN, [y], |c0, [y], sums| {
+            let n = y.len();
+            let r = c0..c0 + n;
+            let (dg, l0, h0, l1, h1, l2, h2) = (
+                &self.diag[r.clone()],
+                &self.lo[0][r.clone()],
+                &self.hi[0][r.clone()],
+                &self.lo[1][r.clone()],
+                &self.hi[1][r.clone()],
+                &self.lo[2][r.clone()],
+                &self.hi[2][r.clone()],
+            );
+            let xc = &x[r.clone()];
+            let (xw, xe) = (&x[c0 - sx..c0 - sx + n], &x[c0 + sx..c0 + sx + n]);
+            let (xs, xn) = (&x[c0 - sy..c0 - sy + n], &x[c0 + sy..c0 + sy + n]);
+            let (xb, xt) = (&x[c0 - sz..c0 - sz + n], &x[c0 + sz..c0 + sz + n]);
+            for i in 0..n {
+                y[i] = dg[i] * xc[i] - l0[i] * xw[i] - h0[i] * xe[i] - l1[i] * xs[i] - h1[i] * xn[i] - l2[i] * xb[i] - h2[i] * xt[i];
+            }
+            acc(c0, y, sums);
+        })
+    }
+
+    /// `y = A x` and `sum y a` (`x` prepared).
+    pub fn apply_dot(&self, grid: &Grid, x: &[f64], y: &mut [f64], a: &[f64]) -> [f64; 1] {
+        self.apply_rows(grid, x, y, |c0, y, [s]| {
+            for (yi, ai) in y.iter().zip(&a[c0..c0 + y.len()]) {
+                *s += yi * ai;
+            }
+        })
+    }
+
+    /// `y = A x`, `sum y y` and `sum y a` (`x` prepared).
+    pub fn apply_dot2(&self, grid: &Grid, x: &[f64], y: &mut [f64], a: &[f64]) -> [f64; 2] {
+        self.apply_rows(grid, x, y, |c0, y, [yy, ya]| {
+            for (yi, ai) in y.iter().zip(&a[c0..c0 + y.len()]) {
+                *yy += yi * yi;
+                *ya += yi * ai;
+            }
+        })
     }
 }
 
@@ -541,21 +609,50 @@ impl Operator for FaceLaplacian {
         grid.sync_periodic(x, self.periodic);
     }
     fn apply(&self, grid: &Grid, x: &[f64], y: &mut [f64]) {
-        let (sx, sy, sz) = (grid.stride(0), grid.stride(1), grid.stride(2));
-        let [cx, cy, cz] = &self.coef;
-        grid.par_update_in(&self.cells, PAR_MIN, y, |c, _| {
-            let xc = x[c];
-            self.shift[c] * xc
-                + cx[c] * (xc - x[c - sx])
-                + cx[c + sx] * (xc - x[c + sx])
-                + cy[c] * (xc - x[c - sy])
-                + cy[c + sy] * (xc - x[c + sy])
-                + cz[c] * (xc - x[c - sz])
-                + cz[c + sz] * (xc - x[c + sz])
-        });
+        let [] = self.apply_rows(grid, x, y, None);
+    }
+    fn apply_dot(&self, grid: &Grid, x: &[f64], y: &mut [f64]) -> f64 {
+        let [s] = self.apply_rows(grid, x, y, Some(x));
+        s
     }
     fn singular(&self) -> bool {
         self.is_singular
+    }
+}
+
+impl FaceLaplacian {
+    /// `y = A x` over the cells by rows, and `sum y a` when `a` is given
+    /// (`x` prepared).
+    #[inline]
+    fn apply_rows<const M: usize>(&self, grid: &Grid, x: &[f64], y: &mut [f64], a: Option<&[f64]>) -> [f64; M] {
+        let (sx, sy, sz) = (grid.stride(0), grid.stride(1), grid.stride(2));
+        let [cx, cy, cz] = &self.coef;
+        grid.par_rows(&self.cells, PAR_MIN, [y], |c0, [y], sums| {
+            let n = y.len();
+            let r = c0..c0 + n;
+            let (sh, xc) = (&self.shift[r.clone()], &x[r.clone()]);
+            let (cw, ce) = (&cx[r.clone()], &cx[c0 + sx..c0 + sx + n]);
+            let (cs, cn) = (&cy[r.clone()], &cy[c0 + sy..c0 + sy + n]);
+            let (cb, ct) = (&cz[r.clone()], &cz[c0 + sz..c0 + sz + n]);
+            let (xw, xe) = (&x[c0 - sx..c0 - sx + n], &x[c0 + sx..c0 + sx + n]);
+            let (xs, xn) = (&x[c0 - sy..c0 - sy + n], &x[c0 + sy..c0 + sy + n]);
+            let (xb, xt) = (&x[c0 - sz..c0 - sz + n], &x[c0 + sz..c0 + sz + n]);
+            for i in 0..n {
+                let v = xc[i];
+                y[i] = sh[i] * v
+                    + cw[i] * (v - xw[i])
+                    + ce[i] * (v - xe[i])
+                    + cs[i] * (v - xs[i])
+                    + cn[i] * (v - xn[i])
+                    + cb[i] * (v - xb[i])
+                    + ct[i] * (v - xt[i]);
+            }
+            if let Some(a) = a {
+                for (yi, ai) in y.iter().zip(&a[r]) {
+                    sums[0] += yi * ai;
+                }
+            }
+        })
     }
 }
 

@@ -85,11 +85,6 @@ impl Level {
         self.n[0] * self.n[1] * self.n[2]
     }
 
-    #[inline]
-    fn coord(&self, c: usize) -> [usize; 3] {
-        [c % self.n[0], (c / self.n[0]) % self.n[1], c / self.stride[2]]
-    }
-
     fn diag(&self, c: usize) -> f64 {
         (0..3).map(|d| self.clo[d][c] + self.chi[d][c]).sum()
     }
@@ -98,10 +93,10 @@ impl Level {
     fn factor(&mut self, line: usize) {
         let sl = self.stride[line];
         let nl = self.n[line];
-        for c0 in 0..self.len() {
-            if self.coord(c0)[line] != 0 {
-                continue;
-            }
+        let (a, b) = crate::grid::others(line);
+        // Every line on its own (the order of the lines does not matter).
+        for c0 in (0..self.n[b]).flat_map(|q| (0..self.n[a]).map(move |p| (p, q))) {
+            let c0 = c0.0 * self.stride[a] + c0.1 * self.stride[b];
             let mut prev = 0.0;
             for j in 0..nl {
                 let c = c0 + j * sl;
@@ -138,47 +133,45 @@ impl Level {
         // or written by another within a sweep, so the planes may run at
         // the same time, each with the arithmetic of the serial sweep.
         let plane = |k: usize| {
-            let (x, t) = (xw, tw);
-            let rd = |c: usize| {
-                debug_assert!(c < len);
-                // SAFETY: c < len (the level's cells); see above for races.
-                unsafe { *x.0.add(c) }
-            };
             let i0 = (colour + k) % 2;
             let base = k * s2;
+            let a = SweepArgs {
+                x: xw,
+                t: tw,
+                b,
+                inv,
+                cp,
+                cl: [cl0, cl1, cl2],
+                ch: [ch0, ch2],
+                n0,
+                s1,
+                s2,
+            };
             for j in 0..n1 {
                 let row = base + j * s1;
-                for i in (i0..n0).step_by(2) {
-                    let c = row + i;
-                    let mut s = b[c];
-                    if i > 0 {
-                        s += cl0[c] * rd(c - 1);
-                    }
-                    if i + 1 < n0 {
-                        s += ch0[c] * rd(c + 1);
-                    }
-                    if k > 0 {
-                        s += cl2[c] * rd(c - s2);
-                    }
-                    if k + 1 < n2 {
-                        s += ch2[c] * rd(c + s2);
-                    }
-                    let lower = if j > 0 { -cl1[c] } else { 0.0 };
-                    // SAFETY: c < len, and t at plane k is this plane's alone.
-                    let prev = if j > 0 { unsafe { *t.0.add(c - s1) } } else { 0.0 };
-                    unsafe { *t.0.add(c) = (s - lower * prev) * inv[c] };
+                match (j > 0, k > 0, k + 1 < n2) {
+                    (false, false, false) => sweep_fwd_row::<false, false, false>(&a, row, i0),
+                    (false, false, true) => sweep_fwd_row::<false, false, true>(&a, row, i0),
+                    (false, true, false) => sweep_fwd_row::<false, true, false>(&a, row, i0),
+                    (false, true, true) => sweep_fwd_row::<false, true, true>(&a, row, i0),
+                    (true, false, false) => sweep_fwd_row::<true, false, false>(&a, row, i0),
+                    (true, false, true) => sweep_fwd_row::<true, false, true>(&a, row, i0),
+                    (true, true, false) => sweep_fwd_row::<true, true, false>(&a, row, i0),
+                    (true, true, true) => sweep_fwd_row::<true, true, true>(&a, row, i0),
                 }
             }
             for j in (0..n1).rev() {
                 let row = base + j * s1;
-                for i in (i0..n0).step_by(2) {
-                    let c = row + i;
-                    let next = if j + 1 < n1 { rd(c + s1) } else { 0.0 };
-                    // SAFETY: c < len, a cell of this plane's colour.
-                    unsafe { *x.0.add(c) = *t.0.add(c) - cp[c] * next };
+                if j + 1 < n1 {
+                    sweep_back_row::<true>(&a, row, i0);
+                } else {
+                    sweep_back_row::<false>(&a, row, i0);
                 }
             }
         };
+        assert!([self.x.len(), self.t.len(), self.b.len(), self.inv.len(), self.cp.len()]
+            .iter()
+            .all(|&l| l == len));
         assert!(self.x.len() == len && self.t.len() == len);
         if len < PAR_LEVEL {
             (0..n2).for_each(plane);
@@ -246,39 +239,49 @@ impl Level {
         }
     }
 
-    /// `r = b - A x`, by z-planes (in parallel on the large levels).
+    /// `r = b - A x`, by z-planes (in parallel on the large levels). A
+    /// neighbour term is left out where the cell has no neighbour (its
+    /// coefficient may still be a Dirichlet face's, which counts in the
+    /// diagonal only); [`residual_row`] takes the tests on j and k as
+    /// constants and peels the ends of the row, each cell the same
+    /// expression in the same order.
     fn residual(&mut self) {
         let [n0, n1, n2] = self.n;
         let [_, s1, s2] = self.stride;
-        let (x, b) = (&self.x, &self.b);
-        let [cl0, cl1, cl2] = &self.clo;
-        let [ch0, ch1, ch2] = &self.chi;
+        let (x, b) = (&self.x[..], &self.b[..]);
+        let cl = [&self.clo[0][..], &self.clo[1][..], &self.clo[2][..]];
+        let ch = [&self.chi[0][..], &self.chi[1][..], &self.chi[2][..]];
         let plane = |(k, rp): (usize, &mut [f64])| {
             for j in 0..n1 {
                 let row = j * s1 + k * s2;
-                for i in 0..n0 {
-                    let c = row + i;
-                    let xc = x[c];
-                    let mut ax = (cl0[c] + ch0[c] + cl1[c] + ch1[c] + cl2[c] + ch2[c]) * xc;
-                    if i > 0 {
-                        ax -= cl0[c] * x[c - 1];
-                    }
-                    if i + 1 < n0 {
-                        ax -= ch0[c] * x[c + 1];
-                    }
-                    if j > 0 {
-                        ax -= cl1[c] * x[c - s1];
-                    }
-                    if j + 1 < n1 {
-                        ax -= ch1[c] * x[c + s1];
-                    }
-                    if k > 0 {
-                        ax -= cl2[c] * x[c - s2];
-                    }
-                    if k + 1 < n2 {
-                        ax -= ch2[c] * x[c + s2];
-                    }
-                    rp[c - k * s2] = b[c] - ax;
+                let out = &mut rp[j * s1..j * s1 + n0];
+                let a = RowArgs {
+                    x,
+                    b,
+                    cl,
+                    ch,
+                    row,
+                    n0,
+                    s1,
+                    s2,
+                };
+                match (j > 0, j + 1 < n1, k > 0, k + 1 < n2) {
+                    (false, false, false, false) => residual_row::<false, false, false, false>(&a, out),
+                    (false, false, false, true) => residual_row::<false, false, false, true>(&a, out),
+                    (false, false, true, false) => residual_row::<false, false, true, false>(&a, out),
+                    (false, false, true, true) => residual_row::<false, false, true, true>(&a, out),
+                    (false, true, false, false) => residual_row::<false, true, false, false>(&a, out),
+                    (false, true, false, true) => residual_row::<false, true, false, true>(&a, out),
+                    (false, true, true, false) => residual_row::<false, true, true, false>(&a, out),
+                    (false, true, true, true) => residual_row::<false, true, true, true>(&a, out),
+                    (true, false, false, false) => residual_row::<true, false, false, false>(&a, out),
+                    (true, false, false, true) => residual_row::<true, false, false, true>(&a, out),
+                    (true, false, true, false) => residual_row::<true, false, true, false>(&a, out),
+                    (true, false, true, true) => residual_row::<true, false, true, true>(&a, out),
+                    (true, true, false, false) => residual_row::<true, true, false, false>(&a, out),
+                    (true, true, false, true) => residual_row::<true, true, false, true>(&a, out),
+                    (true, true, true, false) => residual_row::<true, true, true, false>(&a, out),
+                    (true, true, true, true) => residual_row::<true, true, true, true>(&a, out),
                 }
             }
         };
@@ -354,16 +357,28 @@ impl Multigrid {
         {
             let l0 = &mut self.levels[0];
             let n = grid.n;
+            // Row by row: the face coefficients of the row's cells (0 on
+            // boundary faces), as slices of the padded fields.
             for k in 0..n[2] {
                 for j in 0..n[1] {
-                    for i in 0..n[0] {
-                        let c = i + n[0] * (j + n[1] * k);
-                        let f = grid.idx(i as isize, j as isize, k as isize);
-                        let ijk = [i, j, k];
-                        for d in 0..3 {
-                            let s = grid.stride(d);
-                            l0.clo[d][c] = if ijk[d] > 0 { op.coef[d][f] } else { 0.0 };
-                            l0.chi[d][c] = if ijk[d] + 1 < n[d] { op.coef[d][f + s] } else { 0.0 };
+                    let c0 = n[0] * (j + n[1] * k);
+                    let f0 = grid.idx(0, j as isize, k as isize);
+                    let jk = [j, k];
+                    for d in 0..3 {
+                        let s = grid.stride(d);
+                        let (lo, hi) = (&mut l0.clo[d][c0..c0 + n[0]], &mut l0.chi[d][c0..c0 + n[0]]);
+                        let (cf, cn) = (&op.coef[d][f0..f0 + n[0]], &op.coef[d][f0 + s..f0 + s + n[0]]);
+                        if d == 0 {
+                            for i in 0..n[0] {
+                                lo[i] = if i > 0 { cf[i] } else { 0.0 };
+                                hi[i] = if i + 1 < n[0] { cn[i] } else { 0.0 };
+                            }
+                        } else {
+                            let (has_lo, has_hi) = (jk[d - 1] > 0, jk[d - 1] + 1 < n[d]);
+                            for i in 0..n[0] {
+                                lo[i] = if has_lo { cf[i] } else { 0.0 };
+                                hi[i] = if has_hi { cn[i] } else { 0.0 };
+                            }
                         }
                     }
                 }
@@ -457,6 +472,181 @@ impl Multigrid {
         let lv = &mut self.levels[l];
         lv.sweep(line, 1);
         lv.sweep(line, 0);
+    }
+}
+
+/// One row of a level for [`Level::residual`]: the fields, the row's first
+/// cell and the level's strides.
+struct RowArgs<'a> {
+    x: &'a [f64],
+    b: &'a [f64],
+    cl: [&'a [f64]; 3],
+    ch: [&'a [f64]; 3],
+    row: usize,
+    n0: usize,
+    s1: usize,
+    s2: usize,
+}
+
+/// `out[i] = b - A x` along one row; `JLO` .. `KHI` say which of the
+/// neighbours across exist, the x-neighbours are tested by position.
+#[inline(always)]
+fn residual_row<const JLO: bool, const JHI: bool, const KLO: bool, const KHI: bool>(a: &RowArgs, out: &mut [f64]) {
+    let n0 = a.n0;
+    let r = a.row..a.row + n0;
+    let (x, b) = (&a.x[r.clone()], &a.b[r.clone()]);
+    let (cl0, cl1, cl2) = (&a.cl[0][r.clone()], &a.cl[1][r.clone()], &a.cl[2][r.clone()]);
+    let (ch0, ch1, ch2) = (&a.ch[0][r.clone()], &a.ch[1][r.clone()], &a.ch[2][r.clone()]);
+    let nb = |o: isize, on: bool| -> &[f64] {
+        if on {
+            let s = (a.row as isize + o) as usize;
+            &a.x[s..s + n0]
+        } else {
+            &a.x[a.row..a.row + n0]
+        }
+    };
+    let (xs, xn) = (nb(-(a.s1 as isize), JLO), nb(a.s1 as isize, JHI));
+    let (xb, xt) = (nb(-(a.s2 as isize), KLO), nb(a.s2 as isize, KHI));
+    let out = &mut out[..n0];
+    // A macro rather than a closure, so that the flags fold at each use.
+    macro_rules! cell {
+        ($i:expr, $ilo:expr, $ihi:expr) => {{
+            let i = $i;
+            let mut ax = (cl0[i] + ch0[i] + cl1[i] + ch1[i] + cl2[i] + ch2[i]) * x[i];
+            if $ilo {
+                ax -= cl0[i] * x[i - 1];
+            }
+            if $ihi {
+                ax -= ch0[i] * x[i + 1];
+            }
+            if JLO {
+                ax -= cl1[i] * xs[i];
+            }
+            if JHI {
+                ax -= ch1[i] * xn[i];
+            }
+            if KLO {
+                ax -= cl2[i] * xb[i];
+            }
+            if KHI {
+                ax -= ch2[i] * xt[i];
+            }
+            b[i] - ax
+        }};
+    }
+    if n0 == 1 {
+        out[0] = cell!(0, false, false);
+        return;
+    }
+    out[0] = cell!(0, false, true);
+    for (i, o) in out.iter_mut().enumerate().take(n0 - 1).skip(1) {
+        *o = cell!(i, true, true);
+    }
+    out[n0 - 1] = cell!(n0 - 1, true, false);
+}
+
+/// One level's fields for the rows of [`Level::sweep_y`]: `x` and `t`
+/// through raw pointers (other planes read and write other cells of them
+/// at the same time; see there), the rest shared.
+struct SweepArgs<'a> {
+    x: SyncPtr,
+    t: SyncPtr,
+    b: &'a [f64],
+    inv: &'a [f64],
+    cp: &'a [f64],
+    cl: [&'a [f64]; 3],
+    /// The high faces in x and z.
+    ch: [&'a [f64]; 2],
+    n0: usize,
+    s1: usize,
+    s2: usize,
+}
+
+/// The forward elimination of the colour cells `i0, i0 + 2, ...` of one
+/// row: `t = (b + off-line neighbours - lower t_prev) / pivot`. `JLO`: the
+/// row has a previous one in the line; `KLO`, `KHI`: planes below and
+/// above. The ends of the row are peeled off (their x-neighbour tests).
+#[inline(always)]
+fn sweep_fwd_row<const JLO: bool, const KLO: bool, const KHI: bool>(a: &SweepArgs, row: usize, i0: usize) {
+    let n0 = a.n0;
+    if i0 >= n0 {
+        return;
+    }
+    let len = a.b.len();
+    let (x, t) = (a.x, a.t);
+    let (s1, s2) = (a.s1, a.s2);
+    // Every index below lies in row .. row + n0, or one line (s1) or one
+    // plane (s2) away from it where the flags say that line or plane exists.
+    assert!(row + n0 <= len && (!JLO || row >= s1) && (!KLO || row >= s2) && (!KHI || row + n0 + s2 <= len));
+    assert!(a.cl.iter().chain(&a.ch).chain([&a.inv]).all(|v| v.len() == len));
+    // SAFETY (all unchecked reads here): in bounds by the asserts above;
+    // x may be written by other planes at other cells (see Level::sweep_y).
+    let rd = |c: usize| unsafe { *x.0.add(c) };
+    let at = |v: &[f64], c: usize| unsafe { *v.get_unchecked(c) };
+    let [cl0, cl1, cl2] = a.cl;
+    let [ch0, ch2] = a.ch;
+    // A macro rather than a closure: the body must be inlined at each of
+    // its four uses for the flags to fold.
+    macro_rules! cell {
+        ($i:expr, $ilo:expr, $ihi:expr) => {{
+            let c = row + $i;
+            let mut s = at(a.b, c);
+            if $ilo {
+                s += at(cl0, c) * rd(c - 1);
+            }
+            if $ihi {
+                s += at(ch0, c) * rd(c + 1);
+            }
+            if KLO {
+                s += at(cl2, c) * rd(c - s2);
+            }
+            if KHI {
+                s += at(ch2, c) * rd(c + s2);
+            }
+            let lower = if JLO { -at(cl1, c) } else { 0.0 };
+            // SAFETY: in bounds (the asserts above), and t at this plane
+            // is the calling plane's alone.
+            let prev = if JLO { unsafe { *t.0.add(c - s1) } } else { 0.0 };
+            unsafe { *t.0.add(c) = (s - lower * prev) * at(a.inv, c) };
+        }};
+    }
+    let last = i0 + 2 * ((n0 - 1 - i0) / 2);
+    if last == i0 {
+        cell!(i0, i0 > 0, i0 + 1 < n0);
+        return;
+    }
+    cell!(i0, i0 > 0, true);
+    let mut i = i0 + 2;
+    while i < last {
+        cell!(i, true, true);
+        i += 2;
+    }
+    cell!(last, true, last + 1 < n0);
+}
+
+/// The back substitution of the colour cells of one row:
+/// `x = t - c' x_next`; `JHI`: the row has a next one in the line.
+#[inline(always)]
+fn sweep_back_row<const JHI: bool>(a: &SweepArgs, row: usize, i0: usize) {
+    let len = a.b.len();
+    let (x, t) = (a.x, a.t);
+    let mut i = i0;
+    while i < a.n0 {
+        let c = row + i;
+        let cpc = a.cp[c];
+        // SAFETY: c < len (cp and b have the level's length, asserted by
+        // the index above); x and t at this row's colour cells belong to
+        // the calling plane (see Level::sweep_y).
+        unsafe {
+            let next = if JHI {
+                assert!(c + a.s1 < len);
+                *x.0.add(c + a.s1)
+            } else {
+                0.0
+            };
+            *x.0.add(c) = *t.0.add(c) - cpc * next;
+        }
+        i += 2;
     }
 }
 
