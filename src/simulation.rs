@@ -109,7 +109,10 @@ pub struct Summary {
     pub pressure_iterations_per_step: f64,
     /// Mean momentum-predictor iterations per gas step (all components).
     pub momentum_iterations_per_step: f64,
-    /// Seconds per gas sub-stage (momentum, pressure, species, ...).
+    /// Seconds per gas sub-stage (`gas.checks`, `gas.momentum`, `gas.pressure`,
+    /// `gas.species`); `gas.assemble` and `gas.momentum.solve` are parts of
+    /// `gas.momentum`, `gas.pressure.precond_update` and `gas.pressure.solve`
+    /// parts of `gas.pressure` (do not add them to the stages).
     pub gas_stages: Vec<(String, f64)>,
     /// The solids count (initial + inserted = removed + held).
     pub solids: Option<crate::dem::insertion::SolidsBudget>,
