@@ -95,8 +95,8 @@ impl Level {
         let nl = self.n[line];
         let (a, b) = crate::grid::others(line);
         // Every line on its own (the order of the lines does not matter).
-        for c0 in (0..self.n[b]).flat_map(|q| (0..self.n[a]).map(move |p| (p, q))) {
-            let c0 = c0.0 * self.stride[a] + c0.1 * self.stride[b];
+        let starts = (0..self.n[b]).flat_map(|q| (0..self.n[a]).map(move |p| (p, q)));
+        for c0 in starts.map(|(p, q)| p * self.stride[a] + q * self.stride[b]) {
             let mut prev = 0.0;
             for j in 0..nl {
                 let c = c0 + j * sl;
@@ -172,7 +172,6 @@ impl Level {
         assert!([self.x.len(), self.t.len(), self.b.len(), self.inv.len(), self.cp.len()]
             .iter()
             .all(|&l| l == len));
-        assert!(self.x.len() == len && self.t.len() == len);
         if len < PAR_LEVEL {
             (0..n2).for_each(plane);
         } else {
