@@ -340,11 +340,15 @@ fn dem_step(ctx: &CheckContext) -> Result<CheckOutput, String> {
                     Ok(b)
                 })?;
                 let cost = median(&mut times);
+                // The spread of the repeats (median sorts them): the timing
+                // noise of this point, s.
+                let spread = times.last().copied().unwrap_or(0.0) - times.first().copied().unwrap_or(0.0);
                 let (ee, et) = (worst(b.e, e_ref), worst(b.t, t_ref));
                 let label = format!("t_c/{n}");
                 let p = rest.push(&method, label.clone(), cost, ee);
                 p.extra.push(("dt_over_tc".into(), 1.0 / n));
                 p.extra.push(("duration_error".into(), et));
+                p.extra.push(("cost_spread_s".into(), spread));
                 let p = dur.push(&method, label, cost, et);
                 p.extra.push(("dt_over_tc".into(), 1.0 / n));
                 p.extra.push(("restitution_error".into(), ee));
@@ -376,15 +380,27 @@ fn dem_step(ctx: &CheckContext) -> Result<CheckOutput, String> {
         }
     }
     // The cheapest adequate setting over all lines: both errors within 1 %.
-    let cheapest = rest
+    // In the fast tier a run costs about a millisecond and settings a
+    // factor of two apart in step can time the same within the noise
+    // (2026-12-15: t_c/20 at 1.094 ms against t_c/10 at 1.11 ms), so a
+    // setting counts as cheaper than the fastest only beyond its own
+    // repeats' spread; among those within the noise of the fastest, the
+    // largest step (the fewest steps) is the cheapest.
+    let extra = |p: &crate::verify::work_precision::Point, k: &str| p.extra.iter().find(|e| e.0 == k).map(|e| e.1);
+    let adequate: Vec<(&str, &crate::verify::work_precision::Point)> = rest
         .lines
         .iter()
         .flat_map(|l| l.points.iter().map(move |p| (l.method.as_str(), p)))
-        .filter(|(_, p)| {
-            let dur_err = p.extra.iter().find(|e| e.0 == "duration_error").map_or(f64::INFINITY, |e| e.1);
-            p.error <= ADEQUATE && dur_err <= ADEQUATE
+        .filter(|(_, p)| p.error <= ADEQUATE && extra(p, "duration_error").unwrap_or(f64::INFINITY) <= ADEQUATE)
+        .collect();
+    let fastest = adequate.iter().map(|(_, p)| p.cost_s).fold(f64::INFINITY, f64::min);
+    let cheapest = adequate
+        .iter()
+        .filter(|(_, p)| p.cost_s - extra(p, "cost_spread_s").unwrap_or(0.0) <= fastest)
+        .max_by(|a, b| {
+            let (da, db) = (extra(a.1, "dt_over_tc").unwrap_or(0.0), extra(b.1, "dt_over_tc").unwrap_or(0.0));
+            da.total_cmp(&db).then(b.1.cost_s.total_cmp(&a.1.cost_s))
         })
-        .min_by(|a, b| a.1.cost_s.total_cmp(&b.1.cost_s))
         .ok_or("no setting within 1 %")?;
     eprintln!(
         "cheapest within 1 %: {} {} ({:.3e} s)",
