@@ -11,10 +11,50 @@
 //! ```
 //! counts the instructions of map and forces (13 calls: 3 steps and the
 //! `REPS` rounds); divide by 13 and 50,000 for a particle's per gas step.
+//!
+//! It also prints a fingerprint of what the stages wrote (voidage, drag
+//! coefficients, forces and sinks on the gas; fluid forces and diagnostics
+//! of the particles) after one more coupled step: a rework of the coupling
+//! that keeps every bit keeps it, for any thread count.
 
 use cfddem::case::Case;
 use cfddem::simulation::Simulation;
+use std::hash::{Hash, Hasher};
 use std::path::Path;
+
+fn fingerprint(sim: &Simulation) -> u64 {
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    let (gas, dem, cp) = (sim.gas.as_ref().unwrap(), sim.dem.as_ref().unwrap(), sim.coupling.as_ref().unwrap());
+    let mut put = |v: &[f64]| v.iter().for_each(|x| x.to_bits().hash(&mut h));
+    put(&gas.eps);
+    put(&gas.eps_next);
+    for d in 0..3 {
+        put(&gas.drag_coef[d]);
+        put(&gas.force[d]);
+        put(&gas.u[d]);
+    }
+    put(&gas.p);
+    for s in &gas.species {
+        put(&s.sink_coef);
+        put(&s.w);
+    }
+    let vecs = |v: &[cfddem::closures::contact::Vec3]| v.iter().flat_map(|x| [x[0], x[1], x[2]]).collect::<Vec<f64>>();
+    put(&vecs(&cp.f_drag));
+    put(&vecs(&cp.f_pressure));
+    put(&vecs(&dem.external_force));
+    put(&cp.k_drag);
+    put(&cp.diag.eps);
+    put(&cp.diag.re);
+    for s in 0..cp.diag.sh.len() {
+        put(&cp.diag.sh[s]);
+        put(&cp.diag.k_mt[s]);
+        put(&cp.diag.w_p[s]);
+        put(&cp.diag.consumed[s]);
+    }
+    put(&vecs(&dem.particles.x));
+    put(&vecs(&dem.particles.v));
+    h.finish()
+}
 
 fn main() {
     let case = Case::from_toml(include_str!("../benches/riser_50k.toml"), Path::new(".")).expect("riser case");
@@ -37,4 +77,65 @@ fn main() {
         per * 1e9 / n as f64,
         rayon::current_num_threads()
     );
+    sim.step().expect("step");
+    println!("fingerprint after one more coupled step: {:016x}", fingerprint(&sim));
+    // A box periodic in x and y, narrow enough (2.5 kernel widths) that
+    // kernels wrap around both: the paths of wrapped weights.
+    let mut sim = Simulation::new(Case::from_toml(PERIODIC, Path::new(".")).expect("periodic case")).expect("periodic simulation");
+    for _ in 0..4 {
+        sim.step().expect("step");
+    }
+    println!("periodic box, 4 coupled steps: {:016x}", fingerprint(&sim));
 }
+
+const PERIODIC: &str = r#"
+[simulation]
+duration = 1.0
+[particles]
+dt = 5e-6
+gravity = [0.0, 0.0, -9.81]
+contact = { model = "linear_spring_dashpot", k_n = 1600.0, e_n = 0.96, e_t = 0.33, mu = 0.15 }
+walls = [{ kind = "box", min = [0.0, 0.0, 0.0], max = [0.006, 0.005, 0.02] }]
+[[particles.init]]
+kind = "lattice"
+min = [0.0, 0.0, 0.002]
+max = [0.006, 0.005, 0.018]
+spacing = 1.0e-3
+diameter = 0.85e-3
+jitter = 0.1
+count = 300
+velocity = [0.1, -0.05, 0.2]
+[gas]
+cells = [5, 4, 16]
+extent = [0.006, 0.005, 0.02]
+rho = 1.2
+mu = 2e-5
+dt = 5e-5
+gravity = [0.0, 0.0, -9.81]
+walls = { default = "no_slip", x_lo = "periodic", x_hi = "periodic", y_lo = "periodic", y_hi = "periodic" }
+[[gas.species]]
+name = "reactant"
+d_ab = 1.6e-5
+initial = 1.0
+[[gas.patches]]
+kind = "inflow"
+name = "inlet"
+side = "z_lo"
+lo = [0.0, 0.0]
+hi = [0.006, 0.005]
+velocity = 1.0
+species = { reactant = 1.0 }
+[[gas.patches]]
+kind = "outflow"
+name = "outlet"
+side = "z_hi"
+lo = [0.0, 0.0]
+hi = [0.006, 0.005]
+pressure = 0.0
+[coupling]
+sub_steps = 10
+kernel_half_width = 1.5
+[[coupling.reactions]]
+species = "reactant"
+k_r = 100.0
+"#;
