@@ -170,6 +170,12 @@ pub(super) fn boundary_force(ctx: &Ctx, d: usize, ustar: &Field) -> f64 {
     force
 }
 
+/// The `n` entries of `a` from `o` on.
+#[inline(always)]
+fn sub(n: usize, a: &[f64], o: usize) -> &[f64] {
+    &a[o..o + n]
+}
+
 /// Assemble the system of component `d` into `op` and `rhs`; `corr` is
 /// scratch for the deferred-correction fluxes.
 pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, corr: &mut Field, cvf: &mut Field) {
@@ -183,27 +189,35 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
     let sd = g.stride(d);
     let hd = g.h[d];
     let (eo, en, ud) = (ctx.eps_old, ctx.eps_new, &ctx.u_old[d]);
-    let u = ctx.u_old;
     let gd = prm.gravity[d];
     let div = ctx.div;
-    // Time, drag, pressure, body forces and the dilatational stress; the
-    // loops run by z-planes in parallel on large grids (each entry the same
-    // expression: the same bits for any thread count).
+    // Time, drag, pressure, body forces and the dilatational stress. The
+    // loops run row by row ([`Grid::par_rows`]), by z-planes in parallel on
+    // large grids, each entry the same expression in the same order as the
+    // cell-by-cell form they replace (the same bits, for any thread count):
+    // the neighbours of a row are rows of the same length, so the entries
+    // are read without per-entry index arithmetic and bounds checks.
     let par = crate::linsolve::PAR_MIN;
+    let (drag, force, p) = (&ctx.drag[..], &ctx.force[..], &ctx.p[..]);
+    g.par_rows(&bx, par, [&mut op.diag[..], &mut rhs[..]], |c0, [dg, rh], _: &mut [f64; 0]| {
+        let n = dg.len();
+        let (cm0, cp0) = (c0 - sd, c0);
+        let (eom, eop, enm, enp) = (sub(n, eo, cm0), sub(n, eo, cp0), sub(n, en, cm0), sub(n, en, cp0));
+        let (ulo, uf, uhi) = (sub(n, ud, cm0), sub(n, ud, cp0), sub(n, ud, cp0 + sd));
+        let (dvm, dvp, pm, pp) = (sub(n, div, cm0), sub(n, div, cp0), sub(n, p, cm0), sub(n, p, cp0));
+        let (kd, fo) = (sub(n, drag, c0), sub(n, force, c0));
+        for q in 0..n {
+            let efo = 0.5 * (eom[q] + eop[q]);
+            let efn = 0.5 * (enm[q] + enp[q]);
+            dg[q] = rho * efn / dt + kd[q];
+            // tdd(c) = mu en[c] ((ud[c + sd] - ud[c]) / hd - 2/3 div[c]) at cp and cm.
+            let tdd_p = mu * enp[q] * ((uhi[q] - uf[q]) / hd - 2.0 / 3.0 * dvp[q]);
+            let tdd_m = mu * enm[q] * ((uf[q] - ulo[q]) / hd - 2.0 / 3.0 * dvm[q]);
+            rh[q] = rho * efo * uf[q] / dt - efn * (pp[q] - pm[q]) / hd + efn * rho * gd + fo[q] + (tdd_p - tdd_m) / hd;
+        }
+    });
     // No clearing of the neighbour coefficients: the loops over e below
     // set lo[e] and hi[e] at every unknown, and the solver reads no other.
-    g.par_for_each_in(&bx, par, [&mut op.diag, rhs], |_, _, _, f, out| {
-        let (cm, cp) = (f - sd, f);
-        let efo = 0.5 * (eo[cm] + eo[cp]);
-        let efn = 0.5 * (en[cm] + en[cp]);
-        out.set(0, f, rho * efn / dt + ctx.drag[f]);
-        let tdd = |c: usize| mu * en[c] * ((ud[c + sd] - ud[c]) / hd - 2.0 / 3.0 * div[c]);
-        out.set(
-            1,
-            f,
-            rho * efo * ud[f] / dt - efn * (ctx.p[cp] - ctx.p[cm]) / hd + efn * rho * gd + ctx.force[f] + (tdd(cp) - tdd(cm)) / hd,
-        );
-    });
     for e in 0..3 {
         let se = g.stride(e);
         let he = g.h[e];
@@ -211,63 +225,82 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
         // Deferred-correction fluxes on the high CV faces of f - se .. f.
         let mut cb = bx;
         cb.lo[e] -= 1;
-        g.par_for_each_in(&cb, par, [&mut *cvf, &mut *corr], |i, j, k, f, out| {
-            let fl = cv_flux(ctx, d, e, f);
-            out.set(0, f, fl);
-            out.set(1, f, deferred(ctx, d, e, f, [i, j, k][e], fl));
+        g.par_rows(&cb, par, [&mut cvf[..], &mut corr[..]], |c0, [fv, cr], _: &mut [f64; 0]| {
+            let [i0, j, k] = g.ijk(c0);
+            for (q, (fq, cq)) in fv.iter_mut().zip(cr.iter_mut()).enumerate() {
+                let f = c0 + q;
+                let fl = cv_flux(ctx, d, e, f);
+                *fq = fl;
+                *cq = deferred(ctx, d, e, f, [i0 + q as isize, j, k][e], fl);
+            }
         });
         let ne = g.n[e] as isize;
         let inv_h2 = mu / (he * he);
-        let (cvf, corr) = (&*cvf, &*corr);
-        g.par_for_each_in(&bx, par, [&mut op.hi[e], &mut op.lo[e], &mut op.diag, rhs], |i, j, k, f, out| {
-            let ie = [i, j, k][e];
-            let (cm, cp) = (f - sd, f);
-            let (fh, fl) = (cvf[f], cvf[f - se]);
-            let (dh, dl) = if is_d {
-                (inv_h2 * en[cp], inv_h2 * en[cm])
-            } else {
-                (
-                    inv_h2 * 0.25 * (en[cm] + en[cp] + en[cm + se] + en[cp + se]),
-                    inv_h2 * 0.25 * (en[cm] + en[cp] + en[cm - se] + en[cp - se]),
-                )
-            };
-            let mut hi = (-fh).max(0.0) / he + dh;
-            let mut lo = fl.max(0.0) / he + dl;
-            let mut diag = fh.max(0.0) / he + dh + (-fl).max(0.0) / he + dl;
-            let mut b = -(corr[f] - corr[f - se]) / he;
-            if !is_d {
-                // Transposed stress: d/de (eps mu du_e/dd) on the CV's e-edges.
-                let th = mu * 0.25 * (en[cm] + en[cp] + en[cm + se] + en[cp + se]) * (u[e][cp + se] - u[e][cm + se]) / hd;
-                let tl = mu * 0.25 * (en[cm] + en[cp] + en[cm - se] + en[cp - se]) * (u[e][cp] - u[e][cm]) / hd;
-                b += (th - tl) / he;
-            }
-            if !periodic[e] {
-                if is_d {
-                    // Neighbours that are boundary faces: known values.
-                    if ie + 1 == ne {
-                        b += hi * ud[f + se];
-                        hi = 0.0;
+        let (cvf, corr) = (&cvf[..], &corr[..]);
+        let ue = &ctx.u_old[e][..];
+        g.par_rows(
+            &bx,
+            par,
+            [&mut op.hi[e][..], &mut op.lo[e][..], &mut op.diag[..], &mut rhs[..]],
+            |c0, [ho, lw, dg, rh], _: &mut [f64; 0]| {
+                let n = ho.len();
+                let [i0, j, k] = g.ijk(c0);
+                let (cm0, cp0) = (c0 - sd, c0);
+                let (fhr, flr, crh, crl) = (sub(n, cvf, c0), sub(n, cvf, c0 - se), sub(n, corr, c0), sub(n, corr, c0 - se));
+                let (enm, enp) = (sub(n, en, cm0), sub(n, en, cp0));
+                for q in 0..n {
+                    let (i, f) = (i0 + q as isize, c0 + q);
+                    let ie = [i, j, k][e];
+                    let (fh, fl) = (fhr[q], flr[q]);
+                    let (dh, dl) = if is_d {
+                        (inv_h2 * enp[q], inv_h2 * enm[q])
+                    } else {
+                        let (cm, cp) = (cm0 + q, cp0 + q);
+                        (
+                            inv_h2 * 0.25 * (en[cm] + en[cp] + en[cm + se] + en[cp + se]),
+                            inv_h2 * 0.25 * (en[cm] + en[cp] + en[cm - se] + en[cp - se]),
+                        )
+                    };
+                    let mut hi = (-fh).max(0.0) / he + dh;
+                    let mut lo = fl.max(0.0) / he + dl;
+                    let mut diag = fh.max(0.0) / he + dh + (-fl).max(0.0) / he + dl;
+                    let mut b = -(crh[q] - crl[q]) / he;
+                    if !is_d {
+                        // Transposed stress: d/de (eps mu du_e/dd) on the CV's e-edges.
+                        let (cm, cp) = (cm0 + q, cp0 + q);
+                        let th = mu * 0.25 * (en[cm] + en[cp] + en[cm + se] + en[cp + se]) * (ue[cp + se] - ue[cm + se]) / hd;
+                        let tl = mu * 0.25 * (en[cm] + en[cp] + en[cm - se] + en[cp - se]) * (ue[cp] - ue[cm]) / hd;
+                        b += (th - tl) / he;
                     }
-                    if ie - 1 == 0 {
-                        b += lo * ud[f - se];
-                        lo = 0.0;
+                    if !periodic[e] {
+                        if is_d {
+                            // Neighbours that are boundary faces: known values.
+                            if ie + 1 == ne {
+                                b += hi * ud[f + se];
+                                hi = 0.0;
+                            }
+                            if ie - 1 == 0 {
+                                b += lo * ud[f - se];
+                                lo = 0.0;
+                            }
+                        } else {
+                            // Neighbours that are ghosts: fold the reflection into the diagonal.
+                            if ie + 1 == ne {
+                                diag -= ctx.tsign.get(d, Side::ALL[2 * e + 1], [i, j, k]) * hi;
+                                hi = 0.0;
+                            }
+                            if ie == 0 {
+                                diag -= ctx.tsign.get(d, Side::ALL[2 * e], [i, j, k]) * lo;
+                                lo = 0.0;
+                            }
+                        }
                     }
-                } else {
-                    // Neighbours that are ghosts: fold the reflection into the diagonal.
-                    if ie + 1 == ne {
-                        diag -= ctx.tsign.get(d, Side::ALL[2 * e + 1], [i, j, k]) * hi;
-                        hi = 0.0;
-                    }
-                    if ie == 0 {
-                        diag -= ctx.tsign.get(d, Side::ALL[2 * e], [i, j, k]) * lo;
-                        lo = 0.0;
-                    }
+                    ho[q] = hi;
+                    lw[q] = lo;
+                    dg[q] += diag;
+                    rh[q] += b;
                 }
-            }
-            out.set(0, f, hi);
-            out.set(1, f, lo);
-            out.set(2, f, out.get(2, f) + diag);
-            out.set(3, f, out.get(3, f) + b);
-        });
+            },
+        );
     }
 }
