@@ -270,6 +270,7 @@ impl Gas {
             })
             .collect();
         let periodic = bc.periodic;
+        let tsign = TangentialSigns::new(&grid, &bc);
         Gas {
             u: [f.clone(), f.clone(), f.clone()],
             p: grid.field_const(p0),
@@ -282,7 +283,7 @@ impl Gas {
             steps: 0,
             timers: Default::default(),
             pulses: Vec::new(),
-            vbc: VelocityBc::new(&grid, &bc),
+            vbc: VelocityBc::new(&grid, &bc, &tsign),
             div_u: f.clone(),
             cvf: f.clone(),
             op: Stencil7::new(&grid),
@@ -295,7 +296,7 @@ impl Gas {
             work: KrylovWork::new(&grid),
             ustar: [f.clone(), f.clone(), f],
             boundary_force: [0.0; 3],
-            tsign: TangentialSigns::new(&grid, &bc),
+            tsign,
             grid,
             bc,
             params,
@@ -689,7 +690,9 @@ fn copy_runs(list: &[(usize, usize, f64)]) -> Vec<CopyRun> {
 }
 
 impl VelocityBc {
-    pub fn new(g: &Grid, bc: &Boundaries) -> VelocityBc {
+    /// The assignments for grid `g` and conditions `bc`, with the
+    /// tangential signs `tsign` tabulated from the same `g` and `bc`.
+    pub(crate) fn new(g: &Grid, bc: &Boundaries, tsign: &TangentialSigns) -> VelocityBc {
         let mut sets: [Vec<SetFace>; 3] = Default::default();
         let mut copies: [Vec<CopyRun>; 3] = Default::default();
         bc.for_each_boundary_face(g, |s, face, cell, fbc| {
@@ -747,7 +750,7 @@ impl VelocityBc {
                                 let mut f = [0isize; 3];
                                 f[inner] = r;
                                 f[outer] = q;
-                                let sign = tangential_sign(g, bc, d, s, f);
+                                let sign = tsign.get(d, s, f);
                                 let mut fd = f;
                                 fd[e] = dst;
                                 let mut fs = f;

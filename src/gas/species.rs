@@ -62,7 +62,9 @@ pub(super) fn solve(gas: &mut Gas, g: &Grid, s: usize) -> Result<SolverInfo, Sol
     // The loops run by z-planes in parallel on large grids (each entry the
     // same expression: the same bits for any thread count).
     let par = linsolve::PAR_MIN;
-    op.clear_neighbours();
+    // No clearing of the neighbour coefficients: the loops over e below set
+    // lo[e] and hi[e] at every unknown (zero at a non-periodic side), and
+    // the solver reads no other.
     let (sink_coef, sink_rate) = (&sp.sink_coef, &sp.sink_rate);
     g.par_for_each_in(&g.cell_box(), par, [&mut op.diag, &mut *rhs], |_, _, _, c, out| {
         out.set(0, c, rho * en[c] / dt + sink_coef[c]);
@@ -109,11 +111,15 @@ pub(super) fn solve(gas: &mut Gas, g: &Grid, s: usize) -> Result<SolverInfo, Sol
                     let dd = rho * dbed_zehner_schluender(d_ab, 0.5 * (en[c] + en[c + se])) / (he * he);
                     out.set(0, c, (-fh).max(0.0) / he + dd);
                     diag += fh.max(0.0) / he + dd;
+                } else {
+                    out.set(0, c, 0.0);
                 }
                 if periodic[e] || ie > 0 {
                     let dd = rho * dbed_zehner_schluender(d_ab, 0.5 * (en[c] + en[c - se])) / (he * he);
                     out.set(1, c, fl.max(0.0) / he + dd);
                     diag += (-fl).max(0.0) / he + dd;
+                } else {
+                    out.set(1, c, 0.0);
                 }
                 out.set(2, c, out.get(2, c) + diag);
                 out.set(3, c, out.get(3, c) + b);

@@ -13,7 +13,6 @@
 //! for any number of threads.
 
 use crate::grid::{Field, Grid, IndexBox};
-use rayon::prelude::*;
 
 pub mod multigrid;
 pub mod plane_transform;
@@ -149,24 +148,16 @@ impl Preconditioner for Identity {
     }
 }
 
-/// Apply `f(idx)` per z-plane of the box in parallel, returning per-plane sums
-/// added in plane order (deterministic for any thread count).
+/// `sum_box f(idx)`: per-plane sums, by z-planes in parallel, added in
+/// plane order ([`Grid::par_rows`]; deterministic for any thread count).
 fn plane_sum(grid: &Grid, b: &IndexBox, f: impl Fn(usize) -> f64 + Sync) -> f64 {
-    let plane = |k: isize| {
-        let mut s = 0.0;
-        for j in b.lo[1]..b.hi[1] {
-            let row = grid.idx(0, j, k) as isize;
-            for i in b.lo[0]..b.hi[0] {
-                s += f((row + i) as usize);
-            }
+    let n0 = (b.hi[0] - b.lo[0]).max(0) as usize;
+    let [s] = grid.par_rows(b, PAR_MIN, [], |c0, _: &mut [&mut [f64]; 0], sums: &mut [f64; 1]| {
+        for c in c0..c0 + n0 {
+            sums[0] += f(c);
         }
-        s
-    };
-    if b.count() < PAR_MIN {
-        return (b.lo[2]..b.hi[2]).map(plane).fold(0.0, |a, x| a + x);
-    }
-    let parts: Vec<f64> = (b.lo[2]..b.hi[2]).into_par_iter().map(plane).collect();
-    parts.iter().fold(0.0, |a, x| a + x)
+    });
+    s
 }
 
 /// Boxes smaller than this run serially (rayon's overhead would dominate);

@@ -36,6 +36,26 @@ use super::{FaceLaplacian, Preconditioner};
 use crate::grid::{Grid, Side, SyncPtr};
 use rayon::prelude::*;
 
+/// `flags!(f(args), [c1, c2, ...])` calls `f::<c1, c2, ...>(args)` with
+/// each const-generic flag set from the run-time condition in its place
+/// (a row kernel specialised for its neighbour tests): one nested `if` per
+/// flag, each condition evaluated once.
+macro_rules! flags {
+    ($f:ident($($arg:expr),*), [$($c:expr),+]) => {
+        flags!(@go $f($($arg),*), [], [$($c),+])
+    };
+    (@go $f:ident($($arg:expr),*), [$($set:tt),*], []) => {
+        $f::<$($set),*>($($arg),*)
+    };
+    (@go $f:ident($($arg:expr),*), [$($set:tt),*], [$c:expr $(, $rest:expr)*]) => {
+        if $c {
+            flags!(@go $f($($arg),*), [$($set,)* true], [$($rest),*])
+        } else {
+            flags!(@go $f($($arg),*), [$($set,)* false], [$($rest),*])
+        }
+    };
+}
+
 /// Levels with fewer cells than this are smoothed and their residuals
 /// formed serially (rayon's overhead would dominate); the arithmetic is the
 /// same either way.
@@ -149,24 +169,11 @@ impl Level {
             };
             for j in 0..n1 {
                 let row = base + j * s1;
-                match (j > 0, k > 0, k + 1 < n2) {
-                    (false, false, false) => sweep_fwd_row::<false, false, false>(&a, row, i0),
-                    (false, false, true) => sweep_fwd_row::<false, false, true>(&a, row, i0),
-                    (false, true, false) => sweep_fwd_row::<false, true, false>(&a, row, i0),
-                    (false, true, true) => sweep_fwd_row::<false, true, true>(&a, row, i0),
-                    (true, false, false) => sweep_fwd_row::<true, false, false>(&a, row, i0),
-                    (true, false, true) => sweep_fwd_row::<true, false, true>(&a, row, i0),
-                    (true, true, false) => sweep_fwd_row::<true, true, false>(&a, row, i0),
-                    (true, true, true) => sweep_fwd_row::<true, true, true>(&a, row, i0),
-                }
+                flags!(sweep_fwd_row(&a, row, i0), [j > 0, k > 0, k + 1 < n2]);
             }
             for j in (0..n1).rev() {
                 let row = base + j * s1;
-                if j + 1 < n1 {
-                    sweep_back_row::<true>(&a, row, i0);
-                } else {
-                    sweep_back_row::<false>(&a, row, i0);
-                }
+                flags!(sweep_back_row(&a, row, i0), [j + 1 < n1]);
             }
         };
         assert!([self.x.len(), self.t.len(), self.b.len(), self.inv.len(), self.cp.len()]
@@ -264,24 +271,7 @@ impl Level {
                     s1,
                     s2,
                 };
-                match (j > 0, j + 1 < n1, k > 0, k + 1 < n2) {
-                    (false, false, false, false) => residual_row::<false, false, false, false>(&a, out),
-                    (false, false, false, true) => residual_row::<false, false, false, true>(&a, out),
-                    (false, false, true, false) => residual_row::<false, false, true, false>(&a, out),
-                    (false, false, true, true) => residual_row::<false, false, true, true>(&a, out),
-                    (false, true, false, false) => residual_row::<false, true, false, false>(&a, out),
-                    (false, true, false, true) => residual_row::<false, true, false, true>(&a, out),
-                    (false, true, true, false) => residual_row::<false, true, true, false>(&a, out),
-                    (false, true, true, true) => residual_row::<false, true, true, true>(&a, out),
-                    (true, false, false, false) => residual_row::<true, false, false, false>(&a, out),
-                    (true, false, false, true) => residual_row::<true, false, false, true>(&a, out),
-                    (true, false, true, false) => residual_row::<true, false, true, false>(&a, out),
-                    (true, false, true, true) => residual_row::<true, false, true, true>(&a, out),
-                    (true, true, false, false) => residual_row::<true, true, false, false>(&a, out),
-                    (true, true, false, true) => residual_row::<true, true, false, true>(&a, out),
-                    (true, true, true, false) => residual_row::<true, true, true, false>(&a, out),
-                    (true, true, true, true) => residual_row::<true, true, true, true>(&a, out),
-                }
+                flags!(residual_row(&a, out), [j > 0, j + 1 < n1, k > 0, k + 1 < n2]);
             }
         };
         if self.len() < PAR_LEVEL {
