@@ -201,11 +201,20 @@ pub fn analyse(s: &Sampler, solids: Option<SolidsBudget>) -> RiserReport {
         MeanSe::EMPTY
     };
     let outlet_flux_steadiness = (fluxes.len() >= 2 * BATCHES).then(|| stats::is_steady(&fluxes, BATCHES / 2));
-    for (name, st) in [
-        ("solids holdup", &holdup_steadiness),
-        ("outlet solids flux", &outlet_flux_steadiness),
+    // What a series that is zero throughout means (its standard errors are
+    // zero too, so "not steady" would say less than this).
+    for (name, st, when_zero) in [
+        ("solids holdup", &holdup_steadiness, "no solids in the riser"),
+        (
+            "outlet solids flux",
+            &outlet_flux_steadiness,
+            "no solids have left through the outlet yet, so the outlet flux and the solids balance say nothing",
+        ),
     ] {
         match st {
+            Some(v) if !v.steady && v.first.mean == 0.0 && v.second.mean == 0.0 && v.combined_se == 0.0 => warnings.push(format!(
+                "warning: the {name} is zero over the whole averaging window: {when_zero}; run longer"
+            )),
             Some(v) if !v.steady => warnings.push(format!(
                 "warning: the {name} is not statistically steady over the averaging window (halves {:.4e} and {:.4e}, difference above 3 combined standard errors {:.2e}); start the averages later or run longer",
                 v.first.mean, v.second.mean, v.combined_se

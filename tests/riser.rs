@@ -84,6 +84,11 @@ fn short_riser_counts_and_budgets_close() {
     let s = sim.sampler.as_ref().unwrap();
     let r = cfddem::riser::analyse(s, Some(b.clone()));
     assert_eq!(r.solids.as_ref().unwrap().imbalance, 0);
+    // No solids have reached the outlet after 0.01 s: the report says that,
+    // not that a series of zeros is "not statistically steady".
+    let outlet: Vec<&String> = r.warnings.iter().filter(|w| w.contains("outlet solids flux")).collect();
+    assert_eq!(outlet.len(), 1, "{:?}", r.warnings);
+    assert!(outlet[0].contains("no solids have left through the outlet yet"), "{}", outlet[0]);
     // The rounded summary: any change of the riser's numbers shows up here.
     let phi_max = r.profiles.iter().filter(|p| p.z < s.z_outlet).map(|p| p.phi).fold(0.0, f64::max);
     let rounded = Rounded {
