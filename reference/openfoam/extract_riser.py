@@ -157,7 +157,7 @@ def main():
         "solver": a.solver,
         "run_started": foamio.run_start(os.path.join(w, "log.icoFoam")),
         "commands": a.commands,
-        "run_folder": "reference/openfoam/_work/empty_riser (not committed)",
+        "run_folder": "reference/openfoam/_work/%s (not committed)" % os.path.basename(os.path.normpath(w)),
         "extracted_utc": datetime.datetime.utcnow().strftime("%Y-%m-%dT%H:%M:%SZ"),
         "extraction": "python3 reference/openfoam/extract_riser.py (standard library): "
                       "profiles from the final time folder (U, C); pressure time series "

@@ -1,0 +1,87 @@
+#!/usr/bin/env bash
+# The empty riser of empty_riser/ at another time step, in both codes: does
+# the 1 % comparison at t = 0.1 s (gas/openfoam_empty_riser) depend on dt?
+#
+#   reference/openfoam/empty_riser_dt.sh DT OUT     # e.g. 2.5e-5 /tmp/riser_dt
+#
+# 1. icoFoam from the committed dictionaries with deltaT = DT (the write
+#    interval kept at 0.02 s), in $WORK/empty_riser_dt, extracted by
+#    extract_riser.py into OUT/openfoam/ (about 20 min on 1 core at 2.5e-5).
+# 2. cfddem's gas/openfoam_empty_riser check with dt = DT against that run
+#    (a copy of the check under OUT/tree/, whose reference folder points at
+#    OUT/openfoam), output in OUT/verify/ and OUT/verify.txt.
+# 3. The OpenFOAM run at DT against the committed one at 5e-5 s: the largest
+#    profile difference over the peak and the pressure drop z = 0.1..1.4 m,
+#    in OUT/openfoam_dt_effect.txt.
+# Needs target/release/cfddem (cargo build --release); installs OpenFOAM
+# like run.sh when it is missing. SKIP_FOAM=1 reuses a finished icoFoam run
+# in $WORK/empty_riser_dt (its controlDict must hold deltaT = DT).
+set -euo pipefail
+
+DT=${1:?usage: empty_riser_dt.sh DT OUT}
+OUT=${2:?usage: empty_riser_dt.sh DT OUT}
+HERE=$(cd "$(dirname "$0")" && pwd)
+ROOT=$(cd "$HERE/../.." && pwd)
+WORK=${WORK:-$HERE/_work}
+NICE=${NICE:-nice -n 10}
+mkdir -p "$OUT"
+OUT=$(cd "$OUT" && pwd)
+
+if ! command -v icoFoam >/dev/null 2>&1 || ! command -v blockMesh >/dev/null 2>&1; then
+    echo "OpenFOAM not found: installing the Debian package 'openfoam'"
+    apt-get update
+    DEBIAN_FRONTEND=noninteractive apt-get install -y openfoam
+fi
+export WM_PROJECT_DIR=/usr/share/openfoam
+[ -x "$ROOT/target/release/cfddem" ] || { echo "build cfddem first: cargo build --release" >&2; exit 2; }
+
+# 1. OpenFOAM at DT.
+d="$WORK/empty_riser_dt"
+if [ -z "${SKIP_FOAM:-}" ]; then
+    rm -rf "$d"
+    mkdir -p "$d"
+    cp -r "$HERE/empty_riser/system" "$HERE/empty_riser/constant" "$HERE/empty_riser/0.orig" "$d/"
+    cp -r "$d/0.orig" "$d/0"
+    every=$(python3 -c "print(round(0.02 / $DT))")
+    sed -i "s/^deltaT .*/deltaT          $DT;/; s/^writeInterval .*/writeInterval   $every;/" "$d/system/controlDict"
+    ( cd "$d"
+      blockMesh > log.blockMesh 2>&1
+      topoSet > log.topoSet 2>&1
+      echo "icoFoam at deltaT = $DT s to t = 0.1 s"
+      $NICE icoFoam > log.icoFoam 2>&1
+      postProcess -func writeCellCentres -latestTime > log.writeCellCentres 2>&1 )
+fi
+ran=$(sed -n 's/^deltaT *\([^;]*\);.*/\1/p' "$d/system/controlDict")
+python3 -c "import sys; sys.exit(float('$ran') != float('$DT'))" || { echo "$d was run at deltaT = $ran, not $DT" >&2; exit 2; }
+python3 "$HERE/extract_riser.py" "$d" "$OUT/openfoam" --solver icoFoam \
+    --commands blockMesh topoSet icoFoam "postProcess -func writeCellCentres -latestTime"
+
+# 2. cfddem at DT against it.
+t="$OUT/tree"
+rm -rf "$t"
+mkdir -p "$t/verification/gas" "$t/reference/openfoam"
+cp -r "$ROOT/verification/gas/openfoam_empty_riser" "$t/verification/gas/"
+sed -i "s/^dt = .*/dt = $DT/" "$t/verification/gas/openfoam_empty_riser/case.toml"
+ln -s "$OUT/openfoam" "$t/reference/openfoam/empty_riser"
+( cd "$ROOT" && target/release/cfddem verify openfoam_empty_riser --full \
+      --root "$t/verification" --out "$OUT/verify" ) | tee "$OUT/verify.txt" || true
+
+# 3. OpenFOAM at DT against OpenFOAM at 5e-5 s.
+python3 - "$HERE/empty_riser" "$OUT/openfoam" <<'EOF' | tee "$OUT/openfoam_dt_effect.txt"
+import csv, json, sys
+def profiles(folder):
+    rows = {}
+    with open(folder + "/profiles.csv") as f:
+        for r in csv.DictReader(f):
+            rows.setdefault((r["target_height_m"], r["x_m"]), []).append(float(r["uz_m_s"]))
+    return {k: sum(v) / len(v) for k, v in rows.items()}
+a, b = profiles(sys.argv[1]), profiles(sys.argv[2])
+for h in sorted({k[0] for k in a}):
+    keys = [k for k in a if k[0] == h]
+    peak = max(abs(a[k]) for k in keys)
+    diff = max(abs(b[k] - a[k]) for k in keys)
+    print("z = %s m: largest u_z change %.4f m/s, %.3f %% of the peak %.4f m/s" % (h, diff, 100 * diff / peak, peak))
+sa, sb = (json.load(open(f + "/stats.json")) for f in sys.argv[1:3])
+key = "p_z0.1_minus_z1.4_Pa"
+print("pressure drop z = 0.1..1.4 m: %.3f Pa at 5e-5 s, %.3f Pa at this step (%+.2f %%)" % (sa[key], sb[key], 100 * (sb[key] / sa[key] - 1)))
+EOF
