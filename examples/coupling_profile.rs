@@ -5,12 +5,14 @@
 //!
 //! ```text
 //! cargo build --release --example coupling_profile
-//! RAYON_NUM_THREADS=1 REPS=10 valgrind --tool=callgrind \
-//!     --toggle-collect='*Coupling*map*' --toggle-collect='*Coupling*forces*' \
-//!     target/release/examples/coupling_profile
+//! for r in 0 4; do RAYON_NUM_THREADS=1 REPS=$r valgrind --tool=callgrind \
+//!     --callgrind-out-file=cg$r.out target/release/examples/coupling_profile; done
 //! ```
-//! counts the instructions of map and forces (13 calls: 3 steps and the
-//! `REPS` rounds); divide by 13 and 50,000 for a particle's per gas step.
+//! counts the instructions of map and forces: the difference of the two
+//! totals is four rounds; divide by 4 and 50,000 for a particle's per gas
+//! step. (Collecting only `*Coupling*map*` and `*Coupling*forces*` with
+//! `--toggle-collect` undercounts: the calls of the rounds are inlined into
+//! `main` and escape the toggle.)
 //!
 //! It also prints a fingerprint of what the stages wrote (voidage, drag
 //! coefficients, forces and sinks on the gas; fluid forces and diagnostics
