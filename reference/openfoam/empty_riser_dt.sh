@@ -3,6 +3,14 @@
 # the 1 % comparison at t = 0.1 s (gas/openfoam_empty_riser) depend on dt?
 #
 #   reference/openfoam/empty_riser_dt.sh DT OUT     # e.g. 2.5e-5 /tmp/riser_dt
+#   NY=15 reference/openfoam/empty_riser_dt.sh 5e-5 OUT   # 15 cells across the depth
+#
+# NY (default 5, the committed grid) sets the cells across the 6 mm depth
+# in both codes; keep it odd, so that a cell row is centred at y = 3 mm
+# where the profiles are taken. (2026-12-15: with NY=15 icoFoam's pFinal
+# solve, GAMG to 1e-6 with relTol 0 as committed, hit its 1000-iteration
+# cap in every step on the 0.4 mm cells, about 30 s per step, so that run
+# was stopped after 11 steps.)
 #
 # 1. icoFoam from the committed dictionaries with deltaT = DT (the write
 #    interval kept at 0.02 s), in $WORK/empty_riser_dt, extracted by
@@ -13,12 +21,15 @@
 # 3. The OpenFOAM run at DT against the committed one at 5e-5 s: the largest
 #    profile difference over the peak and the pressure drop z = 0.1..1.4 m,
 #    in OUT/openfoam_dt_effect.txt.
+# CFDDEM_ONLY=1 skips OpenFOAM: cfddem at DT and NY against the committed
+# icoFoam run (5e-5 s, 5 cells across), to see how far cfddem itself moves.
 # Needs target/release/cfddem (cargo build --release); installs OpenFOAM
 # like run.sh when it is missing. SKIP_FOAM=1 reuses a finished icoFoam run
 # in $WORK/empty_riser_dt (its controlDict must hold deltaT = DT).
 set -euo pipefail
 
 DT=${1:?usage: empty_riser_dt.sh DT OUT}
+NY=${NY:-5}
 OUT=${2:?usage: empty_riser_dt.sh DT OUT}
 HERE=$(cd "$(dirname "$0")" && pwd)
 ROOT=$(cd "$HERE/../.." && pwd)
@@ -35,8 +46,21 @@ fi
 export WM_PROJECT_DIR=/usr/share/openfoam
 [ -x "$ROOT/target/release/cfddem" ] || { echo "build cfddem first: cargo build --release" >&2; exit 2; }
 
+if [ -n "${CFDDEM_ONLY:-}" ]; then
+    t="$OUT/tree"
+    rm -rf "$t"
+    mkdir -p "$t/verification/gas"
+    cp -r "$ROOT/verification/gas/openfoam_empty_riser" "$t/verification/gas/"
+    sed -i "s/^dt = .*/dt = $DT/; s/^cells = \[28, 5, 628\]/cells = [28, $NY, 628]/" "$t/verification/gas/openfoam_empty_riser/case.toml"
+    ln -s "$ROOT/reference" "$t/reference"
+    ( cd "$ROOT" && target/release/cfddem verify openfoam_empty_riser --full \
+          --root "$t/verification" --out "$OUT/verify" ) | tee "$OUT/verify.txt" || true
+    exit 0
+fi
+
 # 1. OpenFOAM at DT.
 d="$WORK/empty_riser_dt"
+[ "$NY" = 5 ] || d="$WORK/empty_riser_dt_ny$NY"
 if [ -z "${SKIP_FOAM:-}" ]; then
     rm -rf "$d"
     mkdir -p "$d"
@@ -44,6 +68,7 @@ if [ -z "${SKIP_FOAM:-}" ]; then
     cp -r "$d/0.orig" "$d/0"
     every=$(python3 -c "print(round(0.02 / $DT))")
     sed -i "s/^deltaT .*/deltaT          $DT;/; s/^writeInterval .*/writeInterval   $every;/" "$d/system/controlDict"
+    sed -i "s/(28 5 /(28 $NY /" "$d/system/blockMeshDict"
     ( cd "$d"
       blockMesh > log.blockMesh 2>&1
       topoSet > log.topoSet 2>&1
@@ -53,6 +78,7 @@ if [ -z "${SKIP_FOAM:-}" ]; then
 fi
 ran=$(sed -n 's/^deltaT *\([^;]*\);.*/\1/p' "$d/system/controlDict")
 python3 -c "import sys; sys.exit(float('$ran') != float('$DT'))" || { echo "$d was run at deltaT = $ran, not $DT" >&2; exit 2; }
+grep -q "(28 $NY " "$d/system/blockMeshDict" || { echo "$d was not run with $NY cells across the depth" >&2; exit 2; }
 python3 "$HERE/extract_riser.py" "$d" "$OUT/openfoam" --solver icoFoam \
     --commands blockMesh topoSet icoFoam "postProcess -func writeCellCentres -latestTime"
 
@@ -61,7 +87,7 @@ t="$OUT/tree"
 rm -rf "$t"
 mkdir -p "$t/verification/gas" "$t/reference/openfoam"
 cp -r "$ROOT/verification/gas/openfoam_empty_riser" "$t/verification/gas/"
-sed -i "s/^dt = .*/dt = $DT/" "$t/verification/gas/openfoam_empty_riser/case.toml"
+sed -i "s/^dt = .*/dt = $DT/; s/^cells = \[28, 5, 628\]/cells = [28, $NY, 628]/" "$t/verification/gas/openfoam_empty_riser/case.toml"
 ln -s "$OUT/openfoam" "$t/reference/openfoam/empty_riser"
 ( cd "$ROOT" && target/release/cfddem verify openfoam_empty_riser --full \
       --root "$t/verification" --out "$OUT/verify" ) | tee "$OUT/verify.txt" || true
