@@ -165,12 +165,6 @@ pub fn p_int(s: f64) -> f64 {
     s * (15.0 / 16.0 + s2 * (-5.0 / 8.0 + s2 * 3.0 / 16.0))
 }
 
-/// Integral of the kernel centred at `xp` (half-width `1 / inv_a`) over `[lo, hi]`.
-#[inline]
-fn integral(xp: f64, inv_a: f64, lo: f64, hi: f64) -> f64 {
-    p_int((hi - xp) * inv_a) - p_int((lo - xp) * inv_a)
-}
-
 /// The kernel value `delta(x)` of half-width `a`, 1/m.
 #[inline]
 pub fn delta(x: f64, a: f64) -> f64 {
@@ -258,10 +252,25 @@ fn integrate_volumes(ax: &Axis, xp: f64, a: f64, bound: impl Fn(usize) -> f64, m
     let reach = a * (1.0 + 1e-9);
     let x0 = ax.x0;
     let x1 = ax.x0 + ax.length();
-    if xp - x0 <= reach || x1 - xp <= reach {
-        for (q, wq) in w.iter_mut().enumerate() {
-            let (lo, hi) = (bound(q), bound(q + 1));
-            *wq = *wq + integral(xp, inv_a, 2.0 * x0 - hi, 2.0 * x0 - lo) + integral(xp, inv_a, 2.0 * x1 - hi, 2.0 * x1 - lo);
+    // The image at an end the kernel does not reach is `P(-1) - P(-1) = +0`
+    // in every volume, and adding +0 leaves a weight as it is: each end's
+    // images are added only where the kernel reaches it. The image of a
+    // volume `[lo, hi]` at `x0` is `[2 x0 - hi, 2 x0 - lo]`, so its integral
+    // is `P(2 x0 - lo) - P(2 x0 - hi)` (arguments scaled as below), and the
+    // value at each bound is shared by its two volumes, as above.
+    let near = [xp - x0 <= reach, x1 - xp <= reach];
+    if near[0] || near[1] {
+        let img = |end: f64, b: f64| p_int(((2.0 * end - b) - xp) * inv_a);
+        for (side, end) in [(0, x0), (1, x1)] {
+            if !near[side] {
+                continue;
+            }
+            let mut prev = img(end, bound(0));
+            for (q, wq) in w.iter_mut().enumerate() {
+                let next = img(end, bound(q + 1));
+                *wq += prev - next;
+                prev = next;
+            }
         }
     }
 }
