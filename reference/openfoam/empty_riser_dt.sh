@@ -29,68 +29,52 @@
 set -euo pipefail
 
 DT=${1:?usage: empty_riser_dt.sh DT OUT}
-NY=${NY:-5}
 OUT=${2:?usage: empty_riser_dt.sh DT OUT}
-HERE=$(cd "$(dirname "$0")" && pwd)
+NY=${NY:-5}
+# ensure_openfoam, prepare, run_riser_commands, RISER_CMDS, HERE, WORK, NICE.
+. "$(dirname "$0")/run.sh"
 ROOT=$(cd "$HERE/../.." && pwd)
-WORK=${WORK:-$HERE/_work}
-NICE=${NICE:-nice -n 10}
 mkdir -p "$OUT"
 OUT=$(cd "$OUT" && pwd)
-
-if ! command -v icoFoam >/dev/null 2>&1 || ! command -v blockMesh >/dev/null 2>&1; then
-    echo "OpenFOAM not found: installing the Debian package 'openfoam'"
-    apt-get update
-    DEBIAN_FRONTEND=noninteractive apt-get install -y openfoam
-fi
-export WM_PROJECT_DIR=/usr/share/openfoam
 [ -x "$ROOT/target/release/cfddem" ] || { echo "build cfddem first: cargo build --release" >&2; exit 2; }
 
-if [ -n "${CFDDEM_ONLY:-}" ]; then
-    t="$OUT/tree"
+# cfddem's check at DT and NY against the extracted icoFoam results in $1:
+# a copy of the check under OUT/tree/ whose reference folder points there.
+cfddem_check() {
+    local t="$OUT/tree"
     rm -rf "$t"
-    mkdir -p "$t/verification/gas"
+    mkdir -p "$t/verification/gas" "$t/reference/openfoam"
     cp -r "$ROOT/verification/gas/openfoam_empty_riser" "$t/verification/gas/"
     sed -i "s/^dt = .*/dt = $DT/; s/^cells = \[28, 5, 628\]/cells = [28, $NY, 628]/" "$t/verification/gas/openfoam_empty_riser/case.toml"
-    ln -s "$ROOT/reference" "$t/reference"
+    ln -s "$1" "$t/reference/openfoam/empty_riser"
     ( cd "$ROOT" && target/release/cfddem verify openfoam_empty_riser --full \
           --root "$t/verification" --out "$OUT/verify" ) | tee "$OUT/verify.txt" || true
+}
+
+if [ -n "${CFDDEM_ONLY:-}" ]; then
+    cfddem_check "$HERE/empty_riser"
     exit 0
 fi
 
 # 1. OpenFOAM at DT.
+ensure_openfoam
 d="$WORK/empty_riser_dt"
 [ "$NY" = 5 ] || d="$WORK/empty_riser_dt_ny$NY"
 if [ -z "${SKIP_FOAM:-}" ]; then
-    rm -rf "$d"
-    mkdir -p "$d"
-    cp -r "$HERE/empty_riser/system" "$HERE/empty_riser/constant" "$HERE/empty_riser/0.orig" "$d/"
-    cp -r "$d/0.orig" "$d/0"
+    prepare empty_riser "$d"
     every=$(python3 -c "print(round(0.02 / $DT))")
     sed -i "s/^deltaT .*/deltaT          $DT;/; s/^writeInterval .*/writeInterval   $every;/" "$d/system/controlDict"
     sed -i "s/(28 5 /(28 $NY /" "$d/system/blockMeshDict"
-    ( cd "$d"
-      blockMesh > log.blockMesh 2>&1
-      topoSet > log.topoSet 2>&1
-      echo "icoFoam at deltaT = $DT s to t = 0.1 s"
-      $NICE icoFoam > log.icoFoam 2>&1
-      postProcess -func writeCellCentres -latestTime > log.writeCellCentres 2>&1 )
+    echo "icoFoam at deltaT = $DT s to t = 0.1 s"
+    run_riser_commands "$d"
 fi
 ran=$(sed -n 's/^deltaT *\([^;]*\);.*/\1/p' "$d/system/controlDict")
 python3 -c "import sys; sys.exit(float('$ran') != float('$DT'))" || { echo "$d was run at deltaT = $ran, not $DT" >&2; exit 2; }
 grep -q "(28 $NY " "$d/system/blockMeshDict" || { echo "$d was not run with $NY cells across the depth" >&2; exit 2; }
-python3 "$HERE/extract_riser.py" "$d" "$OUT/openfoam" --solver icoFoam \
-    --commands blockMesh topoSet icoFoam "postProcess -func writeCellCentres -latestTime"
+python3 "$HERE/extract_riser.py" "$d" "$OUT/openfoam" --version "$(foam_version)" --solver icoFoam --commands "${RISER_CMDS[@]}"
 
 # 2. cfddem at DT against it.
-t="$OUT/tree"
-rm -rf "$t"
-mkdir -p "$t/verification/gas" "$t/reference/openfoam"
-cp -r "$ROOT/verification/gas/openfoam_empty_riser" "$t/verification/gas/"
-sed -i "s/^dt = .*/dt = $DT/; s/^cells = \[28, 5, 628\]/cells = [28, $NY, 628]/" "$t/verification/gas/openfoam_empty_riser/case.toml"
-ln -s "$OUT/openfoam" "$t/reference/openfoam/empty_riser"
-( cd "$ROOT" && target/release/cfddem verify openfoam_empty_riser --full \
-      --root "$t/verification" --out "$OUT/verify" ) | tee "$OUT/verify.txt" || true
+cfddem_check "$OUT/openfoam"
 
 # 3. OpenFOAM at DT against OpenFOAM at 5e-5 s.
 python3 - "$HERE/empty_riser" "$OUT/openfoam" <<'EOF' | tee "$OUT/openfoam_dt_effect.txt"

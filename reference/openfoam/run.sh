@@ -10,7 +10,7 @@
 # extracted files land in reference/openfoam/<case>/.
 set -euo pipefail
 
-HERE=$(cd "$(dirname "$0")" && pwd)
+HERE=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 WORK=${WORK:-$HERE/_work}
 NICE=${NICE:-nice -n 10}
 CASES=("$@")
@@ -26,12 +26,12 @@ ensure_openfoam() {
     export WM_PROJECT_DIR=/usr/share/openfoam
 }
 
-prepare() {  # copy the committed dictionaries into a fresh work folder
-    local c=$1
-    rm -rf "$WORK/$c"
-    mkdir -p "$WORK/$c"
-    cp -r "$HERE/$c/system" "$HERE/$c/constant" "$HERE/$c/0.orig" "$WORK/$c/"
-    cp -r "$WORK/$c/0.orig" "$WORK/$c/0"
+prepare() {  # copy case $1's committed dictionaries into a fresh folder ($2, default $WORK/$1)
+    local c=$1 d=${2:-$WORK/$1}
+    rm -rf "$d"
+    mkdir -p "$d"
+    cp -r "$HERE/$c/system" "$HERE/$c/constant" "$HERE/$c/0.orig" "$d/"
+    cp -r "$d/0.orig" "$d/0"
 }
 
 foam_version() {
@@ -40,20 +40,26 @@ foam_version() {
     echo "OpenFOAM v1912 (Debian package openfoam $pkg)"
 }
 
+# The empty riser's commands, as run in its folder and as meta.json lists them.
+RISER_CMDS=("blockMesh" "topoSet" "icoFoam" "postProcess -func writeCellCentres -latestTime")
+
+run_riser_commands() {  # in folder $1, a prepared empty-riser case
+    ( cd "$1"
+      blockMesh > log.blockMesh 2>&1
+      topoSet > log.topoSet 2>&1
+      $NICE icoFoam > log.icoFoam 2>&1
+      postProcess -func writeCellCentres -latestTime > log.writeCellCentres 2>&1 )
+}
+
 run_empty_riser() {
     local c=empty_riser d="$WORK/empty_riser"
-    local cmds=("blockMesh" "topoSet" "icoFoam" "postProcess -func writeCellCentres -latestTime")
     if [ -z "${EXTRACT_ONLY:-}" ]; then
         prepare $c
-        ( cd "$d"
-          blockMesh > log.blockMesh 2>&1
-          topoSet > log.topoSet 2>&1
-          echo "[$c] icoFoam: 2000 steps of 5e-5 s (about 10-20 min on 1 core)"
-          $NICE icoFoam > log.icoFoam 2>&1
-          postProcess -func writeCellCentres -latestTime > log.writeCellCentres 2>&1 )
+        echo "[$c] icoFoam: 2000 steps of 5e-5 s (about 10-20 min on 1 core)"
+        run_riser_commands "$d"
     fi
     python3 "$HERE/extract_riser.py" "$d" "$HERE/$c" \
-        --version "$(foam_version)" --solver icoFoam --commands "${cmds[@]}"
+        --version "$(foam_version)" --solver icoFoam --commands "${RISER_CMDS[@]}"
 }
 
 run_scalar_transport() {
@@ -69,6 +75,9 @@ run_scalar_transport() {
     python3 "$HERE/extract_scalar.py" "$d" "$HERE/$c" \
         --version "$(foam_version)" --solver scalarTransportFoam --commands "${cmds[@]}"
 }
+
+# Sourced (by empty_riser_dt.sh) for its functions only.
+[ "${BASH_SOURCE[0]}" = "$0" ] || return 0
 
 ensure_openfoam
 for c in "${CASES[@]}"; do
