@@ -452,14 +452,6 @@ impl Stencil7 {
             hi: [f.clone(), f.clone(), f],
         }
     }
-
-    /// All neighbour coefficients zero (before an assembly that sets only
-    /// some of them).
-    pub fn clear_neighbours(&mut self) {
-        for v in self.lo.iter_mut().chain(self.hi.iter_mut()) {
-            v.iter_mut().for_each(|x| *x = 0.0);
-        }
-    }
 }
 
 impl Operator for Stencil7 {
