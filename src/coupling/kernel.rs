@@ -475,6 +475,114 @@ pub fn for_each_weight<A: AxisWeights>(ws: [A; 3], mut f: impl FnMut(isize, isiz
     }
 }
 
+/// A visitor of one particle's weights as x-runs ([`visit_runs`]): the
+/// volumes of one (y, z) row of the stencil are consecutive in the flat,
+/// x-fastest layout unless the row wraps around a periodic x-axis.
+pub trait RunVisitor {
+    /// `N` consecutive volumes from flat index `start`: volume `start + a`
+    /// has the weight `wx[a] * wyz`, which the visitor forms in that order
+    /// (the product [`for_each_weight`] passes on).
+    fn run<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64);
+    /// One volume, flat index `idx`, weight `w` (the general path).
+    fn one(&mut self, idx: usize, w: f64);
+}
+
+/// Visit the weights of one field kind of a row (`comp` as [`Row::axes`])
+/// on the flat layout of `g`, in the order of [`for_each_weight`] (z, then
+/// y, then x), with the same weight products: a gather or scatter written
+/// as a [`RunVisitor`] keeps every bit of one written with
+/// [`for_each_weight`].
+///
+/// Runs of 1 to 4 volumes go to [`RunVisitor::run`], unrolled at compile
+/// time with one flat index per run; longer or wrapping runs go volume by
+/// volume to [`RunVisitor::one`]. (Choice: the riser's kernels span 2 to 4
+/// volumes per axis, where the loop and index work of a volume-by-volume
+/// visit cost more than the arithmetic, callgrind.)
+#[inline(always)]
+pub fn visit_runs<V: RunVisitor>(row: &Row, comp: Option<usize>, g: &crate::grid::Grid, v: &mut V) {
+    let [wx, wy, wz] = row.axes(comp);
+    let n = wx.w.len();
+    // A set that does not wrap is consecutive along its axis (`wrap` is
+    // u32::MAX on a non-periodic axis: never reached).
+    let straight = |s: &Packed1| s.lo as u64 + s.w.len() as u64 <= s.wrap as u64;
+    let lanes = if row.periodic {
+        if !straight(&wx) {
+            return for_each_weight([wx, wy, wz], |a, b, c, w| v.one(g.idx(a, b, c), w));
+        }
+        straight(&wy) && straight(&wz)
+    } else {
+        true
+    };
+    match n {
+        1 => runs::<1, V>(wx, wy, wz, lanes, g, v),
+        2 => runs::<2, V>(wx, wy, wz, lanes, g, v),
+        3 => runs::<3, V>(wx, wy, wz, lanes, g, v),
+        4 => runs::<4, V>(wx, wy, wz, lanes, g, v),
+        _ => for_each_weight([wx, wy, wz], |a, b, c, w| v.one(g.idx(a, b, c), w)),
+    }
+}
+
+/// The runs of [`visit_runs`]; with `straight` (no wrap along y and z) the
+/// run starts advance by the grid's strides.
+#[inline(always)]
+fn runs<const N: usize, V: RunVisitor>(wx: Packed1, wy: Packed1, wz: Packed1, straight: bool, g: &crate::grid::Grid, v: &mut V) {
+    let x: &[f64; N] = wx.w.try_into().expect("run length checked by visit_runs");
+    let i0 = wx.lo as isize;
+    if straight {
+        let (sy, sz) = (g.stride(1), g.stride(2));
+        let mut plane = g.idx(i0, wy.lo as isize, wz.lo as isize);
+        for &wc in wz.w {
+            let mut start = plane;
+            for &wb in wy.w {
+                v.run::<N>(start, x, wb * wc);
+                start += sy;
+            }
+            plane += sz;
+        }
+        return;
+    }
+    for c in 0..wz.count() {
+        let (kc, wc) = (wz.index(c) as isize, wz.weight(c));
+        for b in 0..wy.count() {
+            let (jb, wyz) = (wy.index(b) as isize, wy.weight(b) * wc);
+            v.run::<N>(g.idx(i0, jb, kc), x, wyz);
+        }
+    }
+}
+
+/// Interpolation of `F` fields at a particle: `s[f] = sum w field_f`, each
+/// sum in the order of [`for_each_weight`].
+pub struct Gather<'a, const F: usize> {
+    pub fields: [&'a [f64]; F],
+    pub s: [f64; F],
+}
+
+impl<'a, const F: usize> Gather<'a, F> {
+    #[inline(always)]
+    pub fn new(fields: [&'a [f64]; F]) -> Self {
+        Self { fields, s: [0.0; F] }
+    }
+}
+
+impl<const F: usize> RunVisitor for Gather<'_, F> {
+    #[inline(always)]
+    fn run<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
+        let w: [f64; N] = std::array::from_fn(|a| wx[a] * wyz);
+        for (s, field) in self.s.iter_mut().zip(self.fields) {
+            let v: &[f64; N] = field[start..start + N].try_into().expect("N values");
+            for a in 0..N {
+                *s += w[a] * v[a];
+            }
+        }
+    }
+    #[inline(always)]
+    fn one(&mut self, idx: usize, w: f64) {
+        for (s, field) in self.s.iter_mut().zip(self.fields) {
+            *s += w * field[idx];
+        }
+    }
+}
+
 /// The weights of all particles, packed: per particle six sets (cells along
 /// x, y, z, then each axis's velocity volumes), each its first axis index,
 /// its count and its weights in one row of `stride` values.
@@ -537,6 +645,8 @@ impl AxisWeights for Packed1<'_> {
 /// One particle's row of the table.
 #[derive(Debug, Clone, Copy)]
 pub struct Row<'a> {
+    /// Whether any axis is periodic (sets may wrap).
+    periodic: bool,
     head: &'a Head,
     w: &'a [f64],
     off: &'a [usize; 6],
@@ -675,6 +785,7 @@ impl WeightTable {
     #[inline(always)]
     pub fn row(&self, i: usize) -> Row<'_> {
         Row {
+            periodic: self.wrap.iter().any(|&w| w != u32::MAX),
             head: &self.heads[i],
             w: &self.w[i * self.stride..(i + 1) * self.stride],
             off: &self.off,
@@ -810,6 +921,65 @@ mod tests {
                     for_each_weight(pw.axes(comp), |i, j, k, w| u.push((i, j, k, w.to_bits())));
                     for_each_weight(t.row(i).axes(comp), |i, j, k, w| v.push((i, j, k, w.to_bits())));
                     assert_eq!(u, v, "particle {i} at {x:?}, a {a:?}, component {comp:?}");
+                }
+            }
+        }
+    }
+
+    /// Records the volumes a [`RunVisitor`] is given, with their weights.
+    struct Record(Vec<(usize, u64)>);
+    impl RunVisitor for Record {
+        fn run<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
+            for (a, w) in wx.iter().enumerate() {
+                self.0.push((start + a, (w * wyz).to_bits()));
+            }
+        }
+        fn one(&mut self, idx: usize, w: f64) {
+            self.0.push((idx, w.to_bits()));
+        }
+    }
+
+    /// [`visit_runs`] gives the volumes of [`for_each_weight`] in the same
+    /// order with the same weight bits: runs of 1 to 4 volumes, longer runs
+    /// (the wide kernel) and wrapping runs, on walled and periodic axes.
+    #[test]
+    fn runs_visit_the_weights_in_order_bit_for_bit() {
+        let periodic = [[false, false, false], [true, false, true], [false, true, false]];
+        let xs: Vec<[f64; 3]> = (0..150)
+            .map(|k| {
+                let t = k as f64 / 149.0;
+                [
+                    0.1 + 6e-3 * (t * 3.1).fract(),
+                    0.1 + 3.6e-3 * (1.0 - t),
+                    0.1 + 7e-3 * (t * 7.3).fract(),
+                ]
+            })
+            .collect();
+        for per in periodic {
+            let axes = [ax(6, 1e-3, per[0]), ax(3, 1.2e-3, per[1]), ax(7, 1e-3, per[2])];
+            let g = crate::grid::Grid::new([6, 3, 7], [6e-3, 3.6e-3, 7e-3], [0.1; 3]);
+            for a in [None, Some(0.4e-3), Some(1.1e-3), Some(1.6e-3)] {
+                let mut t = WeightTable::new(&axes, a);
+                t.resize(xs.len());
+                let mut rows: Vec<RowMut> = t.par_rows_mut().collect();
+                for (r, x) in rows.iter_mut().zip(&xs) {
+                    r.set(&axes, *x, a);
+                }
+                drop(rows);
+                let mut lengths = std::collections::BTreeSet::new();
+                for (i, x) in xs.iter().enumerate() {
+                    for comp in [None, Some(0), Some(1), Some(2)] {
+                        let row = t.row(i);
+                        let mut u = Vec::new();
+                        for_each_weight(row.axes(comp), |i, j, k, w| u.push((g.idx(i, j, k), w.to_bits())));
+                        let mut v = Record(Vec::new());
+                        visit_runs(&row, comp, &g, &mut v);
+                        assert_eq!(u, v.0, "particle {i} at {x:?}, a {a:?}, component {comp:?}, periodic {per:?}");
+                        lengths.insert(row.axes(comp)[0].count());
+                    }
+                }
+                if a == Some(1.6e-3) {
+                    assert!(lengths.contains(&5), "the wide kernel has runs of 5 volumes: {lengths:?}");
                 }
             }
         }

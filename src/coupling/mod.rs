@@ -82,9 +82,9 @@ use crate::closures::mass_transfer::{self, MassTransferInput, MassTransferLaw, M
 use crate::dem::Dem;
 use crate::gas::Gas;
 use crate::grid::Grid;
-use kernel::{for_each_weight, Axis, Method, Row, WeightTable};
+use kernel::{visit_runs, Axis, Gather, Method, Row, WeightTable};
 use rayon::prelude::*;
-use scatter::Slabs;
+use scatter::{Scatter, Slabs};
 use std::f64::consts::PI;
 
 /// Typed coupling parameters.
@@ -393,8 +393,11 @@ impl Coupling {
         let ws = &self.weights;
         self.slabs.scatter(&mut [phi.as_mut_slice()], |i, out| {
             let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
-            let [mut l] = out.lanes([0]);
-            for_each_weight(ws.row(i).axes(None), |a, b, c, wt| l.add(g.idx(a, b, c), vp * wt * inv_v));
+            let mut sc = Scatter {
+                lanes: out.lanes([0]),
+                val: |wt| [vp * wt * inv_v],
+            };
+            visit_runs(&ws.row(i), None, &g, &mut sc);
         });
         let floor = self.params.voidage_floor;
         let mut deposited = 0.0;
@@ -458,9 +461,9 @@ impl Coupling {
     /// Interpolate a face field (component `d`) at a particle.
     #[inline(always)]
     fn interp(g: &Grid, w: &Row, comp: Option<usize>, field: &[f64]) -> f64 {
-        let mut s = 0.0;
-        for_each_weight(w.axes(comp), |a, b, c, wt| s += wt * field[g.idx(a, b, c)]);
-        s
+        let mut v = Gather::new([field]);
+        visit_runs(w, comp, g, &mut v);
+        v.s[0]
     }
 
     fn drag_coefficients<L: DragLaw>(&mut self, law: L, gas: &Gas, dem: &Dem) {
@@ -579,18 +582,20 @@ impl Coupling {
             let v = vd[i];
             for d in 0..3 {
                 let kv = k * v[d];
-                let [mut kc, mut fc] = out.lanes([2 * d, 2 * d + 1]);
-                for_each_weight(w.axes(Some(d)), |a, b, c, wt| {
-                    let f = g.idx(a, b, c);
-                    kc.add(f, k * wt);
-                    fc.add(f, kv * wt);
-                });
+                let mut sc = Scatter {
+                    lanes: out.lanes([2 * d, 2 * d + 1]),
+                    val: |wt| [k * wt, kv * wt],
+                };
+                visit_runs(w, Some(d), &g, &mut sc);
             }
             for (q, &s) in reacting.iter().enumerate() {
                 let al = alpha[s][i] * inv_v;
                 if al != 0.0 {
-                    let [mut sc] = out.lanes([6 + q]);
-                    for_each_weight(w.axes(None), |a, b, c, wt| sc.add(g.idx(a, b, c), al * wt));
+                    let mut sc = Scatter {
+                        lanes: out.lanes([6 + q]),
+                        val: |wt| [al * wt],
+                    };
+                    visit_runs(w, None, &g, &mut sc);
                 }
             }
         });
@@ -645,13 +650,9 @@ impl Coupling {
                 );
                 *fd = kd[i] * (ug - vd[i]);
                 *up = ug;
-                let mut grad = Vec3::zeros();
-                for_each_weight(w.axes(None), |a, b, c, wt| {
-                    let cell = g.idx(a, b, c);
-                    for d in 0..3 {
-                        grad[d] += wt * gc[d][cell];
-                    }
-                });
+                let mut gv = Gather::new([&gc[0][..], &gc[1][..], &gc[2][..]]);
+                visit_runs(w, None, g, &mut gv);
+                let grad = Vec3::new(gv.s[0], gv.s[1], gv.s[2]);
                 let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
                 *fp = -vp * grad;
             });

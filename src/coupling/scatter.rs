@@ -23,6 +23,7 @@
 //! Soundness: the writer checks every index against its slab's window
 //! (`assert!`), so a wrong binning panics instead of racing.
 
+use crate::coupling::kernel::RunVisitor;
 use crate::grid::SyncPtr;
 use rayon::prelude::*;
 
@@ -97,6 +98,51 @@ impl Lane<'_> {
         // longer than its writer, which lives within one slab's (or the
         // serial) pass.
         unsafe { *self.p.add(idx) += v }
+    }
+}
+
+impl Lane<'_> {
+    /// `array[start + a] += v[a]` for `a < N`.
+    ///
+    /// # Panics
+    /// If the run leaves the window of the slab being scattered.
+    #[inline(always)]
+    pub fn add_run<const N: usize>(&mut self, start: usize, v: [f64; N]) {
+        assert!(
+            start >= self.lo && start + N <= self.hi,
+            "scatter run {start}..{} outside the slab window {}..{}",
+            start + N,
+            self.lo,
+            self.hi
+        );
+        for (a, x) in v.into_iter().enumerate() {
+            // SAFETY: as in `add`, for every index of the checked run.
+            unsafe { *self.p.add(start + a) += x }
+        }
+    }
+}
+
+/// A scatter of one particle into `L` arrays as a [`RunVisitor`]: the
+/// volume of weight `w` receives `val(w)[l]` in array `l`, the volumes of
+/// each array in the order of [`crate::coupling::kernel::for_each_weight`].
+pub struct Scatter<'w, const L: usize, F: Fn(f64) -> [f64; L]> {
+    pub lanes: [Lane<'w>; L],
+    pub val: F,
+}
+
+impl<const L: usize, F: Fn(f64) -> [f64; L]> RunVisitor for Scatter<'_, L, F> {
+    #[inline(always)]
+    fn run<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
+        let v: [[f64; L]; N] = std::array::from_fn(|a| (self.val)(wx[a] * wyz));
+        for (l, lane) in self.lanes.iter_mut().enumerate() {
+            lane.add_run(start, std::array::from_fn::<f64, N, _>(|a| v[a][l]));
+        }
+    }
+    #[inline(always)]
+    fn one(&mut self, idx: usize, w: f64) {
+        for (lane, x) in self.lanes.iter_mut().zip((self.val)(w)) {
+            lane.add(idx, x);
+        }
     }
 }
 
