@@ -231,6 +231,9 @@ pub struct Coupling {
     slabs: Slabs,
     /// Scratch: the cell-centred pressure gradient of the gas, Pa/m.
     grad_p: [Vec<f64>; 3],
+    /// Scratch: the first species' gas mass fraction at each particle,
+    /// gathered with the pressure gradient (the same cells and weights).
+    w_first: Vec<f64>,
 }
 
 /// Wrap or clamp nothing: the axes of a grid.
@@ -292,6 +295,7 @@ impl Coupling {
             k_drag: Vec::new(),
             v_dep: Vec::new(),
             u_p: Vec::new(),
+            w_first: Vec::new(),
             f_drag: Vec::new(),
             f_pressure: Vec::new(),
             alpha: vec![Vec::new(); ns],
@@ -324,6 +328,7 @@ impl Coupling {
         self.k_drag.resize(n, 0.0);
         self.v_dep.resize(n, Vec3::zeros());
         self.u_p.resize(n, Vec3::zeros());
+        self.w_first.resize(n, 0.0);
         self.f_drag.resize(n, Vec3::zeros());
         self.f_pressure.resize(n, Vec3::zeros());
         for v in self.alpha.iter_mut() {
@@ -637,11 +642,15 @@ impl Coupling {
             });
         }
         let gc = &self.grad_p;
+        // The first species' mass fraction is gathered with the gradient:
+        // one visit of the cell weights for both.
+        let w_first = gas.species.first().map(|sp| &sp.w[..]);
         self.f_drag
             .par_iter_mut()
             .zip(self.f_pressure.par_iter_mut().zip(self.u_p.par_iter_mut()))
+            .zip(self.w_first.par_iter_mut())
             .enumerate()
-            .for_each(|(i, (fd, (fp, up)))| {
+            .for_each(|(i, ((fd, (fp, up)), wf))| {
                 let w = &ws.row(i);
                 let ug = Vec3::new(
                     Self::interp(g, w, Some(0), &u[0]),
@@ -650,9 +659,16 @@ impl Coupling {
                 );
                 *fd = kd[i] * (ug - vd[i]);
                 *up = ug;
-                let mut gv = Gather::new([&gc[0][..], &gc[1][..], &gc[2][..]]);
-                visit_runs(w, None, g, &mut gv);
-                let grad = Vec3::new(gv.s[0], gv.s[1], gv.s[2]);
+                let grad = if let Some(ws) = w_first {
+                    let mut gv = Gather::new([&gc[0][..], &gc[1][..], &gc[2][..], ws]);
+                    visit_runs(w, None, g, &mut gv);
+                    *wf = gv.s[3];
+                    Vec3::new(gv.s[0], gv.s[1], gv.s[2])
+                } else {
+                    let mut gv = Gather::new([&gc[0][..], &gc[1][..], &gc[2][..]]);
+                    visit_runs(w, None, g, &mut gv);
+                    Vec3::new(gv.s[0], gv.s[1], gv.s[2])
+                };
                 let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
                 *fp = -vp * grad;
             });
@@ -679,13 +695,17 @@ impl Coupling {
         for s in 0..gas.species.len() {
             let w_gas = &gas.species[s].w;
             let k_r = self.params.k_r[s];
-            let (al, kmt) = (&self.alpha[s], &self.diag.k_mt[s]);
+            let (al, kmt, w_first) = (&self.alpha[s], &self.diag.k_mt[s], &self.w_first);
             self.diag.w_p[s]
                 .par_iter_mut()
                 .zip(self.diag.consumed[s].par_iter_mut())
                 .enumerate()
                 .for_each(|(i, (wp, cons))| {
-                    let wi = Self::interp(g, &ws.row(i), None, w_gas);
+                    let wi = if s == 0 {
+                        w_first[i]
+                    } else {
+                        Self::interp(g, &ws.row(i), None, w_gas)
+                    };
                     let d = 2.0 * p.radius[i];
                     let av = 6.0 / d;
                     let kr = if p.active[i] { k_r } else { 0.0 };
