@@ -659,8 +659,8 @@ impl Coupling {
                 );
                 *fd = kd[i] * (ug - vd[i]);
                 *up = ug;
-                let grad = if let Some(ws) = w_first {
-                    let mut gv = Gather::new([&gc[0][..], &gc[1][..], &gc[2][..], ws]);
+                let grad = if let Some(species) = w_first {
+                    let mut gv = Gather::new([&gc[0][..], &gc[1][..], &gc[2][..], species]);
                     visit_runs(w, None, g, &mut gv);
                     *wf = gv.s[3];
                     Vec3::new(gv.s[0], gv.s[1], gv.s[2])
