@@ -504,20 +504,13 @@ pub fn visit_runs<V: RunVisitor>(row: &Row, comp: Option<usize>, g: &crate::grid
     let n = wx.w.len();
     // A set that does not wrap is consecutive along its axis (`wrap` is
     // u32::MAX on a non-periodic axis: never reached).
-    let straight = |s: &Packed1| s.lo as u64 + s.w.len() as u64 <= s.wrap as u64;
-    let lanes = if row.periodic {
-        if !straight(&wx) {
-            return for_each_weight([wx, wy, wz], |a, b, c, w| v.one(g.idx(a, b, c), w));
-        }
-        straight(&wy) && straight(&wz)
-    } else {
-        true
-    };
-    match n {
-        1 => runs::<1, V>(wx, wy, wz, lanes, g, v),
-        2 => runs::<2, V>(wx, wy, wz, lanes, g, v),
-        3 => runs::<3, V>(wx, wy, wz, lanes, g, v),
-        4 => runs::<4, V>(wx, wy, wz, lanes, g, v),
+    let straight = |s: &Packed1| !row.periodic || s.lo as u64 + s.w.len() as u64 <= s.wrap as u64;
+    let yz = straight(&wy) && straight(&wz);
+    match (straight(&wx), n) {
+        (true, 1) => runs::<1, V>(wx, wy, wz, yz, g, v),
+        (true, 2) => runs::<2, V>(wx, wy, wz, yz, g, v),
+        (true, 3) => runs::<3, V>(wx, wy, wz, yz, g, v),
+        (true, 4) => runs::<4, V>(wx, wy, wz, yz, g, v),
         _ => for_each_weight([wx, wy, wz], |a, b, c, w| v.one(g.idx(a, b, c), w)),
     }
 }
@@ -603,6 +596,8 @@ pub struct WeightTable {
     stride: usize,
     /// Per axis: `n` on a periodic axis (indices wrap there), else `u32::MAX`.
     wrap: [u32; 3],
+    /// Whether any axis is periodic (from `wrap`, once).
+    periodic: bool,
     heads: Vec<Head>,
     w: Vec<f64>,
 }
@@ -737,6 +732,7 @@ impl WeightTable {
     pub fn new(axes: &[Axis; 3], a: Option<f64>) -> Self {
         let mut t = Self {
             wrap: std::array::from_fn(|d| if axes[d].periodic { axes[d].n as u32 } else { u32::MAX }),
+            periodic: axes.iter().any(|a| a.periodic),
             ..Default::default()
         };
         t.reserve_width(axes, a);
@@ -785,7 +781,7 @@ impl WeightTable {
     #[inline(always)]
     pub fn row(&self, i: usize) -> Row<'_> {
         Row {
-            periodic: self.wrap.iter().any(|&w| w != u32::MAX),
+            periodic: self.periodic,
             head: &self.heads[i],
             w: &self.w[i * self.stride..(i + 1) * self.stride],
             off: &self.off,

@@ -659,16 +659,13 @@ impl Coupling {
                 );
                 *fd = kd[i] * (ug - vd[i]);
                 *up = ug;
-                let grad = if let Some(species) = w_first {
-                    let mut gv = Gather::new([&gc[0][..], &gc[1][..], &gc[2][..], species]);
-                    visit_runs(w, None, g, &mut gv);
+                // Without species the fourth field is a stand-in, not stored.
+                let mut gv = Gather::new([&gc[0][..], &gc[1][..], &gc[2][..], w_first.unwrap_or(&gc[0])]);
+                visit_runs(w, None, g, &mut gv);
+                if w_first.is_some() {
                     *wf = gv.s[3];
-                    Vec3::new(gv.s[0], gv.s[1], gv.s[2])
-                } else {
-                    let mut gv = Gather::new([&gc[0][..], &gc[1][..], &gc[2][..]]);
-                    visit_runs(w, None, g, &mut gv);
-                    Vec3::new(gv.s[0], gv.s[1], gv.s[2])
-                };
+                }
+                let grad = Vec3::new(gv.s[0], gv.s[1], gv.s[2]);
                 let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
                 *fp = -vp * grad;
             });

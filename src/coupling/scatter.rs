@@ -99,9 +99,7 @@ impl Lane<'_> {
         // serial) pass.
         unsafe { *self.p.add(idx) += v }
     }
-}
 
-impl Lane<'_> {
     /// `array[start + a] += v[a]` for `a < N`.
     ///
     /// # Panics
