@@ -21,7 +21,7 @@
 //! in their window.
 
 use super::integrate::kick_one;
-use super::neighbor::{PairList, PairOut, B_SIDE};
+use super::neighbor::{PairList, PairOut};
 use super::particles::Particles;
 use super::walls::Wall;
 use crate::closures::contact::{tangential_v3, ContactLaw, TangentialRule, Vec3, V3};
@@ -143,17 +143,44 @@ pub(crate) unsafe fn at<T: Copy>(v: &[T], i: usize) -> T {
     *v.get_unchecked(i)
 }
 
-/// Compute every pair's force into the list (and update its spring).
+/// `list.out` shared by the chunks of the pair pass.
+#[derive(Clone, Copy)]
+struct SharedOut(*mut PairOut);
+
+// SAFETY: the chunks write disjoint slots (below).
+unsafe impl Send for SharedOut {}
+unsafe impl Sync for SharedOut {}
+
+impl SharedOut {
+    /// Write slot `e` of `out`.
+    ///
+    /// # Safety
+    /// `e` is the `b_slot` of a pair of the calling chunk's rows: `build`
+    /// made `b_slot` a permutation of `0..npairs` (`npairs = out.len()`),
+    /// so `e` is in bounds and no other chunk writes it, and nothing reads
+    /// `out` during the pair pass.
+    #[inline(always)]
+    unsafe fn write(self, e: u32, v: PairOut) {
+        *self.0.add(e as usize) = v;
+    }
+}
+
+/// Particles per chunk of the pair pass (a chunk takes their rows of pairs).
+const ROW_CHUNK: usize = 512;
+
+/// Compute every pair's force (and update its spring), row by row: side a's
+/// forces and torques are summed into `list.a_force`, `list.a_torque`, and
+/// what side b gets is written to its slot in `list.out`.
 ///
 /// `reach` (m) bounds how far apart two particles may be and still touch
 /// inside the impulse window: twice the largest speed times `dt/2`.
 ///
 /// Pairs farther apart than `R_a + R_b + reach` (most of the list) cost one
 /// squared distance: they write nothing unless they touched last step (then
-/// their spring is cleared). A touching pair takes one square root and one
-/// reciprocal for its normal, one division for its effective mass, and the
-/// law's coefficients (the linear law: one square root); the Coulomb test
-/// compares squares.
+/// their spring and `out` are cleared). A touching pair takes one square
+/// root and one reciprocal for its normal, one division for its effective
+/// mass, and the law's coefficients (the linear law: one square root); the
+/// Coulomb test compares squares.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_forces<L: ContactLaw>(
     law: &L,
@@ -169,79 +196,125 @@ pub fn pair_forces<L: ContactLaw>(
     // The kernel reads particles at the list's indices unchecked: they are
     // valid for the particles the list was built for.
     assert!(!list.stale && list.x_ref.len() == n, "pair_forces: the pair list is stale");
-    let (a, b) = (&list.a, &list.b);
-    assert!(a.len() == list.out.len() && b.len() == a.len() && list.hist.len() == a.len() && list.touching.len() == a.len());
+    let npairs = list.a.len();
+    assert!(list.b.len() == npairs && list.out.len() == npairs && list.hist.len() == npairs && list.touching.len() == npairs);
+    assert!(list.a_start.len() == n + 1 && list.a_start[n] as usize == npairs && list.a_force.len() == n && list.a_torque.len() == n);
+    assert!(list.b_slot.len() == npairs);
     // `classic` is LIGGGHTS's scheme throughout: its tangential rule and its
     // lever arm R - delta/2.
     let rule = if windowed { TangentialRule::Spec } else { TangentialRule::Liggghts };
     let mu = law.friction();
     let (x, radius, inv_mass, id) = (&p.x[..n], &p.radius[..n], &p.inv_mass[..n], &p.id[..n]);
     let vel = Predicted::new(p, dt, predict);
-    let stats: Vec<ContactStats> = list
-        .out
-        .par_chunks_mut(PAIR_CHUNK)
-        .zip(list.hist.par_chunks_mut(PAIR_CHUNK))
-        .zip(list.touching.par_chunks_mut(PAIR_CHUNK))
-        .enumerate()
-        .map(|(c, ((out, hist), touching))| {
+    let (b_idx, a_start) = (&list.b[..], &list.a_start[..]);
+    // What side b gets goes to its slot in `out`, which chunks of rows share:
+    // each pair's slot is its own, so the writes never meet.
+    let out = SharedOut(list.out.as_mut_ptr());
+    let b_slot = &list.b_slot[..];
+    // The rows of each chunk of particles, split off the per-pair arrays.
+    let mut chunks = Vec::with_capacity(n.div_ceil(ROW_CHUNK));
+    {
+        let (mut hist, mut touching) = (&mut list.hist[..], &mut list.touching[..]);
+        let (mut fa, mut ta) = (&mut list.a_force[..], &mut list.a_torque[..]);
+        for c in 0..n.div_ceil(ROW_CHUNK) {
+            let (i0, i1) = (c * ROW_CHUNK, ((c + 1) * ROW_CHUNK).min(n));
+            let len = (a_start[i1] - a_start[i0]) as usize;
+            let (h, h_rest) = std::mem::take(&mut hist).split_at_mut(len);
+            let (t, t_rest) = std::mem::take(&mut touching).split_at_mut(len);
+            let (f1, f_rest) = std::mem::take(&mut fa).split_at_mut(i1 - i0);
+            let (t1, t1_rest) = std::mem::take(&mut ta).split_at_mut(i1 - i0);
+            (hist, touching, fa, ta) = (h_rest, t_rest, f_rest, t1_rest);
+            chunks.push((i0, h, t, f1, t1));
+        }
+    }
+    let stats: Vec<ContactStats> = chunks
+        .into_par_iter()
+        .map(|(i0, hist, touching, fa, ta)| {
             out_of_line(|| {
                 let mut st = ContactStats::default();
-                let k0 = c * PAIR_CHUNK;
-                let (a, b) = (&a[k0..k0 + out.len()], &b[k0..k0 + out.len()]);
-                for k in 0..out.len() {
-                    let ia = a[k] as usize;
-                    let ib = b[k] as usize;
-                    // SAFETY: `build` made `a`, `b` indices below `n` (asserted
-                    // above: the list was built for these particles).
-                    let (xa, xb, ra, rb) = unsafe { (ld(x, ia), ld(x, ib), at(radius, ia), at(radius, ib)) };
-                    let d = xb - xa;
-                    let sum = ra + rb;
-                    let dist2 = d.x * d.x + d.y * d.y + d.z * d.z;
-                    let touch = sum + reach;
-                    if dist2 >= touch * touch {
-                        if touching[k] != 0 {
-                            touching[k] = 0;
-                            hist[k] = Vec3::zeros();
-                        }
+                let k0 = a_start[i0] as usize;
+                for (r, (fa, ta)) in fa.iter_mut().zip(ta.iter_mut()).enumerate() {
+                    let ia = i0 + r;
+                    let (ks, ke) = (a_start[ia] as usize - k0, a_start[ia + 1] as usize - k0);
+                    let mut f_a = V3::ZERO;
+                    let mut t_a = V3::ZERO;
+                    if ks == ke {
+                        (*fa, *ta) = (f_a, t_a);
                         continue;
                     }
-                    let dist = dist2.sqrt();
-                    let nrm = d / dist;
-                    let psi = sum - dist;
-                    let h = if windowed { 0.0 } else { 0.5 * psi };
+                    // SAFETY: `ia < n`.
+                    let (xa, ra, ima) = unsafe { (ld(x, ia), at(radius, ia), at(inv_mass, ia)) };
                     // SAFETY: as above.
-                    let ((vpa, wpa), (vpb, wpb)) = unsafe { (vel.at(ia), vel.at(ib)) };
-                    let v_ab = vpa - vpb + ((ra - h) * wpa + (rb - h) * wpb).cross(nrm);
-                    let u = v_ab.dot(nrm);
-                    let Some((frac, delta)) = window(psi, u, dt, windowed && partial) else {
-                        if touching[k] != 0 {
-                            touching[k] = 0;
-                            hist[k] = Vec3::zeros();
+                    let (vpa, wpa) = unsafe { vel.at(ia) };
+                    for k in ks..ke {
+                        // SAFETY: `k0 + k < npairs`, and `build` made `b`
+                        // indices below `n` (asserted above: the list was
+                        // built for these particles).
+                        let ib = unsafe { at(b_idx, k0 + k) } as usize;
+                        let (xb, rb) = unsafe { (ld(x, ib), at(radius, ib)) };
+                        let d = xb - xa;
+                        let sum = ra + rb;
+                        let dist2 = d.x * d.x + d.y * d.y + d.z * d.z;
+                        let touch = sum + reach;
+                        if dist2 >= touch * touch {
+                            if touching[k] != 0 {
+                                touching[k] = 0;
+                                hist[k] = Vec3::zeros();
+                                // SAFETY: see `SharedOut::write`.
+                                unsafe { out.write(at(b_slot, k0 + k), PairOut::default()) };
+                            }
+                            continue;
                         }
-                        continue;
-                    };
-                    // SAFETY: as above.
-                    let (ima, imb) = unsafe { (at(inv_mass, ia), at(inv_mass, ib)) };
-                    let co = law.coefficients(delta, ra * rb / sum, 1.0 / (ima + imb));
-                    let v_n = nrm * u;
-                    let v_t = v_ab - v_n;
-                    let f_n = -co.k_n * delta * nrm - co.eta_n * v_n;
-                    let mut spring = V3::from(&hist[k]);
-                    let f_t = tangential_v3(co.k_t, co.eta_t, mu, f_n.norm2(), nrm, v_t, dt * frac, rule, &mut spring);
-                    hist[k] = spring.into();
-                    out[k] = PairOut {
-                        force: frac * (f_n + f_t),
-                        arm: frac * nrm.cross(f_t),
-                        arm_cut: h,
-                    };
-                    touching[k] = 1;
-                    st.contacts += 1;
-                    let r_min = ra.min(rb);
-                    if delta > st.max_overlap_ratio * r_min {
-                        st.max_overlap_ratio = delta / r_min;
+                        let dist = dist2.sqrt();
+                        let nrm = d / dist;
+                        let psi = sum - dist;
+                        let h = if windowed { 0.0 } else { 0.5 * psi };
                         // SAFETY: as above.
-                        st.worst = Some(unsafe { (at(id, ia), at(id, ib)) });
+                        let (vpb, wpb) = unsafe { vel.at(ib) };
+                        let v_ab = vpa - vpb + ((ra - h) * wpa + (rb - h) * wpb).cross(nrm);
+                        let u = v_ab.dot(nrm);
+                        let Some((frac, delta)) = window(psi, u, dt, windowed && partial) else {
+                            if touching[k] != 0 {
+                                touching[k] = 0;
+                                hist[k] = Vec3::zeros();
+                                // SAFETY: see `SharedOut::write`.
+                                unsafe { out.write(at(b_slot, k0 + k), PairOut::default()) };
+                            }
+                            continue;
+                        };
+                        // SAFETY: as above.
+                        let imb = unsafe { at(inv_mass, ib) };
+                        let co = law.coefficients(delta, ra * rb / sum, 1.0 / (ima + imb));
+                        let v_n = nrm * u;
+                        let v_t = v_ab - v_n;
+                        let f_n = -co.k_n * delta * nrm - co.eta_n * v_n;
+                        let mut spring = V3::from(&hist[k]);
+                        let f_t = tangential_v3(co.k_t, co.eta_t, mu, f_n.norm2(), nrm, v_t, dt * frac, rule, &mut spring);
+                        hist[k] = spring.into();
+                        let force = frac * (f_n + f_t);
+                        let arm = frac * nrm.cross(f_t);
+                        f_a += force;
+                        t_a += (ra - h) * arm;
+                        // SAFETY: see `SharedOut::write`.
+                        unsafe {
+                            out.write(
+                                at(b_slot, k0 + k),
+                                PairOut {
+                                    force,
+                                    torque_b: (rb - h) * arm,
+                                },
+                            )
+                        };
+                        touching[k] = 1;
+                        st.contacts += 1;
+                        let r_min = ra.min(rb);
+                        if delta > st.max_overlap_ratio * r_min {
+                            st.max_overlap_ratio = delta / r_min;
+                            // SAFETY: as above.
+                            st.worst = Some(unsafe { (at(id, ia), at(id, ib)) });
+                        }
                     }
+                    (*fa, *ta) = (f_a, t_a);
                 }
                 st
             })
@@ -297,9 +370,13 @@ pub fn particle_forces<L: ContactLaw>(
 ) -> ContactStats {
     let nw = walls.len();
     let n = p.len();
-    assert!(list.start.len() == n + 1, "particle_forces: the pair list is stale");
-    let (outs, touching, start, adj) = (&list.out[..], &list.touching[..], &list.start, &list.adj);
-    assert!(touching.len() == outs.len() && adj.len() == 2 * outs.len());
+    assert!(
+        list.b_start.len() == n + 1 && list.a_force.len() == n,
+        "particle_forces: the pair list is stale"
+    );
+    let (outs, b_start) = (&list.out[..], &list.b_start);
+    let (a_force, a_torque) = (&list.a_force[..n], &list.a_torque[..n]);
+    assert!(b_start[n] as usize == outs.len());
     let gravity = V3::from(&body.gravity);
     let (x, radius, mass, inv_mass, inv_inertia, id) = (&p.x, &p.radius, &p.mass, &p.inv_mass, &p.inv_inertia, &p.id);
     let h_dt = 0.5 * dt;
@@ -338,23 +415,15 @@ pub fn particle_forces<L: ContactLaw>(
                             f += V3::from(&body.external[i]);
                         }
                         let mut t = V3::ZERO;
-                        for &e in &adj[start[i] as usize..start[i + 1] as usize] {
-                            let kp = (e & !B_SIDE) as usize;
-                            // SAFETY: `build` made every `adj` entry (less
-                            // `B_SIDE`) a pair index below `npairs`, the
-                            // length of `out` and `touching` (asserted above).
-                            if unsafe { at(touching, kp) } == 0 {
-                                continue;
-                            }
-                            // SAFETY: as above.
-                            let o = unsafe { outs.get_unchecked(kp) };
-                            if e & B_SIDE != 0 {
-                                f -= o.force;
-                            } else {
-                                f += o.force;
-                            }
-                            t += (r - o.arm_cut) * o.arm;
+                        // Side b's share of its pairs (zero for those not
+                        // in contact), in partner-id order, then side a's
+                        // sums from the pair pass.
+                        for o in &outs[b_start[i] as usize..b_start[i + 1] as usize] {
+                            f -= o.force;
+                            t += o.torque_b;
                         }
+                        f += a_force[i];
+                        t += a_torque[i];
                         let mut mask = match near {
                             Some(m) => m[i],
                             None => all_walls,

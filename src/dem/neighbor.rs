@@ -7,17 +7,21 @@
 //! - The list holds every pair closer than `R_a + R_b + skin`; it is rebuilt
 //!   when a particle has moved more than half the skin since the last build,
 //!   so no contact is missed in between.
-//! - Forces are computed per pair, then gathered per particle through `adj`,
-//!   in which each particle's pairs are sorted by the partner's id. The sum
-//!   of a particle's contact forces therefore runs in the same order for any
-//!   thread count, storage order, skin or rebuild interval: results are
-//!   bit-identical across all of them.
+//! - The list is a-major: the pairs in which particle `i` is side a (its
+//!   partners of higher id) are the row `a_start[i]..a_start[i+1]`, sorted
+//!   by the partner's id. The pair pass runs row by row and sums side a's
+//!   forces as it goes; side b's are gathered afterwards through `b_adj`,
+//!   in which each particle's pairs as side b are sorted by the partner's
+//!   id. The sum of a particle's contact forces therefore runs in the same
+//!   order for any thread count, storage order, skin or rebuild interval:
+//!   results are bit-identical across all of them.
 //! - History survives a rebuild and a re-sort: it is carried from the old list
 //!   to the new one by the pair's ids (a merge of the two lists, which run in
 //!   the same order, when the storage order has not changed; a map keyed by
 //!   id pair after a re-sort or removal).
-//! - `touching` marks the pairs in contact this step: the gather skips the
-//!   others, and a pair that stops touching clears its spring once.
+//! - `touching` marks the pairs in contact this step; a pair that stops
+//!   touching clears its spring and its `out` once, so the gather adds the
+//!   zeros of the others without a test.
 //! - Each build also marks, per particle, the walls near enough to touch it
 //!   before the next build ([`PairList::cull_walls`]), so the wall kernel
 //!   tests one or two walls instead of all.
@@ -51,22 +55,15 @@ impl Hasher for PairHasher {
 
 type PairMap = HashMap<(u64, u64), Vec3, BuildHasherDefault<PairHasher>>;
 
-/// One pair's contact in the current step, packed so that the gather reads
-/// one cache line per pair.
+/// What one pair's contact does to its side b in the current step (side a
+/// sums its own in the pair pass); zero when the pair is not in contact.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PairOut {
-    /// Contact force on a, N.
+    /// Contact force on a, N (b gets minus this).
     pub force: V3,
-    /// `n x F_t`, N: the torque on a particle is its lever arm (radius less
-    /// `arm_cut`) times this.
-    pub arm: V3,
-    /// Shortening of the lever arm, m: 0 (cfddem), or half the overlap
-    /// (`classic`, as LIGGGHTS).
-    pub arm_cut: f64,
+    /// Torque on b, N m.
+    pub torque_b: V3,
 }
-
-/// Bit set in an `adj` entry when the particle is the `b` side of the pair.
-pub const B_SIDE: u32 = 1 << 31;
 
 /// The Verlet pair list and its gather structure.
 #[derive(Debug, Clone, Default)]
@@ -79,7 +76,8 @@ pub struct PairList {
     pub(crate) b: Vec<u32>,
     /// Tangential spring of the pair, m (zero when not in contact).
     pub hist: Vec<Vec3>,
-    /// What each pair's contact does this step (valid where `touching` is set).
+    /// What each pair's contact does to side b this step, at the pair's
+    /// `b_slot` (zero where `touching` is not set).
     pub out: Vec<PairOut>,
     /// 1 where the pair is in contact this step (after the pair pass; after a
     /// build, where its spring is not zero).
@@ -89,10 +87,19 @@ pub struct PairList {
     near_walls: Vec<u64>,
     /// `builds` when `near_walls` was made.
     walls_culled: u64,
-    /// Per particle, the range `start[i]..start[i+1]` of `adj`.
-    pub start: Vec<u32>,
-    /// Pair index, with [`B_SIDE`] set when the particle is side b.
-    pub adj: Vec<u32>,
+    /// Per particle, its row of pairs as side a: `a_start[i]..a_start[i+1]`.
+    pub a_start: Vec<u32>,
+    /// Per particle, the range `b_start[i]..b_start[i+1]` of `b_adj`.
+    pub b_start: Vec<u32>,
+    /// Per pair, its slot in `out`: `out` holds each particle's pairs as
+    /// side b together (`b_start[i]..b_start[i+1]`), sorted by the
+    /// partner's id, so the gather reads it in order.
+    pub b_slot: Vec<u32>,
+    /// Per particle, the sum of its contact forces as side a (N), written
+    /// by the pair pass.
+    pub a_force: Vec<V3>,
+    /// Per particle, the sum of its contact torques as side a (N m).
+    pub a_torque: Vec<V3>,
     /// Springs in use keyed by id pair, taken before the storage order
     /// changes (removal, re-sort) and handed to the next build.
     carry: Option<PairMap>,
@@ -183,6 +190,19 @@ impl CellGrid {
 
     pub fn count(&self) -> usize {
         self.dims[0] * self.dims[1] * self.dims[2]
+    }
+}
+
+/// `starts[i]..starts[i+1]` counts the entries of `owner` equal to `i`
+/// (`n + 1` starts, a prefix sum of the counts).
+fn row_starts(owner: &[u32], n: usize, starts: &mut Vec<u32>) {
+    starts.clear();
+    starts.resize(n + 1, 0);
+    for &o in owner {
+        starts[o as usize + 1] += 1;
+    }
+    for i in 0..n {
+        starts[i + 1] += starts[i];
     }
 }
 
@@ -383,42 +403,36 @@ impl PairList {
         drop(chunks);
         self.touching.clear();
         self.touching.extend(self.hist.iter().map(|h| (*h != Vec3::zeros()) as u8));
-        // `out` is read only where `touching` is set, and written there first.
+        // `out` is zero where `touching` is not set; the pair pass writes the
+        // others before the gather reads them.
+        self.out.clear();
         self.out.resize(npairs, PairOut::default());
-        // Gather structure: per particle, pairs as side b (partners of lower
-        // id) then as side a (higher id), each sorted by partner id.
-        self.start.clear();
-        self.start.resize(n + 1, 0);
-        for k in 0..npairs {
-            self.start[self.a[k] as usize + 1] += 1;
-            self.start[self.b[k] as usize + 1] += 1;
+        // Rows of side a: the list is a-major, in storage order of a.
+        row_starts(&self.a, n, &mut self.a_start);
+        // Side b: per particle, its pairs sorted by partner (a) id (they come
+        // in storage order of a, which is id order until a re-sort).
+        row_starts(&self.b, n, &mut self.b_start);
+        let mut b_adj = vec![0u32; npairs];
+        let mut fill: Vec<u32> = self.b_start[..n].to_vec();
+        for (k, &b) in self.b.iter().enumerate() {
+            b_adj[fill[b as usize] as usize] = k as u32;
+            fill[b as usize] += 1;
         }
+        drop(fill);
+        let a_idx = &self.a;
         for i in 0..n {
-            self.start[i + 1] += self.start[i];
-        }
-        self.adj.clear();
-        self.adj.resize(2 * npairs, 0);
-        let mut fill: Vec<u32> = self.start[..n].to_vec();
-        for k in 0..npairs {
-            let b = self.b[k] as usize;
-            self.adj[fill[b] as usize] = k as u32 | B_SIDE;
-            fill[b] += 1;
-        }
-        for k in 0..npairs {
-            let a = self.a[k] as usize;
-            self.adj[fill[a] as usize] = k as u32;
-            fill[a] += 1;
-        }
-        // Sort the b-side entries of each particle by partner (a) id (they
-        // are in storage order of a, which is id order until a re-sort).
-        let (a_idx, adj) = (&self.a, &mut self.adj);
-        for i in 0..n {
-            let seg = &mut adj[self.start[i] as usize..self.start[i + 1] as usize];
-            let nb = seg.iter().take_while(|e| **e & B_SIDE != 0).count();
-            if nb > 1 {
-                seg[..nb].sort_unstable_by_key(|e| ids[a_idx[(*e & !B_SIDE) as usize] as usize]);
+            let seg = &mut b_adj[self.b_start[i] as usize..self.b_start[i + 1] as usize];
+            if seg.len() > 1 {
+                seg.sort_unstable_by_key(|&k| ids[a_idx[k as usize] as usize]);
             }
         }
+        self.b_slot.clear();
+        self.b_slot.resize(npairs, 0);
+        for (e, &k) in b_adj.iter().enumerate() {
+            self.b_slot[k as usize] = e as u32;
+        }
+        self.a_force.resize(n, V3::ZERO);
+        self.a_torque.resize(n, V3::ZERO);
         self.x_ref.clear();
         self.x_ref.extend_from_slice(&p.x);
         self.builds += 1;
