@@ -236,12 +236,14 @@ pub fn pair_forces<L: ContactLaw>(
                 for (r, (fa, ta)) in fa.iter_mut().zip(ta.iter_mut()).enumerate() {
                     let ia = i0 + r;
                     let (ks, ke) = (a_start[ia] as usize - k0, a_start[ia + 1] as usize - k0);
-                    let mut f_a = V3::ZERO;
-                    let mut t_a = V3::ZERO;
+                    // A particle with no pairs as side a writes nothing
+                    // (the gather does not read it): dilute scenes stream
+                    // no sums for most particles.
                     if ks == ke {
-                        (*fa, *ta) = (f_a, t_a);
                         continue;
                     }
+                    let mut f_a = V3::ZERO;
+                    let mut t_a = V3::ZERO;
                     // SAFETY: `ia < n`.
                     let (xa, ra, ima) = unsafe { (ld(x, ia), at(radius, ia), at(inv_mass, ia)) };
                     // SAFETY: as above.
@@ -375,7 +377,7 @@ pub fn particle_forces<L: ContactLaw>(
         "particle_forces: the pair list is stale"
     );
     let (outs, b_start) = (&list.out[..], &list.b_start);
-    let (a_force, a_torque) = (&list.a_force[..n], &list.a_torque[..n]);
+    let (a_force, a_torque, a_start) = (&list.a_force[..n], &list.a_torque[..n], &list.a_start[..n + 1]);
     assert!(b_start[n] as usize == outs.len());
     let gravity = V3::from(&body.gravity);
     let (x, radius, mass, inv_mass, inv_inertia, id) = (&p.x, &p.radius, &p.mass, &p.inv_mass, &p.inv_inertia, &p.id);
@@ -417,13 +419,15 @@ pub fn particle_forces<L: ContactLaw>(
                         let mut t = V3::ZERO;
                         // Side b's share of its pairs (zero for those not
                         // in contact), in partner-id order, then side a's
-                        // sums from the pair pass.
+                        // sums from the pair pass (where it has pairs as a).
                         for o in &outs[b_start[i] as usize..b_start[i + 1] as usize] {
                             f -= o.force;
                             t += o.torque_b;
                         }
-                        f += a_force[i];
-                        t += a_torque[i];
+                        if a_start[i + 1] > a_start[i] {
+                            f += a_force[i];
+                            t += a_torque[i];
+                        }
                         let mut mask = match near {
                             Some(m) => m[i],
                             None => all_walls,

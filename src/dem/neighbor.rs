@@ -96,7 +96,7 @@ pub struct PairList {
     /// partner's id, so the gather reads it in order.
     pub b_slot: Vec<u32>,
     /// Per particle, the sum of its contact forces as side a (N), written
-    /// by the pair pass.
+    /// by the pair pass (not for a particle whose row is empty).
     pub a_force: Vec<V3>,
     /// Per particle, the sum of its contact torques as side a (N m).
     pub a_torque: Vec<V3>,
