@@ -90,9 +90,30 @@ pub struct SamplerState {
     pub steps: u64,
 }
 
-/// A run's state between two outer steps.
+/// [`DemState`] borrowed from a running simulation, for writing: the same
+/// bytes as a `DemState` (bincode writes a slice as it writes a `Vec`), but
+/// the particle arrays are not copied first, which at 80,000 particles
+/// kept about 30 MB more alive while the checkpoint was written.
+#[derive(Debug, Serialize)]
+pub struct DemStateRef<'a> {
+    pub particles: &'a Particles,
+    pub wall_hist: &'a [Vec3],
+    pub springs: Vec<((u64, u64), Vec3)>,
+    pub time: f64,
+    pub steps: u64,
+    pub particle_steps: u64,
+    pub skin: f64,
+    pub external_force: &'a [Vec3],
+    pub initial_mobile: (u64, f64),
+    pub inserter: Option<InserterState>,
+    pub outlets_removed: &'a [u64],
+    pub outlets_removed_mass: &'a [f64],
+}
+
+/// A run's state between two outer steps: `D` is [`DemState`] as read
+/// back, [`DemStateRef`] as written.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Checkpoint {
+pub struct Checkpoint<D = DemState> {
     pub format: u32,
     pub cfddem_version: String,
     pub case_text: String,
@@ -103,7 +124,7 @@ pub struct Checkpoint {
     pub pressure_iterations: u64,
     pub momentum_iterations: u64,
     pub series: Vec<SeriesRow>,
-    pub dem: Option<DemState>,
+    pub dem: Option<D>,
     pub gas: Option<GasState>,
     pub coupling: Option<(Vec<String>, u64)>,
     pub sampler: Option<SamplerState>,
@@ -111,18 +132,18 @@ pub struct Checkpoint {
     pub vtk: Option<crate::output::vtk::Snapshots>,
 }
 
-impl Checkpoint {
-    /// The state of `sim` now.
-    pub fn of(sim: &Simulation, vtk: Option<&crate::output::vtk::Snapshots>) -> Checkpoint {
-        let dem = sim.dem.as_ref().map(|d| DemState {
-            particles: d.particles.clone(),
-            wall_hist: d.wall_hist.clone(),
+impl<'a> Checkpoint<DemStateRef<'a>> {
+    /// The state of `sim` now (the particle arrays borrowed), to write.
+    pub fn of(sim: &'a Simulation, vtk: Option<&crate::output::vtk::Snapshots>) -> Self {
+        let dem = sim.dem.as_ref().map(|d| DemStateRef {
+            particles: &d.particles,
+            wall_hist: &d.wall_hist,
             springs: d.list.springs_by_id(&d.particles),
             time: d.time,
             steps: d.steps,
             particle_steps: d.particle_steps,
             skin: d.list.skin,
-            external_force: d.external_force.clone(),
+            external_force: &d.external_force,
             initial_mobile: d.initial_mobile,
             inserter: d.inserter.as_ref().map(|i| InserterState {
                 rng: i.rng.clone(),
@@ -133,8 +154,8 @@ impl Checkpoint {
                 rejected: i.rejected,
                 warning: i.warning.clone(),
             }),
-            outlets_removed: d.outlets.removed.clone(),
-            outlets_removed_mass: d.outlets.removed_mass.clone(),
+            outlets_removed: &d.outlets.removed,
+            outlets_removed_mass: &d.outlets.removed_mass,
         });
         let gas = sim.gas.as_ref().map(|g| GasState {
             u: g.u.clone(),
@@ -187,17 +208,19 @@ impl Checkpoint {
         }
     }
 
-    /// Write atomically to `path`.
+    /// Write atomically to `path`, streamed (the serialized state is never
+    /// held in memory whole).
     pub fn write(&self, path: &Path) -> std::io::Result<()> {
-        let bytes = bincode::serialize(self).map_err(std::io::Error::other)?;
-        crate::output::write_atomic(path, &bytes)
+        crate::output::write_atomic_with(path, |w| bincode::serialize_into(w, self).map_err(std::io::Error::other))
     }
+}
 
-    /// Read a checkpoint file.
+impl Checkpoint {
+    /// Read a checkpoint file (streamed from the file).
     pub fn read(path: &Path) -> Result<Checkpoint, String> {
-        let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        let cp: Checkpoint =
-            bincode::deserialize(&bytes).map_err(|e| format!("{} is not a cfddem checkpoint of format {FORMAT}: {e}", path.display()))?;
+        let f = std::fs::File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let cp: Checkpoint = bincode::deserialize_from(std::io::BufReader::new(f))
+            .map_err(|e| format!("{} is not a cfddem checkpoint of format {FORMAT}: {e}", path.display()))?;
         if cp.format != FORMAT {
             return Err(format!(
                 "{} has checkpoint format {}, this cfddem reads format {FORMAT}",

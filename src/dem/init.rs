@@ -167,6 +167,10 @@ pub fn build_particles(s: &ParticlesSection, base: &Path, seed: u64) -> Result<P
             }
         }
     }
+    // Pushing one by one leaves up to half of each array's capacity
+    // unused (at 80,000 particles about 17 MB); a scene that inserts more
+    // grows them again as it goes.
+    p.shrink_to_fit();
     Ok(p)
 }
 

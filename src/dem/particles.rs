@@ -87,6 +87,22 @@ impl Particles {
         self.len() - 1
     }
 
+    /// Release the arrays' unused capacity.
+    pub fn shrink_to_fit(&mut self) {
+        self.id.shrink_to_fit();
+        self.x.shrink_to_fit();
+        self.v.shrink_to_fit();
+        self.w.shrink_to_fit();
+        self.f.shrink_to_fit();
+        self.t.shrink_to_fit();
+        self.radius.shrink_to_fit();
+        self.mass.shrink_to_fit();
+        self.inv_mass.shrink_to_fit();
+        self.inv_inertia.shrink_to_fit();
+        self.material.shrink_to_fit();
+        self.active.shrink_to_fit();
+    }
+
     /// Remove particle `i` by swapping the last one into its place.
     pub fn swap_remove(&mut self, i: usize) {
         self.id.swap_remove(i);

@@ -17,34 +17,79 @@ use crate::dem::particles::Particles;
 use crate::grid::{Field, Grid};
 use std::path::{Path, PathBuf};
 
+/// One array of the appended block, written when the file is.
+type Part<'a> = Box<dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()> + 'a>;
+
 /// Builds one VTK XML file: the XML head with `DataArray` entries pointing
-/// into the appended block, then the block.
-struct Appended {
+/// into the appended block, then the block. The arrays are written straight
+/// from their source when the file is ([`finish`]), not gathered into one
+/// buffer first (at 80,000 particles that buffer was 15 MB).
+struct Appended<'a> {
     arrays: String,
-    data: Vec<u8>,
+    /// Bytes of the appended block so far, counts included.
+    offset: usize,
+    parts: Vec<Part<'a>>,
 }
 
-impl Appended {
+impl<'a> Appended<'a> {
     fn new() -> Self {
         Self {
             arrays: String::new(),
-            data: Vec::new(),
+            offset: 0,
+            parts: Vec::new(),
         }
     }
 
-    fn entry(&mut self, vtk_type: &str, name: &str, components: usize, bytes: &[u8]) {
+    /// An array of `values` items of `K` bytes each, from `make()` (called
+    /// when the file is written; it must yield `values` items).
+    fn put<const K: usize, I, F>(&mut self, vtk_type: &str, name: &str, components: usize, values: usize, make: F)
+    where
+        I: Iterator<Item = [u8; K]>,
+        F: Fn() -> I + 'a,
+    {
         self.arrays += &format!(
             "        <DataArray type=\"{vtk_type}\" Name=\"{}\" NumberOfComponents=\"{components}\" format=\"appended\" offset=\"{}\"/>\n",
             super::xml_escape(name),
-            self.data.len()
+            self.offset
         );
-        self.data.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
-        self.data.extend_from_slice(bytes);
+        let bytes = K * values;
+        self.offset += 8 + bytes;
+        let name = name.to_string();
+        self.parts.push(Box::new(move |w| {
+            w.write_all(&(bytes as u64).to_le_bytes())?;
+            let mut buf = [0u8; 8192];
+            let (mut len, mut count) = (0, 0);
+            for item in make() {
+                if len + K > buf.len() {
+                    w.write_all(&buf[..len])?;
+                    len = 0;
+                }
+                buf[len..len + K].copy_from_slice(&item);
+                len += K;
+                count += 1;
+            }
+            if count != values {
+                return Err(std::io::Error::other(format!(
+                    "VTK array {name}: {count} values written, {values} declared"
+                )));
+            }
+            w.write_all(&buf[..len])
+        }));
     }
 
-    fn f64s(&mut self, name: &str, components: usize, v: impl Iterator<Item = f64>) {
-        let bytes: Vec<u8> = v.flat_map(|x| x.to_le_bytes()).collect();
-        self.entry("Float64", name, components, &bytes);
+    /// A `Float64` array of `values` numbers from `make()`.
+    fn f64s<I: Iterator<Item = f64>>(&mut self, name: &str, components: usize, values: usize, make: impl Fn() -> I + 'a) {
+        self.put("Float64", name, components, values, move || make().map(f64::to_le_bytes));
+    }
+
+    /// A `Float64` array that the file keeps until it is written.
+    fn f64s_owned(&mut self, name: &str, components: usize, v: Vec<f64>) {
+        let v = std::rc::Rc::new(v);
+        let n = v.len();
+        self.put("Float64", name, components, n, move || {
+            let v = v.clone();
+            (0..n).map(move |i| v[i].to_le_bytes())
+        });
     }
 
     /// Take the array entries written so far (for one XML section).
@@ -53,12 +98,17 @@ impl Appended {
     }
 }
 
-fn finish(head: String, data: &[u8]) -> Vec<u8> {
-    let mut out = head.into_bytes();
-    out.extend_from_slice(b"  <AppendedData encoding=\"raw\">\n_");
-    out.extend_from_slice(data);
-    out.extend_from_slice(b"\n  </AppendedData>\n</VTKFile>\n");
-    out
+/// Write the file: `head`, then the appended block, streamed array by
+/// array.
+fn finish(path: &Path, head: &str, ap: &Appended) -> std::io::Result<()> {
+    super::write_atomic_with(path, |w| {
+        w.write_all(head.as_bytes())?;
+        w.write_all(b"  <AppendedData encoding=\"raw\">\n_")?;
+        for part in &ap.parts {
+            part(w)?;
+        }
+        w.write_all(b"\n  </AppendedData>\n</VTKFile>\n")
+    })
 }
 
 /// A named cell field for [`write_gas_vti`].
@@ -78,7 +128,7 @@ pub fn write_gas_vti(path: &Path, grid: &Grid, time: f64, fields: &[CellField], 
         v
     };
     for cf in fields {
-        ap.f64s(cf.name, 1, cells(cf.values).into_iter());
+        ap.f64s_owned(cf.name, 1, cells(cf.values));
     }
     let mut vel = Vec::with_capacity(3 * nx * ny * nz);
     grid.for_each_cell(|_, _, _, c| {
@@ -86,9 +136,9 @@ pub fn write_gas_vti(path: &Path, grid: &Grid, time: f64, fields: &[CellField], 
             vel.push(0.5 * (ud[c] + ud[c + grid.stride(d)]));
         }
     });
-    ap.f64s("velocity", 3, vel.into_iter());
+    ap.f64s_owned("velocity", 3, vel);
     let cell_arrays = ap.take_arrays();
-    ap.f64s("TimeValue", 1, std::iter::once(time));
+    ap.f64s("TimeValue", 1, 1, move || std::iter::once(time));
     let field_arrays = ap.take_arrays();
     let [hx, hy, hz] = grid.h;
     let [ox, oy, oz] = grid.origin;
@@ -99,7 +149,7 @@ pub fn write_gas_vti(path: &Path, grid: &Grid, time: f64, fields: &[CellField], 
     <Piece Extent=\"0 {nx} 0 {ny} 0 {nz}\">\n      <CellData Scalars=\"{}\" Vectors=\"velocity\">\n{cell_arrays}      </CellData>\n    </Piece>\n  </ImageData>\n",
         super::xml_escape(fields.first().map(|f| f.name).unwrap_or("velocity"))
     );
-    super::write_atomic(path, &finish(head, &ap.data))
+    finish(path, &head, &ap)
 }
 
 /// Write cell arrays already in interior order (`i + nx (j + ny k)`, each
@@ -122,7 +172,7 @@ pub fn write_cell_image(
                 nx * ny * nz
             )));
         }
-        ap.f64s(name, *comps, v.iter().copied());
+        ap.f64s(name, *comps, v.len(), move || v.iter().copied());
     }
     let cell_arrays = ap.take_arrays();
     let [hx, hy, hz] = h;
@@ -132,7 +182,7 @@ pub fn write_cell_image(
   <ImageData WholeExtent=\"0 {nx} 0 {ny} 0 {nz}\" Origin=\"{ox:e} {oy:e} {oz:e}\" Spacing=\"{hx:e} {hy:e} {hz:e}\">\n\
     <Piece Extent=\"0 {nx} 0 {ny} 0 {nz}\">\n      <CellData>\n{cell_arrays}      </CellData>\n    </Piece>\n  </ImageData>\n"
     );
-    super::write_atomic(path, &finish(head, &ap.data))
+    finish(path, &head, &ap)
 }
 
 /// Write the particles as `PolyData` points at `time` (s), with `extra`
@@ -140,24 +190,21 @@ pub fn write_cell_image(
 pub fn write_particles_vtp(path: &Path, p: &Particles, time: f64, extra: &[(String, Vec<f64>)]) -> std::io::Result<()> {
     let n = p.len();
     let mut ap = Appended::new();
-    ap.f64s("Points", 3, p.x.iter().flat_map(|x| [x[0], x[1], x[2]]));
+    ap.f64s("Points", 3, 3 * n, || p.x.iter().flat_map(|x| [x[0], x[1], x[2]]));
     let points = ap.take_arrays();
-    let ids: Vec<u8> = p.id.iter().flat_map(|&i| (i as i64).to_le_bytes()).collect();
-    ap.entry("Int64", "id", 1, &ids);
-    ap.f64s("radius", 1, p.radius.iter().copied());
-    ap.f64s("velocity", 3, p.v.iter().flat_map(|v| [v[0], v[1], v[2]]));
-    ap.f64s("angular_velocity", 3, p.w.iter().flat_map(|w| [w[0], w[1], w[2]]));
-    let mat: Vec<u8> = p.material.iter().flat_map(|&m| (m as i64).to_le_bytes()).collect();
-    ap.entry("Int64", "material", 1, &mat);
-    let act: Vec<u8> = p.active.iter().map(|&a| a as u8).collect();
-    ap.entry("UInt8", "active", 1, &act);
+    ap.put("Int64", "id", 1, n, || p.id.iter().map(|&i| (i as i64).to_le_bytes()));
+    ap.f64s("radius", 1, n, || p.radius.iter().copied());
+    ap.f64s("velocity", 3, 3 * n, || p.v.iter().flat_map(|v| [v[0], v[1], v[2]]));
+    ap.f64s("angular_velocity", 3, 3 * n, || p.w.iter().flat_map(|w| [w[0], w[1], w[2]]));
+    ap.put("Int64", "material", 1, n, || p.material.iter().map(|&m| (m as i64).to_le_bytes()));
+    ap.put("UInt8", "active", 1, n, || p.active.iter().map(|&a| [a as u8]));
     for (name, v) in extra {
         if v.len() == n {
-            ap.f64s(name, 1, v.iter().copied());
+            ap.f64s(name, 1, n, move || v.iter().copied());
         }
     }
     let point_arrays = ap.take_arrays();
-    ap.f64s("TimeValue", 1, std::iter::once(time));
+    ap.f64s("TimeValue", 1, 1, move || std::iter::once(time));
     let field_arrays = ap.take_arrays();
     let head = format!(
         "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n\
@@ -166,7 +213,7 @@ pub fn write_particles_vtp(path: &Path, p: &Particles, time: f64, extra: &[(Stri
       <PointData Scalars=\"radius\" Vectors=\"velocity\">\n{point_arrays}      </PointData>\n\
       <Points>\n{points}      </Points>\n    </Piece>\n  </PolyData>\n"
     );
-    super::write_atomic(path, &finish(head, &ap.data))
+    finish(path, &head, &ap)
 }
 
 /// The coupling's per-particle diagnostics of the last gas step, in the
