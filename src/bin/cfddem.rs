@@ -124,35 +124,7 @@ fn set_threads(n: Option<usize>) {
     }
 }
 
-/// Fix glibc's mmap threshold at 1 MiB, so that large arrays freed during a
-/// run (the neighbour list's, rebuilt every few steps) go back to the
-/// system instead of staying in the heap.
-///
-/// Choice: glibc raises the threshold to the size of each large block freed
-/// (up to 32 MiB), after which blocks of that size come from the heap and
-/// leave it fragmented: the 80,000-particle dense bed grew from 79 MB to
-/// 107 MB resident over 1000 steps with the heap itself at 72 MB. With the
-/// threshold fixed at 1 MiB its peak was 84 MB, with no change in speed
-/// measured on the dense and dilute benches (simultaneous pairs, 0.92-1.05).
-#[cfg(all(target_os = "linux", target_env = "gnu"))]
-fn fix_mmap_threshold() {
-    extern "C" {
-        fn mallopt(param: std::ffi::c_int, value: std::ffi::c_int) -> std::ffi::c_int;
-    }
-    /// `M_MMAP_THRESHOLD` of glibc's `<malloc.h>`.
-    const M_MMAP_THRESHOLD: std::ffi::c_int = -3;
-    // SAFETY: `mallopt` only sets a tunable of the allocator; it is called
-    // before any thread starts.
-    unsafe {
-        mallopt(M_MMAP_THRESHOLD, 1 << 20);
-    }
-}
-
-#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
-fn fix_mmap_threshold() {}
-
 fn main() -> ExitCode {
-    fix_mmap_threshold();
     let cli = Cli::parse();
     match cli.command {
         Command::Run { case, out, threads, quiet } => {

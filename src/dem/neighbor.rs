@@ -238,7 +238,9 @@ impl PairList {
     /// The springs in use, keyed by the pair's ids (the storage indices of the
     /// list must still match `p`).
     fn history_by_ids(&self, p: &Particles) -> PairMap {
-        let mut carry = PairMap::default();
+        // Sized up front: growing by rehashing held two tables at once.
+        let used = self.hist.iter().filter(|h| **h != Vec3::zeros()).count();
+        let mut carry = PairMap::with_capacity_and_hasher(used, Default::default());
         for k in 0..self.a.len() {
             let h = self.hist[k];
             if h != Vec3::zeros() {
@@ -274,12 +276,13 @@ impl PairList {
     /// (a removal or a re-sort); the next build picks it up.
     pub fn stash_history(&mut self, p: &Particles) {
         if self.carry.is_none() && !self.stale_indices {
-            self.carry = Some(self.history_by_ids(p));
-            // The springs now live in the map and the next build remakes the
-            // per-pair arrays: release them now, so that the build's peak
-            // does not hold both (18 + 9 MB at 80,000 dense particles).
-            self.hist = Vec::new();
+            // The next build remakes the per-pair arrays: release them as soon
+            // as they are not needed, so that the map and they are not all
+            // held at once (18 MB of `out` and 9 MB of springs at 80,000
+            // dense particles).
             self.out = Vec::new();
+            self.carry = Some(self.history_by_ids(p));
+            self.hist = Vec::new();
         }
         self.stale_indices = true;
         self.stale = true;
@@ -401,6 +404,9 @@ impl PairList {
             }
         }
         self.hist = hist;
+        // The springs by id are in the new list now: free them before the
+        // gather structure is allocated.
+        drop(carry);
         self.a.clear();
         self.b.clear();
         self.a.reserve(npairs);
