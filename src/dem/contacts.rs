@@ -42,7 +42,8 @@ pub struct ContactStats {
     pub force: [f64; 3],
 }
 
-const PAIR_CHUNK: usize = 2048;
+/// Particles per chunk of the per-particle pass.
+const PARTICLE_CHUNK: usize = 2048;
 
 /// Fraction of the impulse window in contact and the overlap to evaluate the
 /// law at, for signed overlap `psi` (m) and approach rate `u` (m/s); `None`
@@ -352,7 +353,8 @@ pub struct BodyForces<'a> {
 }
 
 /// The per-particle pass: body forces, the gather of pair forces and torques
-/// (in partner-id order), particle–wall contacts, and, with `kick`, the
+/// (side b's in partner-id order from `out`, then side a's sums from the
+/// pair pass), particle–wall contacts, and, with `kick`, the
 /// second half kick, all in one pass over the particles. `wall_hist` holds
 /// one spring per particle and wall (`i * max(1, walls.len()) + w`). Returns the wall
 /// contact statistics.
@@ -395,15 +397,15 @@ pub fn particle_forces<L: ContactLaw>(
     let stride = nw.max(1);
     debug_assert_eq!(wall_hist.len(), p.f.len() * stride);
     let stats: Vec<ContactStats> =
-        p.f.par_chunks_mut(PAIR_CHUNK)
-            .zip(p.t.par_chunks_mut(PAIR_CHUNK))
-            .zip(p.v.par_chunks_mut(PAIR_CHUNK).zip(p.w.par_chunks_mut(PAIR_CHUNK)))
-            .zip(wall_hist.par_chunks_mut(PAIR_CHUNK * stride))
+        p.f.par_chunks_mut(PARTICLE_CHUNK)
+            .zip(p.t.par_chunks_mut(PARTICLE_CHUNK))
+            .zip(p.v.par_chunks_mut(PARTICLE_CHUNK).zip(p.w.par_chunks_mut(PARTICLE_CHUNK)))
+            .zip(wall_hist.par_chunks_mut(PARTICLE_CHUNK * stride))
             .enumerate()
             .map(|(c, (((fc, tc), (vc, wc)), hc))| {
                 out_of_line(|| {
                     let mut st = ContactStats::default();
-                    let i0 = c * PAIR_CHUNK;
+                    let i0 = c * PARTICLE_CHUNK;
                     for k in 0..fc.len() {
                         let i = i0 + k;
                         if inv_mass[i] == 0.0 {

@@ -10,9 +10,10 @@
 //! - The list is a-major: the pairs in which particle `i` is side a (its
 //!   partners of higher id) are the row `a_start[i]..a_start[i+1]`, sorted
 //!   by the partner's id. The pair pass runs row by row and sums side a's
-//!   forces as it goes; side b's are gathered afterwards through `b_adj`,
-//!   in which each particle's pairs as side b are sorted by the partner's
-//!   id. The sum of a particle's contact forces therefore runs in the same
+//!   forces as it goes; what side b gets goes to the pair's `b_slot` in
+//!   `out`, where each particle's pairs as side b lie together, sorted by
+//!   the partner's id, and the gather reads them in that order. The sum of
+//!   a particle's contact forces therefore runs in the same
 //!   order for any thread count, storage order, skin or rebuild interval:
 //!   results are bit-identical across all of them.
 //! - History survives a rebuild and a re-sort: it is carried from the old list
@@ -89,7 +90,8 @@ pub struct PairList {
     walls_culled: u64,
     /// Per particle, its row of pairs as side a: `a_start[i]..a_start[i+1]`.
     pub a_start: Vec<u32>,
-    /// Per particle, the range `b_start[i]..b_start[i+1]` of `b_adj`.
+    /// Per particle, the range `b_start[i]..b_start[i+1]` of `out` that holds
+    /// its pairs as side b.
     pub b_start: Vec<u32>,
     /// Per pair, its slot in `out`: `out` holds each particle's pairs as
     /// side b together (`b_start[i]..b_start[i+1]`), sorted by the
