@@ -166,6 +166,20 @@ impl SharedOut {
     }
 }
 
+/// A pair in contact last step and not now: its spring and what side b got
+/// go back to zero (once; the gather then adds the zeros).
+///
+/// # Safety
+/// As [`SharedOut::write`] for `slot`.
+#[inline(always)]
+unsafe fn end_contact(touching: &mut u8, spring: &mut Vec3, out: SharedOut, slot: u32) {
+    if *touching != 0 {
+        *touching = 0;
+        *spring = Vec3::zeros();
+        out.write(slot, PairOut::default());
+    }
+}
+
 /// Particles per chunk of the pair pass (a chunk takes their rows of pairs).
 const ROW_CHUNK: usize = 512;
 
@@ -260,12 +274,8 @@ pub fn pair_forces<L: ContactLaw>(
                         let dist2 = d.x * d.x + d.y * d.y + d.z * d.z;
                         let touch = sum + reach;
                         if dist2 >= touch * touch {
-                            if touching[k] != 0 {
-                                touching[k] = 0;
-                                hist[k] = Vec3::zeros();
-                                // SAFETY: see `SharedOut::write`.
-                                unsafe { out.write(at(b_slot, k0 + k), PairOut::default()) };
-                            }
+                            // SAFETY: see `SharedOut::write`.
+                            unsafe { end_contact(&mut touching[k], &mut hist[k], out, at(b_slot, k0 + k)) };
                             continue;
                         }
                         let dist = dist2.sqrt();
@@ -277,12 +287,8 @@ pub fn pair_forces<L: ContactLaw>(
                         let v_ab = vpa - vpb + ((ra - h) * wpa + (rb - h) * wpb).cross(nrm);
                         let u = v_ab.dot(nrm);
                         let Some((frac, delta)) = window(psi, u, dt, windowed && partial) else {
-                            if touching[k] != 0 {
-                                touching[k] = 0;
-                                hist[k] = Vec3::zeros();
-                                // SAFETY: see `SharedOut::write`.
-                                unsafe { out.write(at(b_slot, k0 + k), PairOut::default()) };
-                            }
+                            // SAFETY: see `SharedOut::write`.
+                            unsafe { end_contact(&mut touching[k], &mut hist[k], out, at(b_slot, k0 + k)) };
                             continue;
                         };
                         // SAFETY: as above.

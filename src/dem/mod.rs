@@ -22,7 +22,7 @@ use crate::closures::contact::{CalibratedLinear, ContactLaw, HertzMindlin, Linea
 use crate::timers::StageTimers;
 use contacts::ContactStats;
 use neighbor::{CellGrid, PairList};
-use particles::Particles;
+use particles::{permute_in_place, Particles};
 use walls::Wall;
 
 /// A contact law chosen by the case.
@@ -447,14 +447,12 @@ impl Dem {
         self.list.stash_history(&self.particles);
         self.particles.permute(&order);
         let nw = self.wall_stride();
-        permute_blocks_in_place(&mut self.wall_hist, nw, &order);
+        permute_in_place(&mut self.wall_hist, nw, &order);
         if !self.external_force.is_empty() {
-            let old = std::mem::take(&mut self.external_force);
-            self.external_force.extend(order.iter().map(|&i| old[i]));
+            permute_in_place(&mut self.external_force, 1, &order);
         }
         if !self.implicit_drag.is_empty() {
-            let old = std::mem::take(&mut self.implicit_drag);
-            self.implicit_drag.extend(order.iter().map(|&i| old[i]));
+            permute_in_place(&mut self.implicit_drag, 1, &order);
         }
         self.list.stale = true;
     }
@@ -583,61 +581,5 @@ impl Dem {
             });
         }
         Ok(())
-    }
-}
-
-/// Reorder `v`, blocks of `stride` elements, in place so that block `k`
-/// becomes old block `order[k]` (`order` a permutation), by following the
-/// permutation's cycles: no second copy of `v` (the wall springs are 144
-/// bytes per particle with six walls, 11.5 MB at 80,000 particles).
-fn permute_blocks_in_place<T: Copy>(v: &mut [T], stride: usize, order: &[usize]) {
-    assert_eq!(v.len(), stride * order.len(), "permute_blocks_in_place: length");
-    let mut done = vec![false; order.len()];
-    let mut tmp: Vec<T> = Vec::with_capacity(stride);
-    for start in 0..order.len() {
-        if done[start] || order[start] == start {
-            done[start] = true;
-            continue;
-        }
-        tmp.clear();
-        tmp.extend_from_slice(&v[start * stride..(start + 1) * stride]);
-        let mut j = start;
-        loop {
-            done[j] = true;
-            let next = order[j];
-            if next == start {
-                v[j * stride..(j + 1) * stride].copy_from_slice(&tmp);
-                break;
-            }
-            v.copy_within(next * stride..(next + 1) * stride, j * stride);
-            j = next;
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::permute_blocks_in_place;
-
-    /// The in-place reorder gives what a copy in the new order gives, for
-    /// a permutation with fixed points, short and long cycles.
-    #[test]
-    fn blocks_permuted_in_place_match_a_copy() {
-        let n = 50;
-        let stride = 3;
-        // A permutation: i -> (7 i + 3) mod 50 (7 and 50 coprime), with two
-        // entries swapped back to make fixed points.
-        let mut order: Vec<usize> = (0..n).map(|i| (7 * i + 3) % n).collect();
-        let (a, b) = (order.iter().position(|&o| o == 10).unwrap(), 10);
-        order.swap(a, b);
-        let v: Vec<u32> = (0..(n * stride) as u32).collect();
-        let mut copy = Vec::with_capacity(v.len());
-        for &i in &order {
-            copy.extend_from_slice(&v[i * stride..(i + 1) * stride]);
-        }
-        let mut w = v.clone();
-        permute_blocks_in_place(&mut w, stride, &order);
-        assert_eq!(w, copy);
-        assert_ne!(w, v);
     }
 }

@@ -243,13 +243,16 @@ impl PairList {
         // Sized up front: growing by rehashing held two tables at once.
         let used = self.hist.iter().filter(|h| **h != Vec3::zeros()).count();
         let mut carry = PairMap::with_capacity_and_hasher(used, Default::default());
-        for k in 0..self.a.len() {
-            let h = self.hist[k];
-            if h != Vec3::zeros() {
-                carry.insert((p.id[self.a[k] as usize], p.id[self.b[k] as usize]), h);
-            }
-        }
+        carry.extend(self.springs_in_list(p));
         carry
+    }
+
+    /// The list's springs in use with their pairs' ids, in list order (the
+    /// storage indices of the list must still match `p`).
+    fn springs_in_list<'s>(&'s self, p: &'s Particles) -> impl Iterator<Item = ((u64, u64), Vec3)> + 's {
+        (0..self.a.len())
+            .filter(|&k| self.hist[k] != Vec3::zeros())
+            .map(|k| ((p.id[self.a[k] as usize], p.id[self.b[k] as usize]), self.hist[k]))
     }
 
     /// The tangential springs in use, by id pair (sorted), for a checkpoint.
@@ -258,10 +261,7 @@ impl PairList {
             Some(c) => c.iter().map(|(k, h)| (*k, *h)).collect(),
             // Straight from the list (no map in between: at 80,000 particles
             // the map was 11 MB more at the checkpoint).
-            None => (0..self.a.len())
-                .filter(|&k| self.hist[k] != Vec3::zeros())
-                .map(|k| ((p.id[self.a[k] as usize], p.id[self.b[k] as usize]), self.hist[k]))
-                .collect(),
+            None => self.springs_in_list(p).collect(),
         };
         v.sort_unstable_by_key(|e| e.0);
         v

@@ -8,6 +8,62 @@
 
 use crate::closures::contact::Vec3;
 
+/// `$body` once for each per-particle array of `$p` (a `Particles`), with
+/// `$a` the array (`&mut Vec<_>`): the one list of the arrays for the
+/// operations that treat them all alike.
+macro_rules! each_array {
+    ($p:expr, |$a:ident| $body:expr) => {{
+        {
+            let $a = &mut $p.id;
+            $body;
+        }
+        {
+            let $a = &mut $p.x;
+            $body;
+        }
+        {
+            let $a = &mut $p.v;
+            $body;
+        }
+        {
+            let $a = &mut $p.w;
+            $body;
+        }
+        {
+            let $a = &mut $p.f;
+            $body;
+        }
+        {
+            let $a = &mut $p.t;
+            $body;
+        }
+        {
+            let $a = &mut $p.radius;
+            $body;
+        }
+        {
+            let $a = &mut $p.mass;
+            $body;
+        }
+        {
+            let $a = &mut $p.inv_mass;
+            $body;
+        }
+        {
+            let $a = &mut $p.inv_inertia;
+            $body;
+        }
+        {
+            let $a = &mut $p.material;
+            $body;
+        }
+        {
+            let $a = &mut $p.active;
+            $body;
+        }
+    }};
+}
+
 /// The particle store.
 #[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
@@ -89,34 +145,14 @@ impl Particles {
 
     /// Release the arrays' unused capacity.
     pub fn shrink_to_fit(&mut self) {
-        self.id.shrink_to_fit();
-        self.x.shrink_to_fit();
-        self.v.shrink_to_fit();
-        self.w.shrink_to_fit();
-        self.f.shrink_to_fit();
-        self.t.shrink_to_fit();
-        self.radius.shrink_to_fit();
-        self.mass.shrink_to_fit();
-        self.inv_mass.shrink_to_fit();
-        self.inv_inertia.shrink_to_fit();
-        self.material.shrink_to_fit();
-        self.active.shrink_to_fit();
+        each_array!(self, |a| a.shrink_to_fit());
     }
 
     /// Remove particle `i` by swapping the last one into its place.
     pub fn swap_remove(&mut self, i: usize) {
-        self.id.swap_remove(i);
-        self.x.swap_remove(i);
-        self.v.swap_remove(i);
-        self.w.swap_remove(i);
-        self.f.swap_remove(i);
-        self.t.swap_remove(i);
-        self.radius.swap_remove(i);
-        self.mass.swap_remove(i);
-        self.inv_mass.swap_remove(i);
-        self.inv_inertia.swap_remove(i);
-        self.material.swap_remove(i);
-        self.active.swap_remove(i);
+        each_array!(self, |a| {
+            a.swap_remove(i);
+        });
     }
 
     /// Whether particle `i` is frozen.
@@ -126,22 +162,7 @@ impl Particles {
 
     /// Reorder all arrays by `order` (new index k holds old particle `order[k]`).
     pub fn permute(&mut self, order: &[usize]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-            let old = std::mem::take(v);
-            v.extend(order.iter().map(|&i| old[i]));
-        }
-        apply(&mut self.id, order);
-        apply(&mut self.x, order);
-        apply(&mut self.v, order);
-        apply(&mut self.w, order);
-        apply(&mut self.f, order);
-        apply(&mut self.t, order);
-        apply(&mut self.radius, order);
-        apply(&mut self.mass, order);
-        apply(&mut self.inv_mass, order);
-        apply(&mut self.inv_inertia, order);
-        apply(&mut self.material, order);
-        apply(&mut self.active, order);
+        each_array!(self, |a| permute_in_place(a, 1, order));
     }
 
     /// Total kinetic energy, translational plus rotational, J. Summed in
@@ -165,5 +186,62 @@ impl Particles {
     /// Largest radius, m (0 if empty).
     pub fn max_radius(&self) -> f64 {
         self.radius.iter().cloned().fold(0.0, f64::max)
+    }
+}
+
+/// Reorder `v`, blocks of `stride` elements, in place so that block `k`
+/// becomes old block `order[k]` (`order` a permutation), by following the
+/// permutation's cycles: no second copy of `v` (the wall springs, for one,
+/// are 144 bytes per particle with six walls, 11.5 MB at 80,000 particles).
+/// Every per-particle array of a re-sort goes through here.
+pub fn permute_in_place<T: Copy>(v: &mut [T], stride: usize, order: &[usize]) {
+    assert_eq!(v.len(), stride * order.len(), "permute_in_place: length");
+    let mut done = vec![false; order.len()];
+    let mut tmp: Vec<T> = Vec::with_capacity(stride);
+    for start in 0..order.len() {
+        if done[start] || order[start] == start {
+            done[start] = true;
+            continue;
+        }
+        tmp.clear();
+        tmp.extend_from_slice(&v[start * stride..(start + 1) * stride]);
+        let mut j = start;
+        loop {
+            done[j] = true;
+            let next = order[j];
+            if next == start {
+                v[j * stride..(j + 1) * stride].copy_from_slice(&tmp);
+                break;
+            }
+            v.copy_within(next * stride..(next + 1) * stride, j * stride);
+            j = next;
+        }
+    }
+}
+
+#[cfg(test)]
+mod permute_tests {
+    use super::permute_in_place;
+
+    /// The in-place reorder gives what a copy in the new order gives, for
+    /// a permutation with fixed points, short and long cycles.
+    #[test]
+    fn blocks_permuted_in_place_match_a_copy() {
+        let n = 50;
+        let stride = 3;
+        // A permutation: i -> (7 i + 3) mod 50 (7 and 50 coprime), with two
+        // entries swapped back to make fixed points.
+        let mut order: Vec<usize> = (0..n).map(|i| (7 * i + 3) % n).collect();
+        let (a, b) = (order.iter().position(|&o| o == 10).unwrap(), 10);
+        order.swap(a, b);
+        let v: Vec<u32> = (0..(n * stride) as u32).collect();
+        let mut copy = Vec::with_capacity(v.len());
+        for &i in &order {
+            copy.extend_from_slice(&v[i * stride..(i + 1) * stride]);
+        }
+        let mut w = v.clone();
+        permute_in_place(&mut w, stride, &order);
+        assert_eq!(w, copy);
+        assert_ne!(w, v);
     }
 }
