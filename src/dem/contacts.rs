@@ -183,6 +183,17 @@ unsafe fn end_contact(touching: &mut u8, spring: &mut Vec3, out: SharedOut, slot
 /// Particles per chunk of the pair pass (a chunk takes their rows of pairs).
 const ROW_CHUNK: usize = 512;
 
+/// How many pairs ahead the pair pass prefetches side b's slot in `out`.
+///
+/// Those slots are laid out by side b, so the row-wise pass writes them
+/// scattered over an array of 48 B per pair (4.8 MB on `dense_20k`, past
+/// the L2 cache), and those writes, not the arithmetic, bound the pass: a
+/// version that took the touching pairs eight at a time in AVX-512 lanes
+/// (the same bits) ran at 0.89-1.04 times this scalar pass, while this
+/// prefetch alone gave 1.10-1.14 (three simultaneous pairs, one thread).
+/// 16 ahead measured the same as 8.
+const PREFETCH: usize = 8;
+
 /// Compute every pair's force (and update its spring), row by row: side a's
 /// forces and torques are summed into `list.a_force`, `list.a_torque`, and
 /// what side b gets is written to its slot in `list.out`.
@@ -268,6 +279,16 @@ pub fn pair_forces<L: ContactLaw>(
                         // indices below `n` (asserted above: the list was
                         // built for these particles).
                         let ib = unsafe { at(b_idx, k0 + k) } as usize;
+                        #[cfg(target_arch = "x86_64")]
+                        if k0 + k + PREFETCH < npairs {
+                            // SAFETY: the pair index is tested above, and `b_slot`
+                            // entries are below `npairs` (see `SharedOut::write`), so the
+                            // address lies in `out`; a prefetch changes no memory.
+                            unsafe {
+                                let e = at(b_slot, k0 + k + PREFETCH) as usize;
+                                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(out.0.add(e) as *const i8);
+                            }
+                        }
                         let (xb, rb) = unsafe { (ld(x, ib), at(radius, ib)) };
                         let d = xb - xa;
                         let sum = ra + rb;
