@@ -124,7 +124,37 @@ fn set_threads(n: Option<usize>) {
     }
 }
 
+/// One glibc malloc arena for all threads.
+///
+/// Choice: each thread that allocates gets an arena of its own (the rayon
+/// workers allocate in the neighbour-list builds), and each arena keeps the
+/// blocks freed in it for later, so the resident size carries one
+/// fragmented heap per arena. With one arena the peak resident memory of
+/// `dense_80k` (80,000 beads, 2000 steps) fell from 115.6 MB to 103.8 MB at
+/// one thread and from 115.8 MB to 103.9 MB at two, and `dilute_80k`, which
+/// rebuilds every few steps, ran at 0.97 and 1.01 times the rate at one
+/// thread (simultaneous pairs) and within the run-to-run spread at two.
+/// (Fixing the mmap threshold instead went further, 86.7 MB, but slowed
+/// those builds by 5-10 %; see `reference/liggghts/bench/README.md`.)
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn one_malloc_arena() {
+    extern "C" {
+        fn mallopt(param: std::ffi::c_int, value: std::ffi::c_int) -> std::ffi::c_int;
+    }
+    /// `M_ARENA_MAX` of glibc's `<malloc.h>`.
+    const M_ARENA_MAX: std::ffi::c_int = -8;
+    // SAFETY: `mallopt` only sets a tunable of the allocator; it is called
+    // before any thread starts.
+    unsafe {
+        mallopt(M_ARENA_MAX, 1);
+    }
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn one_malloc_arena() {}
+
 fn main() -> ExitCode {
+    one_malloc_arena();
     let cli = Cli::parse();
     match cli.command {
         Command::Run { case, out, threads, quiet } => {
