@@ -7,6 +7,9 @@
 #   BENCH_NP="1 2"              MPI ranks (LIGGGHTS, LAMMPS) = --threads (cfddem)
 #   BENCH_PEERS="liggghts lammps"
 #   SETTLE80_STEPS=10000 SETTLE80_NP=2   one-off settling of the 80k bed (cached in bench/)
+#   BENCH_SIMULTANEOUS=1 BENCH_REPS=3    instead: cfddem (1 thread) and each peer (1 rank)
+#                               at the same time on the two CPUs, REPS pairs, median ratio
+#                               (RATIO_SIMULTANEOUS lines, bench/results_simultaneous.json)
 # Output: RESULT lines, bench/results.{json,csv}, and at the end one line per
 # case, thread count and peer:
 #   RATIO case=<name> threads=<n> peer=<liggghts|lammps> speedup=<cfddem rate / peer rate>

@@ -113,7 +113,7 @@ def settle_80k(prefix):
     sh([sys.executable, MAKE_INIT, "csv", "--csv", os.path.join(d, "settled.csv"), "--out", prefix])
 
 
-def run_peer(tool, case, np_, steps):
+def run_peer(tool, case, np_, steps, pin=None):
     d = os.path.join(RUNS, "%s_%s_np%d" % (case, tool, np_))
     os.makedirs(d, exist_ok=True)
     data = os.path.join(BENCH, case + ".data")
@@ -121,14 +121,18 @@ def run_peer(tool, case, np_, steps):
     with open(os.path.join(d, "in.txt"), "w") as fh:
         fh.write(f(data, steps, max(steps // 10, 1), None, np_))
     exe = "liggghts" if tool == "liggghts" else "lmp"
-    sh(mpirun(np_) + [exe, "-in", "in.txt", "-log", "log.txt"], cwd=d, log=os.path.join(d, "screen.txt"))
+    cmd = mpirun(np_) + [exe, "-in", "in.txt", "-log", "log.txt"]
+    if pin is not None:
+        # One rank on the given CPU: mpirun's own binding off, taskset's kept.
+        cmd = ["taskset", "-c", str(pin)] + mpirun(np_) + ["--bind-to", "none", exe, "-in", "in.txt", "-log", "log.txt"]
+    sh(cmd, cwd=d, log=os.path.join(d, "screen.txt"))
     lt = loop_time(os.path.join(d, "log.txt"))
     t, procs, nst, nat = lt
     return dict(loop_time_s=t, procs=procs, steps=nst, atoms=nat, rate=nat * nst / t,
                 loadavg_1min_after=os.getloadavg()[0])
 
 
-def run_cfddem(case, threads):
+def run_cfddem(case, threads, pin=None):
     toml = os.path.join(ROOT, "bench", case + ".toml")
     if not os.path.exists(toml):
         print("bench: %s missing: skipping cfddem for %s" % (os.path.relpath(toml, REPO), case), flush=True)
@@ -139,7 +143,10 @@ def run_cfddem(case, threads):
         return None
     out = tempfile.mkdtemp(prefix="cfddem_bench_%s_t%d_" % (case, threads))
     try:
-        sh([exe, "run", os.path.relpath(toml, REPO), "--threads", str(threads), "--out", out], cwd=REPO,
+        cmd = [exe, "run", os.path.relpath(toml, REPO), "--threads", str(threads), "--out", out]
+        if pin is not None:
+            cmd = ["taskset", "-c", str(pin)] + cmd
+        sh(cmd, cwd=REPO,
            log=os.path.join(RUNS, "%s_cfddem_t%d.txt" % (case, threads)))
         with open(os.path.join(out, "summary.json")) as f:
             return dict(rate=float(json.load(f)["particle_steps_per_second"]),
@@ -151,6 +158,36 @@ def run_cfddem(case, threads):
         shutil.rmtree(out, ignore_errors=True)
 
 
+def simultaneous(cases, peers, steps, reps):
+    """cfddem (1 thread, CPU 0) and a peer (1 rank, CPU 1) at the same time, so
+    that both see the same drift of a shared host; `reps` pairs per case and
+    peer, ratios per pair and their median."""
+    from concurrent.futures import ThreadPoolExecutor
+    out = []
+    for case in cases:
+        for peer in peers:
+            ratios = []
+            for rep in range(reps):
+                with ThreadPoolExecutor(2) as ex:
+                    fc = ex.submit(run_cfddem, case, 1, 0)
+                    fp = ex.submit(run_peer, peer, case, 1, steps, 1)
+                    c, p = fc.result(), fp.result()
+                if not c:
+                    break
+                ratios.append(c["rate"] / p["rate"])
+                print("SIMULTANEOUS case=%s peer=%s rep=%d cfddem=%.6g peer_rate=%.6g ratio=%.4g"
+                      % (case, peer, rep + 1, c["rate"], p["rate"], ratios[-1]), flush=True)
+            if ratios:
+                med = sorted(ratios)[len(ratios) // 2]
+                out.append(dict(case=case, peer=peer, ratios=ratios, median=med))
+                print("RATIO_SIMULTANEOUS case=%s threads=1 peer=%s median_speedup=%.4g pairs=%d"
+                      % (case, peer, med, len(ratios)), flush=True)
+    with open(os.path.join(BENCH, "results_simultaneous.json"), "w") as f:
+        json.dump({"date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                   "steps": steps, "results": out}, f, indent=2)
+        f.write("\n")
+
+
 def main():
     steps = int(os.environ.get("BENCH_STEPS", "2000"))
     cases = os.environ.get("BENCH_CASES", " ".join(CASES)).split()
@@ -158,6 +195,9 @@ def main():
     peers = os.environ.get("BENCH_PEERS", "liggghts lammps").split()
     os.makedirs(RUNS, exist_ok=True)
     ensure_states()
+    if os.environ.get("BENCH_SIMULTANEOUS") == "1":
+        simultaneous(cases, peers, steps, int(os.environ.get("BENCH_REPS", "3")))
+        return
     if os.getloadavg()[0] > 0.5:
         print("bench: note: 1-min load average is %.2f before the timings (machine has %d CPUs): "
               "other jobs will distort the numbers" % (os.getloadavg()[0], os.cpu_count()), flush=True)
