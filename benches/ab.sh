@@ -28,12 +28,8 @@ ROOT=$(cd "$(dirname "$0")/.." && pwd)
 WORK=$(mktemp -d /tmp/cfddem-ab.XXXXXX)
 trap 'git -C "$ROOT" worktree remove --force "$WORK/base" >/dev/null 2>&1 || true; rm -rf "$WORK"' EXIT
 
-git -C "$ROOT" worktree add -q --detach "$WORK/base" "$BASE"
-# Both builds with the same compiler flags: a base from before
-# .cargo/config.toml (target-cpu=native) gets the working tree's.
-if [ ! -f "$WORK/base/.cargo/config.toml" ] && [ -f "$ROOT/.cargo/config.toml" ]; then
-    mkdir -p "$WORK/base/.cargo" && cp "$ROOT/.cargo/config.toml" "$WORK/base/.cargo/"
-fi
+. "$ROOT/benches/ab_base.sh"
+ab_base_worktree "$ROOT" "$WORK" "$BASE"
 build() { # dir target -> prints the bench binary
     (cd "$1" && CARGO_TARGET_DIR="$2" cargo build --release --bin cfddem -q \
         && CARGO_TARGET_DIR="$2" cargo bench --bench coupling_step --no-run 2>&1 \

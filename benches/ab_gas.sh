@@ -22,12 +22,8 @@ ROOT=$(cd "$(dirname "$0")/.." && pwd)
 WORK=$(mktemp -d /tmp/cfddem-abgas.XXXXXX)
 trap 'git -C "$ROOT" worktree remove --force "$WORK/base" >/dev/null 2>&1 || true; rm -rf "$WORK"' EXIT
 
-git -C "$ROOT" worktree add -q --detach "$WORK/base" "$BASE"
-# Both builds with the same compiler flags: a base from before
-# .cargo/config.toml (target-cpu=native) gets the working tree's.
-if [ ! -f "$WORK/base/.cargo/config.toml" ] && [ -f "$ROOT/.cargo/config.toml" ]; then
-    mkdir -p "$WORK/base/.cargo" && cp "$ROOT/.cargo/config.toml" "$WORK/base/.cargo/"
-fi
+. "$ROOT/benches/ab_base.sh"
+ab_base_worktree "$ROOT" "$WORK" "$BASE"
 (cd "$WORK/base" && CARGO_TARGET_DIR="$ROOT/target/ab-base" cargo build --release --bin cfddem -q)
 (cd "$ROOT" && cargo build --release --bin cfddem -q)
 A="$ROOT/target/ab-base/release/cfddem"

@@ -186,12 +186,12 @@ const ROW_CHUNK: usize = 512;
 /// How many pairs ahead the pair pass prefetches side b's slot in `out`.
 ///
 /// Those slots are laid out by side b, so the row-wise pass writes them
-/// scattered over an array of 48 B per pair (4.8 MB on `dense_20k`, past
-/// the L2 cache), and those writes, not the arithmetic, bound the pass: a
-/// version that took the touching pairs eight at a time in AVX-512 lanes
-/// (the same bits) ran at 0.89-1.04 times this scalar pass, while this
-/// prefetch alone gave 1.10-1.14 (three simultaneous pairs, one thread).
-/// 16 ahead measured the same as 8.
+/// scattered over an array of 48 B per pair (4.5 MB for the 93,329 listed
+/// pairs of `dense_20k`, larger than the L2 cache), and those writes, not
+/// the arithmetic, bound the pass: versions that took the touching pairs
+/// eight at a time in AVX-512 lanes (the same bits) ran at 0.88-1.04 times
+/// this scalar pass, while this prefetch alone gave 1.10-1.14 (three
+/// simultaneous pairs, one thread). 16 ahead measured the same as 8.
 const PREFETCH: usize = 8;
 
 /// Compute every pair's force (and update its spring), row by row: side a's

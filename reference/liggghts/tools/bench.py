@@ -36,8 +36,10 @@ def sh(cmd, cwd=None, log=None):
         subprocess.run(cmd, cwd=cwd, stdin=subprocess.DEVNULL, check=True)
 
 
-def mpirun(np_):
-    return ["mpirun", "--allow-run-as-root", "-np", str(np_)]
+def mpirun(np_, bind=True):
+    """The mpirun prefix; `bind=False` turns off mpirun's own core binding
+    (for a rank pinned by taskset)."""
+    return ["mpirun", "--allow-run-as-root", "-np", str(np_)] + ([] if bind else ["--bind-to", "none"])
 
 
 def loop_time(logfile):
@@ -121,10 +123,9 @@ def run_peer(tool, case, np_, steps, pin=None):
     with open(os.path.join(d, "in.txt"), "w") as fh:
         fh.write(f(data, steps, max(steps // 10, 1), None, np_))
     exe = "liggghts" if tool == "liggghts" else "lmp"
-    cmd = mpirun(np_) + [exe, "-in", "in.txt", "-log", "log.txt"]
+    cmd = mpirun(np_, bind=pin is None) + [exe, "-in", "in.txt", "-log", "log.txt"]
     if pin is not None:
-        # One rank on the given CPU: mpirun's own binding off, taskset's kept.
-        cmd = ["taskset", "-c", str(pin)] + mpirun(np_) + ["--bind-to", "none", exe, "-in", "in.txt", "-log", "log.txt"]
+        cmd = ["taskset", "-c", str(pin)] + cmd
     sh(cmd, cwd=d, log=os.path.join(d, "screen.txt"))
     lt = loop_time(os.path.join(d, "log.txt"))
     t, procs, nst, nat = lt
