@@ -207,10 +207,19 @@ pub fn check_width(ax: &Axis, a: f64) -> Result<(), String> {
     Ok(())
 }
 
-/// `floor(v)` as an integer, for finite `|v| < 2^63` (inline: the libm
-/// call of `f64::floor` cost a tenth of the weights on this baseline CPU).
+/// `floor(v)` as an integer, for finite `|v| < 2^63`. Where the build's
+/// CPU has SSE4.1 (`.cargo/config.toml` builds for the compiling CPU)
+/// `f64::floor` is one `roundsd`; without it, it is a libm call, which cost
+/// a tenth of the weights on the baseline x86-64, so the truncation is
+/// corrected by hand there. Both are exact: the same integer.
 #[inline]
 fn floor_i(v: f64) -> isize {
+    if cfg!(any(
+        target_feature = "sse4.1",
+        not(any(target_arch = "x86", target_arch = "x86_64"))
+    )) {
+        return v.floor() as isize;
+    }
     let t = v as isize;
     if (t as f64) > v {
         t - 1
@@ -229,21 +238,41 @@ fn floor_i(v: f64) -> isize {
 /// Each bound's `P` is evaluated once and shared by its two volumes, and
 /// the images are added only where the kernel reaches past an end: an image
 /// beyond the kernel's support is `P(-1) - P(-1) = 0` exactly, so the
-/// weights are bit-identical to adding both images to every volume. The
-/// bounds come from `bound(q)`, computed on the fly (bounds stored into an
-/// array and read back as vectors stalled store forwarding: a third of the
-/// time).
+/// weights are bit-identical to adding both images to every volume.
+///
+/// The work is done for all `w.len()` volumes of the slot (its capacity,
+/// fixed per grid axis, so the dispatch below always takes the same arm),
+/// `w.len() + 1` bounds as one fixed-size array: the compiler evaluates
+/// `P` on them as vector lanes, the same operations lane by lane, so the
+/// same bits as one bound at a time. Entries past `m` are scratch that no
+/// reader looks at.
 #[inline(always)]
-fn integrate_volumes(ax: &Axis, xp: f64, a: f64, bound: impl Fn(usize) -> f64, m: usize, w: &mut [f64]) {
-    // Scaled by 1/a (one division per axis, not one per bound: a tenth of
-    // the weights' time); the shared bounds still give shared values.
-    let inv_a = 1.0 / a;
-    let w = &mut w[..m];
-    let mut prev = p_int((bound(0) - xp) * inv_a);
+fn integrate_volumes(ax: &Axis, xp: f64, k: Half, bound: impl Fn(usize) -> f64, m: usize, w: &mut [f64]) {
+    debug_assert!(m <= w.len());
+    match w.len() {
+        0 => {}
+        1 => integrate_fixed::<2>(ax, xp, k, bound, w),
+        2 => integrate_fixed::<3>(ax, xp, k, bound, w),
+        3 => integrate_fixed::<4>(ax, xp, k, bound, w),
+        4 => integrate_fixed::<5>(ax, xp, k, bound, w),
+        5 => integrate_fixed::<6>(ax, xp, k, bound, w),
+        6 => integrate_fixed::<7>(ax, xp, k, bound, w),
+        7 => integrate_fixed::<8>(ax, xp, k, bound, w),
+        _ => integrate_fixed::<{ MAX_W + 1 }>(ax, xp, k, bound, &mut w[..MAX_W]),
+    }
+}
+
+/// [`integrate_volumes`] over `B - 1` volumes (`B` bounds).
+#[inline(always)]
+fn integrate_fixed<const B: usize>(ax: &Axis, xp: f64, k: Half, bound: impl Fn(usize) -> f64, w: &mut [f64]) {
+    // Scaled by 1/a (one division per particle, not one per bound: a tenth
+    // of the weights' time); the shared bounds still give shared values.
+    let Half { a, inv_a } = k;
+    let w = &mut w[..B - 1];
+    let b: [f64; B] = std::array::from_fn(&bound);
+    let p: [f64; B] = std::array::from_fn(|q| p_int((b[q] - xp) * inv_a));
     for (q, wq) in w.iter_mut().enumerate() {
-        let next = p_int((bound(q + 1) - xp) * inv_a);
-        *wq = next - prev;
-        prev = next;
+        *wq = p[q + 1] - p[q];
     }
     if ax.periodic {
         return;
@@ -259,19 +288,30 @@ fn integrate_volumes(ax: &Axis, xp: f64, a: f64, bound: impl Fn(usize) -> f64, m
     // is `P(2 x0 - lo) - P(2 x0 - hi)` (arguments scaled as below), and the
     // value at each bound is shared by its two volumes, as above.
     let near = [xp - x0 <= reach, x1 - xp <= reach];
-    if near[0] || near[1] {
-        let img = |end: f64, b: f64| p_int(((2.0 * end - b) - xp) * inv_a);
-        for (side, end) in [(0, x0), (1, x1)] {
-            if !near[side] {
-                continue;
-            }
-            let mut prev = img(end, bound(0));
-            for (q, wq) in w.iter_mut().enumerate() {
-                let next = img(end, bound(q + 1));
-                *wq += prev - next;
-                prev = next;
-            }
+    for (side, end) in [(0, x0), (1, x1)] {
+        if !near[side] {
+            continue;
         }
+        let pi: [f64; B] = std::array::from_fn(|q| p_int(((2.0 * end - b[q]) - xp) * inv_a));
+        for (q, wq) in w.iter_mut().enumerate() {
+            *wq += pi[q] - pi[q + 1];
+        }
+    }
+}
+
+/// A kernel half-width `a` (m) with its reciprocal `1 / a` (1/m), formed
+/// once per particle: the six sets of a particle share it (a division per
+/// set cost more than the rest of a set's set-up).
+#[derive(Debug, Clone, Copy)]
+struct Half {
+    a: f64,
+    inv_a: f64,
+}
+
+impl Half {
+    #[inline(always)]
+    fn new(a: Option<f64>) -> Option<Half> {
+        a.map(|a| Half { a, inv_a: 1.0 / a })
     }
 }
 
@@ -304,21 +344,21 @@ pub fn cell_weights(ax: &Axis, x: f64, a: Option<f64>) -> Weights1 {
 /// [`cell_weights`] into `out`, in place.
 #[inline]
 pub fn set_cell_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
-    let (lo, m) = cell_set(ax, x, a, &mut out.w);
+    let (lo, m) = cell_set(ax, 1.0 / ax.h, x, Half::new(a), &mut out.w);
     set_indices(out, ax, lo, m);
 }
 
 /// The cell weights of a particle at `x` into `w[..m]`: returns the first
-/// cell's axis index (not wrapped) and `m`.
+/// cell's axis index (not wrapped) and `m`. `inv_h` is `1 / ax.h`.
 #[inline(always)]
-fn cell_set(ax: &Axis, x: f64, a: Option<f64>, w: &mut [f64]) -> (isize, usize) {
+fn cell_set(ax: &Axis, inv_h: f64, x: f64, k: Option<Half>, w: &mut [f64]) -> (isize, usize) {
     let n = ax.n as isize;
     let xp = ax.inside(x);
-    let Some(a) = a else {
+    let Some(k) = k else {
         w[0] = 1.0;
         return (floor_i((xp - ax.x0) / ax.h).clamp(0, n - 1), 1);
     };
-    let inv_h = 1.0 / ax.h;
+    let a = k.a;
     let mut lo = floor_i((xp - a - ax.x0) * inv_h);
     let mut hi = floor_i((xp + a - ax.x0) * inv_h);
     if !ax.periodic {
@@ -327,7 +367,7 @@ fn cell_set(ax: &Axis, x: f64, a: Option<f64>, w: &mut [f64]) -> (isize, usize) 
     }
     let m = (hi - lo + 1) as usize;
     assert!(m <= w.len(), "a kernel over {m} volumes, room for {}", w.len());
-    integrate_volumes(ax, xp, a, |q| ax.bound((lo + q as isize) as f64), m, w);
+    integrate_volumes(ax, xp, k, |q| ax.bound((lo + q as isize) as f64), m, w);
     (lo, m)
 }
 
@@ -343,15 +383,15 @@ pub fn face_weights(ax: &Axis, x: f64, a: Option<f64>) -> Weights1 {
 /// [`face_weights`] into `out`, in place.
 #[inline]
 pub fn set_face_weights(out: &mut Weights1, ax: &Axis, x: f64, a: Option<f64>) {
-    let (lo, m) = face_set(ax, x, a, &mut out.w);
+    let (lo, m) = face_set(ax, 1.0 / ax.h, x, Half::new(a), &mut out.w);
     set_indices(out, ax, lo, m);
 }
 
 /// The staggered-volume weights of a particle at `x` into `w[..m]`:
 /// returns the first face's axis index (not wrapped) and `m` (0 on a
-/// non-periodic single-cell axis).
+/// non-periodic single-cell axis). `inv_h` is `1 / ax.h`.
 #[inline(always)]
-fn face_set(ax: &Axis, x: f64, a: Option<f64>, w: &mut [f64]) -> (isize, usize) {
+fn face_set(ax: &Axis, inv_h: f64, x: f64, k: Option<Half>, w: &mut [f64]) -> (isize, usize) {
     let n = ax.n as isize;
     if !ax.periodic && n < 2 {
         return (0, 0);
@@ -360,12 +400,12 @@ fn face_set(ax: &Axis, x: f64, a: Option<f64>, w: &mut [f64]) -> (isize, usize) 
     // Face i owns [x0 + (i - 1/2) h, x0 + (i + 1/2) h]; on a non-periodic
     // axis face 1 starts at x0 and face n-1 ends at x1.
     let (first, last) = if ax.periodic { (isize::MIN, isize::MAX) } else { (1, n - 1) };
-    let Some(a) = a else {
+    let Some(k) = k else {
         let i = floor_i((xp - ax.x0) / ax.h + 0.5);
         w[0] = 1.0;
         return (if ax.periodic { i } else { i.clamp(first, last) }, 1);
     };
-    let inv_h = 1.0 / ax.h;
+    let a = k.a;
     let mut lo = floor_i((xp - a - ax.x0) * inv_h + 0.5);
     let mut hi = floor_i((xp + a - ax.x0) * inv_h + 0.5);
     if !ax.periodic {
@@ -394,7 +434,7 @@ fn face_set(ax: &Axis, x: f64, a: Option<f64>, w: &mut [f64]) -> (isize, usize) 
             }
         }
     };
-    integrate_volumes(ax, xp, a, bound, m, w);
+    integrate_volumes(ax, xp, k, bound, m, w);
     (lo, m)
 }
 
@@ -478,11 +518,29 @@ pub fn for_each_weight<A: AxisWeights>(ws: [A; 3], mut f: impl FnMut(isize, isiz
 /// A visitor of one particle's weights as x-runs ([`visit_runs`]): the
 /// volumes of one (y, z) row of the stencil are consecutive in the flat,
 /// x-fastest layout unless the row wraps around a periodic x-axis.
+///
+/// The runs of a straight stencil (no wrap) are checked once per visit:
+/// [`RunVisitor::covers`] is asserted for the flat range of all its runs,
+/// then each run goes to [`RunVisitor::run_unchecked`] (a bounds or window
+/// test per run and array was 5 % of the coupling's instructions).
 pub trait RunVisitor {
+    /// Whether the visitor may touch every flat index in `lo..hi`.
+    fn covers(&self, lo: usize, hi: usize) -> bool;
     /// `N` consecutive volumes from flat index `start`: volume `start + a`
     /// has the weight `wx[a] * wyz`, which the visitor forms in that order
     /// (the product [`for_each_weight`] passes on).
-    fn run<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64);
+    ///
+    /// # Safety
+    /// `start..start + N` lies in a range that [`RunVisitor::covers`]
+    /// accepted.
+    unsafe fn run_unchecked<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64);
+    /// [`RunVisitor::run_unchecked`], checked.
+    #[inline(always)]
+    fn run<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
+        assert!(self.covers(start, start + N), "run {start}..{} out of range", start + N);
+        // SAFETY: checked on the line above.
+        unsafe { self.run_unchecked::<N>(start, wx, wyz) }
+    }
     /// One volume, flat index `idx`, weight `w` (the general path).
     fn one(&mut self, idx: usize, w: f64);
 }
@@ -523,11 +581,23 @@ fn runs<const N: usize, V: RunVisitor>(wx: Packed1, wy: Packed1, wz: Packed1, st
     let i0 = wx.lo as isize;
     if straight {
         let (sy, sz) = (g.stride(1), g.stride(2));
+        // The counts bounded by MAX_W: told nothing, LLVM vectorised these
+        // two- to four-trip loops, with run-time alias checks on every visit
+        // that cost more than the loops.
+        let (ny, nz) = (wy.w.len().min(MAX_W), wz.w.len().min(MAX_W));
+        if ny == 0 || nz == 0 {
+            return;
+        }
         let mut plane = g.idx(i0, wy.lo as isize, wz.lo as isize);
-        for &wc in wz.w {
+        let end = plane + (nz - 1) * sz + (ny - 1) * sy + N;
+        assert!(v.covers(plane, end), "stencil {plane}..{end} out of range");
+        for &wc in &wz.w[..nz] {
             let mut start = plane;
-            for &wb in wy.w {
-                v.run::<N>(start, x, wb * wc);
+            for &wb in &wy.w[..ny] {
+                // SAFETY: every run starts at `plane + c sz + b sy` with
+                // `c < nz`, `b < ny`, and ends by `end`: inside the range
+                // asserted above.
+                unsafe { v.run_unchecked::<N>(start, x, wb * wc) };
                 start += sy;
             }
             plane += sz;
@@ -559,10 +629,16 @@ impl<'a, const F: usize> Gather<'a, F> {
 
 impl<const F: usize> RunVisitor for Gather<'_, F> {
     #[inline(always)]
-    fn run<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
+    fn covers(&self, lo: usize, hi: usize) -> bool {
+        lo <= hi && self.fields.iter().all(|f| hi <= f.len())
+    }
+    #[inline(always)]
+    unsafe fn run_unchecked<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
         let w: [f64; N] = std::array::from_fn(|a| wx[a] * wyz);
         for (s, field) in self.s.iter_mut().zip(self.fields) {
-            let v: &[f64; N] = field[start..start + N].try_into().expect("N values");
+            // SAFETY: `start + N <= field.len()` (the caller's contract,
+            // `covers`).
+            let v: &[f64; N] = unsafe { &*(field.as_ptr().add(start) as *const [f64; N]) };
             for a in 0..N {
                 *s += w[a] * v[a];
             }
@@ -598,6 +674,8 @@ pub struct WeightTable {
     wrap: [u32; 3],
     /// Whether any axis is periodic (from `wrap`, once).
     periodic: bool,
+    /// Per axis `1 / h` (1/m), the grid's, formed once.
+    inv_h: [f64; 3],
     heads: Vec<Head>,
     w: Vec<f64>,
 }
@@ -659,10 +737,14 @@ impl<'a> Row<'a> {
         }
     }
     /// The three axis sets of velocity component `d` (or of cells with
-    /// `None`), as [`ParticleWeights::axes`].
+    /// `None`), as [`ParticleWeights::axes`]. Written out, not with
+    /// `std::array::from_fn`: that stayed an out-of-line call building the
+    /// three sets on the stack, 13 % of the coupling's instructions
+    /// (callgrind, one call per gather or scatter of a particle).
     #[inline(always)]
     pub fn axes(&self, comp: Option<usize>) -> [Packed1<'a>; 3] {
-        std::array::from_fn(|e| if comp == Some(e) { self.set(3 + e) } else { self.set(e) })
+        let s = |e: usize| if comp == Some(e) { 3 + e } else { e };
+        [self.set(s(0)), self.set(s(1)), self.set(s(2))]
     }
 }
 
@@ -673,6 +755,7 @@ pub struct RowMut<'a> {
     off: &'a [usize; 6],
     cap: &'a [usize; 6],
     wrap: &'a [u32; 3],
+    inv_h: &'a [f64; 3],
 }
 
 impl RowMut<'_> {
@@ -680,21 +763,25 @@ impl RowMut<'_> {
     /// `None`: centroid), straight into the row; returns the smallest and
     /// largest z index its cells and z-velocity volumes touch (`None`
     /// without any). The weights are those of [`ParticleWeights::set`], bit
-    /// for bit.
+    /// for bit. `axes` are the table's ([`WeightTable::new`]).
     #[inline]
     pub fn set(&mut self, axes: &[Axis; 3], x: [f64; 3], a: Option<f64>) -> Option<(u32, u32)> {
-        let mut z: Option<(u32, u32)> = None;
+        // The z span as a plain (min, max) pair, (u32::MAX, 0) while empty:
+        // an `Option` updated per set branched on every set.
+        let mut z = (u32::MAX, 0u32);
+        debug_assert!((0..3).all(|d| self.inv_h[d] == 1.0 / axes[d].h), "the table's axes");
+        let k = Half::new(a);
         // Two loops by set kind: one loop over the six sets with the kind
         // chosen inside ran more instructions (callgrind).
         for d in 0..3 {
-            let r = cell_set(&axes[d], x[d], a, self.slot(d));
+            let r = cell_set(&axes[d], self.inv_h[d], x[d], k, self.slot(d));
             self.put(d, r, &mut z);
         }
         for d in 0..3 {
-            let r = face_set(&axes[d], x[d], a, self.slot(3 + d));
+            let r = face_set(&axes[d], self.inv_h[d], x[d], k, self.slot(3 + d));
             self.put(3 + d, r, &mut z);
         }
-        z
+        (z.0 <= z.1).then_some(z)
     }
 
     #[inline(always)]
@@ -705,7 +792,7 @@ impl RowMut<'_> {
     /// The head of set `s` from its first (unwrapped) index and count, and
     /// the z span of the row.
     #[inline(always)]
-    fn put(&mut self, s: usize, (lo, m): (isize, usize), z: &mut Option<(u32, u32)>) {
+    fn put(&mut self, s: usize, (lo, m): (isize, usize), z: &mut (u32, u32)) {
         let d = s % 3;
         let wrap = self.wrap[d];
         let lo = if wrap == u32::MAX {
@@ -718,10 +805,13 @@ impl RowMut<'_> {
         };
         self.head.lo[s] = lo;
         self.head.len[s] = m as u8;
-        if d == 2 && m > 0 {
-            let hi = lo + m as u32 - 1;
+        if d == 2 {
+            let hi = lo.wrapping_add(m as u32).wrapping_sub(1);
             let span = if hi < wrap { (lo, hi) } else { (0, wrap - 1) };
-            *z = Some(z.map_or(span, |(a, b)| (a.min(span.0), b.max(span.1))));
+            // An empty set leaves the span as it is (selects, not branches).
+            let span = if m > 0 { span } else { (u32::MAX, 0) };
+            z.0 = z.0.min(span.0);
+            z.1 = z.1.max(span.1);
         }
     }
 }
@@ -733,6 +823,7 @@ impl WeightTable {
         let mut t = Self {
             wrap: std::array::from_fn(|d| if axes[d].periodic { axes[d].n as u32 } else { u32::MAX }),
             periodic: axes.iter().any(|a| a.periodic),
+            inv_h: axes.map(|a| 1.0 / a.h),
             ..Default::default()
         };
         t.reserve_width(axes, a);
@@ -791,11 +882,18 @@ impl WeightTable {
 
     /// The rows to fill, in parallel, in particle order.
     pub fn par_rows_mut(&mut self) -> impl IndexedParallelIterator<Item = RowMut<'_>> {
-        let (off, cap, wrap) = (&self.off, &self.cap, &self.wrap);
+        let (off, cap, wrap, inv_h) = (&self.off, &self.cap, &self.wrap, &self.inv_h);
         self.heads
             .par_iter_mut()
             .zip(self.w.par_chunks_mut(self.stride.max(1)))
-            .map(move |(head, w)| RowMut { head, w, off, cap, wrap })
+            .map(move |(head, w)| RowMut {
+                head,
+                w,
+                off,
+                cap,
+                wrap,
+                inv_h,
+            })
     }
 }
 
@@ -925,7 +1023,10 @@ mod tests {
     /// Records the volumes a [`RunVisitor`] is given, with their weights.
     struct Record(Vec<(usize, u64)>);
     impl RunVisitor for Record {
-        fn run<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
+        fn covers(&self, lo: usize, hi: usize) -> bool {
+            lo <= hi
+        }
+        unsafe fn run_unchecked<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
             for (a, w) in wx.iter().enumerate() {
                 self.0.push((start + a, (w * wyz).to_bits()));
             }

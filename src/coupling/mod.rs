@@ -534,7 +534,7 @@ impl Coupling {
         for s in 0..gas.species.len() {
             let d_ab = gas.species[s].d_ab;
             let k_r = self.params.k_r[s];
-            let sc = mu / (rho * d_ab);
+            let sc_cbrt = (mu / (rho * d_ab)).cbrt();
             let (eps, re) = (&self.diag.eps, &self.diag.re);
             self.alpha[s]
                 .par_iter_mut()
@@ -545,7 +545,7 @@ impl Coupling {
                     let v = law.sh(MassTransferInput {
                         eps: eps[i],
                         re: re[i],
-                        sc,
+                        sc_cbrt,
                     });
                     let k = v * d_ab / d;
                     let kr = if p.active[i] { k_r } else { 0.0 };
@@ -585,14 +585,19 @@ impl Coupling {
             let w = &ws.row(i);
             let k = kd[i] * inv_v;
             let v = vd[i];
-            for d in 0..3 {
+            // Written out per component (not a loop over `d`): each visit
+            // then knows its component at compile time.
+            let component = |d: usize, out: &mut scatter::Writer| {
                 let kv = k * v[d];
                 let mut sc = Scatter {
                     lanes: out.lanes([2 * d, 2 * d + 1]),
                     val: |wt| [k * wt, kv * wt],
                 };
                 visit_runs(w, Some(d), &g, &mut sc);
-            }
+            };
+            component(0, out);
+            component(1, out);
+            component(2, out);
             for (q, &s) in reacting.iter().enumerate() {
                 let al = alpha[s][i] * inv_v;
                 if al != 0.0 {

@@ -113,10 +113,27 @@ impl Lane<'_> {
             self.lo,
             self.hi
         );
+        // SAFETY: the run was checked on the lines above.
+        unsafe { self.add_run_unchecked(start, v) }
+    }
+
+    /// [`Lane::add_run`] without the window test.
+    ///
+    /// # Safety
+    /// `start..start + N` lies inside the window (`covers`).
+    #[inline(always)]
+    pub unsafe fn add_run_unchecked<const N: usize>(&mut self, start: usize, v: [f64; N]) {
         for (a, x) in v.into_iter().enumerate() {
-            // SAFETY: as in `add`, for every index of the checked run.
+            // SAFETY: as in `add`, for every index of the run, which the
+            // caller guarantees lies inside the window.
             unsafe { *self.p.add(start + a) += x }
         }
+    }
+
+    /// Whether `lo..hi` lies inside the window.
+    #[inline(always)]
+    pub fn covers(&self, lo: usize, hi: usize) -> bool {
+        lo >= self.lo && lo <= hi && hi <= self.hi
     }
 }
 
@@ -130,10 +147,16 @@ pub struct Scatter<'w, const L: usize, F: Fn(f64) -> [f64; L]> {
 
 impl<const L: usize, F: Fn(f64) -> [f64; L]> RunVisitor for Scatter<'_, L, F> {
     #[inline(always)]
-    fn run<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
+    fn covers(&self, lo: usize, hi: usize) -> bool {
+        self.lanes.iter().all(|l| l.covers(lo, hi))
+    }
+    #[inline(always)]
+    unsafe fn run_unchecked<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
         let v: [[f64; L]; N] = std::array::from_fn(|a| (self.val)(wx[a] * wyz));
         for (l, lane) in self.lanes.iter_mut().enumerate() {
-            lane.add_run(start, std::array::from_fn::<f64, N, _>(|a| v[a][l]));
+            // SAFETY: the caller's contract: the run lies inside the window
+            // that `covers` accepted.
+            unsafe { lane.add_run_unchecked(start, std::array::from_fn::<f64, N, _>(|a| v[a][l])) };
         }
     }
     #[inline(always)]

@@ -20,7 +20,7 @@ impl MassTransferLaw for Gunn1978 {
     fn sh(&self, i: MassTransferInput) -> f64 {
         let e = i.eps;
         let re = i.re.max(0.0);
-        let sc3 = i.sc.cbrt();
+        let sc3 = i.sc_cbrt;
         // Re^0.7 = Re^0.2 Re^0.5: one powf and a square root.
         let re02 = re.powf(0.2);
         let re07 = re02 * re.sqrt();
@@ -36,14 +36,18 @@ mod tests {
     /// `mu = 2e-5`, `rho = 1.2`, `D_AB = 1.6e-5`).
     #[test]
     fn model_md_check_values() {
-        let sc = 2e-5 / (1.2 * 1.6e-5);
+        let sc: f64 = 2e-5 / (1.2 * 1.6e-5);
         for (eps, re, expect) in [
             (0.6, 10.0, 7.585),
             (0.45, 20.0, 12.119),
             (0.95, 300.0, 13.788),
             (0.99, 1000.0, 24.257),
         ] {
-            let v = Gunn1978.sh(MassTransferInput { eps, re, sc });
+            let v = Gunn1978.sh(MassTransferInput {
+                eps,
+                re,
+                sc_cbrt: sc.cbrt(),
+            });
             assert!((v - expect).abs() <= 5e-4, "Sh({eps}, {re}) = {v}, MODEL.md {expect}");
         }
     }
@@ -54,7 +58,7 @@ mod tests {
         let v = Gunn1978.sh(MassTransferInput {
             eps: 0.4,
             re: 0.0,
-            sc: 1.0,
+            sc_cbrt: 1.0,
         });
         assert!((v - 3.8).abs() < 1e-12);
     }

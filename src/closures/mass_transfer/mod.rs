@@ -25,8 +25,10 @@ pub struct MassTransferInput {
     pub eps: f64,
     /// `eps rho |u - v| d / mu`, >= 0.
     pub re: f64,
-    /// Schmidt number `mu / (rho D_AB)`.
-    pub sc: f64,
+    /// `Sc^(1/3)`, the cube root of the Schmidt number `mu / (rho D_AB)`:
+    /// the one power of it the laws use, formed once per species (its
+    /// `cbrt` per particle was 2 % of the coupling's instructions).
+    pub sc_cbrt: f64,
 }
 
 /// A Sherwood-number correlation.
@@ -100,7 +102,7 @@ mod tests {
             let v = m.sh(MassTransferInput {
                 eps: 1.0,
                 re: 0.0,
-                sc: 1.0,
+                sc_cbrt: 1.0,
             });
             assert!((v - 2.0).abs() < 1e-12, "{}: {v}", m.name());
         }
