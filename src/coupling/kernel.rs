@@ -730,10 +730,16 @@ impl<'a> Row<'a> {
     #[inline(always)]
     fn set(&self, s: usize) -> Packed1<'a> {
         let (o, l) = (self.off[s], self.head.len[s] as usize);
+        debug_assert!(o + l <= self.w.len());
         Packed1 {
             lo: self.head.lo[s],
             wrap: self.wrap[s % 3],
-            w: &self.w[o..o + l],
+            // SAFETY: a set's count never exceeds its room (`cell_set` and
+            // `face_set` assert `m <= cap`, `reserve_width` only widens the
+            // room, new heads count 0), and `off[s] + cap[s] <= stride`, the
+            // row's length, by the layout of `reserve_width`. (The checked
+            // slice was a bounds test per set and visit.)
+            w: unsafe { self.w.get_unchecked(o..o + l) },
         }
     }
     /// The three axis sets of velocity component `d` (or of cells with
