@@ -551,7 +551,9 @@ pub trait RunVisitor {
 /// as a [`RunVisitor`] keeps every bit of one written with
 /// [`for_each_weight`].
 ///
-/// Runs of 1 to 4 volumes go to [`RunVisitor::run`], unrolled at compile
+/// Runs of 1 to 4 volumes go to [`RunVisitor::run_unchecked`] after one
+/// [`RunVisitor::covers`] test of the whole stencil (to the checked
+/// [`RunVisitor::run`] where a set wraps along y or z), unrolled at compile
 /// time with one flat index per run; longer or wrapping runs go volume by
 /// volume to [`RunVisitor::one`]. (Choice: the riser's kernels span 2 to 4
 /// volumes per axis, where the loop and index work of a volume-by-volume
