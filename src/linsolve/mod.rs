@@ -299,7 +299,7 @@ const MAX_RESTARTS: usize = 5;
 /// BiCGSTAB with a diagonal (Jacobi) preconditioner `1 / diag`. A
 /// breakdown (`r0.r = 0` or `omega = 0`) restarts it from the current
 /// iterate with the residual as the shadow vector, up to
-/// [`MAX_RESTARTS`] times.
+/// `MAX_RESTARTS` times.
 pub fn bicgstab(
     grid: &Grid,
     op: &Stencil7,

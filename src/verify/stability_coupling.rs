@@ -19,7 +19,7 @@
 //! `b / x` = 893: the collective mode is stable for any `x`), while the
 //! patterns of particle velocities that put little momentum on the gas
 //! (990 particles against 192 unknowns) evolve nearly as `1 - x`: the exact
-//! linear theory with the coupling's weights is [`drag_modes`], with
+//! linear theory with the coupling's weights is `drag_modes`, with
 //! velocity Verlet's half-kick lag on top (in `drag`). Run criterion: unstable when the largest
 //! particle velocity fluctuation (about the particles' mean) after 60 gas
 //! steps exceeds its initial value, or the run stops (non-finite state,

@@ -21,7 +21,7 @@
 //!
 //! What does fail, and where theory puts it, is **boundedness** of the
 //! limited schemes (no new extrema): with `phi_f - C = psi(r) (D - C) / 2`
-//! and `K = sup_r psi(r) / r` (computed here from [`face_value`] itself:
+//! and `K = sup_r psi(r) / r` (computed here from [`face_value`](crate::gas::convection::face_value) itself:
 //! 2 for van Leer, 1 for Barton, whose face value never exceeds LUD), the
 //! explicit part `w_j - c (corr_{j+1/2} - corr_{j-1/2})` keeps
 //! `w_j - c K/2 (w_j - w_{j-1}) >= min` for `c <= 2 / K`, and the implicit

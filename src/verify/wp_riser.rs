@@ -4,7 +4,7 @@
 //! ## The study (a documented choice)
 //! The built-in default case `cases/riser_small.toml` (0.4 m high, the
 //! reference's cross-section and cells) run for 1.0 s from empty, analyses
-//! over 0.5–1.0 s ([`DURATION`], [`START`]). The default's own window
+//! over 0.5–1.0 s (`DURATION`, `START`). The default's own window
 //! (0.15 s, analyses from 0.08 s) is the riser's start-up: a first run of
 //! this study over it (2026-12-15) found no plug-flow fit at all (R2 0.09 to
 //! 0.11, a negative K_ov: the solids had not yet filled the fit window) and
