@@ -228,8 +228,8 @@ fn floor_i(v: f64) -> isize {
     }
 }
 
-/// The kernel's integrals over `m` consecutive volumes, volume `q` spanning
-/// `[bound(q), bound(q + 1)]`, into `w[0..m]`, with the mirror images at
+/// The kernel's integrals over the `w.len()` consecutive volumes of a slot,
+/// volume `q` spanning `[bound(q), bound(q + 1)]`, into `w`, with the mirror images at
 /// both ends of a non-periodic axis (`[lo, hi]` mirrored at `x0` is
 /// `[2 x0 - hi, 2 x0 - lo]`). On a periodic axis the volumes are visited
 /// unwrapped (their indices wrapped afterwards), so every piece of the
@@ -244,11 +244,11 @@ fn floor_i(v: f64) -> isize {
 /// fixed per grid axis, so the dispatch below always takes the same arm),
 /// `w.len() + 1` bounds as one fixed-size array: the compiler evaluates
 /// `P` on them as vector lanes, the same operations lane by lane, so the
-/// same bits as one bound at a time. Entries past `m` are scratch that no
-/// reader looks at.
+/// same bits as one bound at a time. The caller keeps the first `m` (its
+/// set's count); the entries past them are scratch that no reader looks
+/// at.
 #[inline(always)]
-fn integrate_volumes(ax: &Axis, xp: f64, k: Half, bound: impl Fn(usize) -> f64, m: usize, w: &mut [f64]) {
-    debug_assert!(m <= w.len());
+fn integrate_volumes(ax: &Axis, xp: f64, k: Half, bound: impl Fn(usize) -> f64, w: &mut [f64]) {
     match w.len() {
         0 => {}
         1 => integrate_fixed::<2>(ax, xp, k, bound, w),
@@ -367,7 +367,7 @@ fn cell_set(ax: &Axis, inv_h: f64, x: f64, k: Option<Half>, w: &mut [f64]) -> (i
     }
     let m = (hi - lo + 1) as usize;
     assert!(m <= w.len(), "a kernel over {m} volumes, room for {}", w.len());
-    integrate_volumes(ax, xp, k, |q| ax.bound((lo + q as isize) as f64), m, w);
+    integrate_volumes(ax, xp, k, |q| ax.bound((lo + q as isize) as f64), w);
     (lo, m)
 }
 
@@ -434,7 +434,7 @@ fn face_set(ax: &Axis, inv_h: f64, x: f64, k: Option<Half>, w: &mut [f64]) -> (i
             }
         }
     };
-    integrate_volumes(ax, xp, k, bound, m, w);
+    integrate_volumes(ax, xp, k, bound, w);
     (lo, m)
 }
 
@@ -537,7 +537,11 @@ pub trait RunVisitor {
     /// [`RunVisitor::run_unchecked`], checked.
     #[inline(always)]
     fn run<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
-        assert!(self.covers(start, start + N), "run {start}..{} out of range", start + N);
+        assert!(
+            self.covers(start, start + N),
+            "run {start}..{} outside the visitor's range (a scatter's slab window, a gather's fields)",
+            start + N
+        );
         // SAFETY: checked on the line above.
         unsafe { self.run_unchecked::<N>(start, wx, wyz) }
     }
@@ -592,7 +596,10 @@ fn runs<const N: usize, V: RunVisitor>(wx: Packed1, wy: Packed1, wz: Packed1, st
         }
         let mut plane = g.idx(i0, wy.lo as isize, wz.lo as isize);
         let end = plane + (nz - 1) * sz + (ny - 1) * sy + N;
-        assert!(v.covers(plane, end), "stencil {plane}..{end} out of range");
+        assert!(
+            v.covers(plane, end),
+            "stencil {plane}..{end} outside the visitor's range (a scatter's slab window, a gather's fields)"
+        );
         for &wc in &wz.w[..nz] {
             let mut start = plane;
             for &wb in &wy.w[..ny] {

@@ -100,27 +100,12 @@ impl Lane<'_> {
         unsafe { *self.p.add(idx) += v }
     }
 
-    /// `array[start + a] += v[a]` for `a < N`.
-    ///
-    /// # Panics
-    /// If the run leaves the window of the slab being scattered.
-    #[inline(always)]
-    pub fn add_run<const N: usize>(&mut self, start: usize, v: [f64; N]) {
-        assert!(
-            start >= self.lo && start + N <= self.hi,
-            "scatter run {start}..{} outside the slab window {}..{}",
-            start + N,
-            self.lo,
-            self.hi
-        );
-        // SAFETY: the run was checked on the lines above.
-        unsafe { self.add_run_unchecked(start, v) }
-    }
-
-    /// [`Lane::add_run`] without the window test.
+    /// `array[start + a] += v[a]` for `a < N`, without a window test: the
+    /// caller tests the whole stencil once ([`Lane::covers`], through
+    /// [`RunVisitor::covers`]).
     ///
     /// # Safety
-    /// `start..start + N` lies inside the window (`covers`).
+    /// `start..start + N` lies inside the window.
     #[inline(always)]
     pub unsafe fn add_run_unchecked<const N: usize>(&mut self, start: usize, v: [f64; N]) {
         for (a, x) in v.into_iter().enumerate() {
