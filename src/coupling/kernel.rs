@@ -831,6 +831,274 @@ impl RowMut<'_> {
     }
 }
 
+/// Particles per batch of [`RowsMut::set`]: the `f64` lanes of one AVX2
+/// register. (Eight, one AVX-512 register, took 0.86 of the time of the
+/// rows one at a time on an AVX-512 machine, four took 0.69.)
+pub const LANES: usize = 4;
+
+/// `floor(v)` as an `f64`, exactly [`floor_i`]'s integer: one `roundpd`
+/// lane where the build's CPU has SSE4.1 (the truncation corrected by hand
+/// without it, as in [`floor_i`]).
+#[inline(always)]
+fn floor_f(v: f64) -> f64 {
+    if cfg!(any(
+        target_feature = "sse4.1",
+        not(any(target_arch = "x86", target_arch = "x86_64"))
+    )) {
+        return v.floor();
+    }
+    floor_i(v) as f64
+}
+
+/// One set kind of one axis (cells, or with `FACE` the axis's velocity
+/// volumes) for [`LANES`] particles at once: the first volume's axis index
+/// `lo`, the count `m` (both as `f64`, exact integers) and the weights
+/// `w[q][l]` of volume `q` of particle `l` (all `B - 1` of the slot; the
+/// caller keeps the first `m`). The operations of [`cell_set`] and
+/// [`face_set`] on a walled axis with a kernel, lane by lane and in the
+/// same order, with selects for their branches: the same bits
+/// (`batched_rows_match_particle_weights` checks it).
+#[inline(always)]
+fn lanes_set<const B: usize, const FACE: bool>(
+    ax: &Axis,
+    inv_h: f64,
+    x: &[f64; LANES],
+    a: &[f64; LANES],
+    inv_a: &[f64; LANES],
+) -> ([f64; LANES], [f64; LANES], [[f64; LANES]; B]) {
+    debug_assert!(!ax.periodic && (!FACE || ax.n >= 2));
+    let len = ax.length();
+    let (x0, h, n) = (ax.x0, ax.h, ax.n as f64);
+    let x1 = ax.x0 + len;
+    let mut xp = [0.0; LANES];
+    let mut lo = [0.0; LANES];
+    let mut m = [0.0; LANES];
+    for l in 0..LANES {
+        xp[l] = x[l].clamp(x0, x0 + len);
+        if FACE {
+            // Face `i` owns `[x0 + (i - 1/2) h, x0 + (i + 1/2) h]`; faces 1
+            // and n-1 the merged end volumes; both ends clamped.
+            lo[l] = floor_f((xp[l] - a[l] - x0) * inv_h + 0.5).clamp(1.0, n - 1.0);
+            m[l] = floor_f((xp[l] + a[l] - x0) * inv_h + 0.5).clamp(1.0, n - 1.0) - lo[l] + 1.0;
+        } else {
+            lo[l] = floor_f((xp[l] - a[l] - x0) * inv_h).max(0.0);
+            m[l] = floor_f((xp[l] + a[l] - x0) * inv_h).min(n - 1.0) - lo[l] + 1.0;
+        }
+    }
+    let mut b = [[0.0; LANES]; B];
+    for (q, bq) in b.iter_mut().enumerate() {
+        for l in 0..LANES {
+            bq[l] = if FACE {
+                let i = lo[l] + q as f64 - 1.0;
+                if q == 0 && lo[l] == 1.0 {
+                    x0
+                } else if i == n - 1.0 {
+                    x0 + n * h
+                } else {
+                    x0 + (i + 0.5) * h
+                }
+            } else {
+                x0 + (lo[l] + q as f64) * h
+            };
+        }
+    }
+    // Row by row (a row is one bound or volume across the lanes), so that
+    // each statement is one vector operation across the lanes (indexed by
+    // `q` and `l`, LLVM vectorised along `q` instead, with gathers).
+    let mut p = [[0.0; LANES]; B];
+    for (pq, bq) in p.iter_mut().zip(&b) {
+        *pq = p_lanes(bq, &xp, inv_a);
+    }
+    let mut w = [[0.0; LANES]; B];
+    for (wq, pq) in w.iter_mut().zip(p.windows(2)) {
+        for l in 0..LANES {
+            wq[l] = pq[1][l] - pq[0][l];
+        }
+    }
+    // The images at each end where some lane's kernel reaches it (as in
+    // `integrate_fixed`); a lane that does not reach it keeps its weight.
+    for side in 0..2 {
+        let end = if side == 0 { x0 } else { x1 };
+        let mut near = [false; LANES];
+        for l in 0..LANES {
+            let reach = a[l] * (1.0 + 1e-9);
+            near[l] = if side == 0 { xp[l] - x0 <= reach } else { x1 - xp[l] <= reach };
+        }
+        if !near.iter().any(|&v| v) {
+            continue;
+        }
+        let mut pi = [[0.0; LANES]; B];
+        for (pq, bq) in pi.iter_mut().zip(&b) {
+            let image: [f64; LANES] = std::array::from_fn(|l| 2.0 * end - bq[l]);
+            *pq = p_lanes(&image, &xp, inv_a);
+        }
+        for (wq, pq) in w.iter_mut().zip(pi.windows(2)) {
+            for l in 0..LANES {
+                let v = wq[l] + (pq[0][l] - pq[1][l]);
+                wq[l] = if near[l] { v } else { wq[l] };
+            }
+        }
+    }
+    (lo, m, w)
+}
+
+/// `P((b - xp) / a)` of each lane (`inv_a` is `1 / a`), as one vector
+/// operation per step across the lanes.
+#[inline(always)]
+fn p_lanes(b: &[f64; LANES], xp: &[f64; LANES], inv_a: &[f64; LANES]) -> [f64; LANES] {
+    let mut out = [0.0; LANES];
+    for l in 0..LANES {
+        out[l] = p_int((b[l] - xp[l]) * inv_a[l]);
+    }
+    out
+}
+
+/// [`LANES`] consecutive rows of a [`WeightTable`], to fill at once.
+pub struct RowsMut<'a> {
+    heads: &'a mut [Head],
+    w: &'a mut [f64],
+    stride: usize,
+    off: &'a [usize; 6],
+    cap: &'a [usize; 6],
+    wrap: &'a [u32; 3],
+    inv_h: &'a [f64; 3],
+}
+
+impl RowsMut<'_> {
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.heads.len()
+    }
+
+    /// True without rows.
+    pub fn is_empty(&self) -> bool {
+        self.heads.is_empty()
+    }
+
+    /// Row `l` alone.
+    fn row(&mut self, l: usize) -> RowMut<'_> {
+        RowMut {
+            head: &mut self.heads[l],
+            w: &mut self.w[l * self.stride..(l + 1) * self.stride],
+            off: self.off,
+            cap: self.cap,
+            wrap: self.wrap,
+            inv_h: self.inv_h,
+        }
+    }
+
+    /// Each row `l` as [`RowMut::set`] for a particle at `x(l)` (m) with
+    /// the kernel half-width `a(l)` (m; `None`: centroid), and `span(l, z)`
+    /// with its z span. A full batch of kernel rows on walled axes (two
+    /// cells or more each) goes through [`LANES`] vector lanes; the rest
+    /// row by row. The same bits either way.
+    #[inline]
+    pub fn set(
+        &mut self,
+        axes: &[Axis; 3],
+        x: impl Fn(usize) -> [f64; 3],
+        a: impl Fn(usize) -> Option<f64>,
+        mut span: impl FnMut(usize, Option<(u32, u32)>),
+    ) {
+        let n = self.len();
+        let half: [Option<f64>; LANES] = std::array::from_fn(|l| if l < n { a(l) } else { None });
+        let walled = axes.iter().all(|ax| !ax.periodic && ax.n >= 2);
+        if n != LANES || !walled || half.iter().any(|h| h.is_none()) {
+            for (l, h) in half.iter().enumerate().take(n) {
+                let z = self.row(l).set(axes, x(l), *h);
+                span(l, z);
+            }
+            return;
+        }
+        // The half-widths and their reciprocals as lanes (`Half` per lane).
+        let k: [Half; LANES] = half.map(|h| Half::new(h).expect("kernel rows"));
+        let k = (k.map(|k| k.a), k.map(|k| k.inv_a));
+        let xs: [[f64; 3]; LANES] = std::array::from_fn(&x);
+        let mut z_lo = [u32::MAX; LANES];
+        let mut z_hi = [0u32; LANES];
+        // Two loops by set kind, as in `RowMut::set`.
+        for d in 0..3 {
+            let xd: [f64; LANES] = std::array::from_fn(|l| xs[l][d]);
+            let (lo, m) = self.lanes_kind::<false>(d, &axes[d], &xd, &k);
+            if d == 2 {
+                Self::z_span(&lo, &m, &mut z_lo, &mut z_hi);
+            }
+        }
+        for d in 0..3 {
+            let xd: [f64; LANES] = std::array::from_fn(|l| xs[l][d]);
+            let (lo, m) = self.lanes_kind::<true>(3 + d, &axes[d], &xd, &k);
+            if d == 2 {
+                Self::z_span(&lo, &m, &mut z_lo, &mut z_hi);
+            }
+        }
+        for l in 0..LANES {
+            span(l, (z_lo[l] <= z_hi[l]).then_some((z_lo[l], z_hi[l])));
+        }
+    }
+
+    /// The z span of sets `lo`, `m` (non-empty ones) into `(z_lo, z_hi)`.
+    #[inline(always)]
+    fn z_span(lo: &[u32; LANES], m: &[u32; LANES], z_lo: &mut [u32; LANES], z_hi: &mut [u32; LANES]) {
+        for l in 0..LANES {
+            if m[l] > 0 {
+                z_lo[l] = z_lo[l].min(lo[l]);
+                z_hi[l] = z_hi[l].max(lo[l] + m[l] - 1);
+            }
+        }
+    }
+
+    /// Set `s` (a cell set, or with `FACE` a velocity set) of every row,
+    /// dispatched on its room (fixed per grid, so always the same arm).
+    #[inline(always)]
+    fn lanes_kind<const FACE: bool>(
+        &mut self,
+        s: usize,
+        ax: &Axis,
+        x: &[f64; LANES],
+        k: &([f64; LANES], [f64; LANES]),
+    ) -> ([u32; LANES], [u32; LANES]) {
+        match self.cap[s] {
+            1 => self.lanes_into::<2, FACE>(s, ax, x, k),
+            2 => self.lanes_into::<3, FACE>(s, ax, x, k),
+            3 => self.lanes_into::<4, FACE>(s, ax, x, k),
+            4 => self.lanes_into::<5, FACE>(s, ax, x, k),
+            5 => self.lanes_into::<6, FACE>(s, ax, x, k),
+            6 => self.lanes_into::<7, FACE>(s, ax, x, k),
+            7 => self.lanes_into::<8, FACE>(s, ax, x, k),
+            _ => self.lanes_into::<{ MAX_W + 1 }, FACE>(s, ax, x, k),
+        }
+    }
+
+    /// Set `s` of every row through [`lanes_set`] with `B` bounds (`B - 1`
+    /// is the set's room); returns each row's first index and count. Not
+    /// inlined: a grid uses one arm per set, and the sixteen arms inlined
+    /// made `set` 70 kB of code, slower than the rows one at a time.
+    #[inline(never)]
+    fn lanes_into<const B: usize, const FACE: bool>(
+        &mut self,
+        s: usize,
+        ax: &Axis,
+        x: &[f64; LANES],
+        k: &([f64; LANES], [f64; LANES]),
+    ) -> ([u32; LANES], [u32; LANES]) {
+        let (lo, m, w) = lanes_set::<B, FACE>(ax, self.inv_h[s % 3], x, &k.0, &k.1);
+        let (off, cap) = (self.off[s], self.cap[s].min(B - 1));
+        let lo_u: [u32; LANES] = lo.map(|v| v as u32);
+        let m_u: [u32; LANES] = m.map(|v| v as u32);
+        for l in 0..LANES {
+            assert!(m_u[l] as usize <= cap, "a kernel over {} volumes, room for {cap}", m_u[l]);
+            let head = &mut self.heads[l];
+            head.lo[s] = lo_u[l];
+            head.len[s] = m_u[l] as u8;
+            let row = &mut self.w[l * self.stride + off..l * self.stride + off + cap];
+            for (q, v) in row.iter_mut().enumerate() {
+                *v = w[q][l];
+            }
+        }
+        (lo_u, m_u)
+    }
+}
+
 impl WeightTable {
     /// A table for the grid of `axes` with room for kernels of half-width up
     /// to `a` (m; `None`: the centroid method, one volume per set).
@@ -893,6 +1161,24 @@ impl WeightTable {
             off: &self.off,
             wrap: &self.wrap,
         }
+    }
+
+    /// The rows to fill in batches of [`LANES`] (the last one shorter), in
+    /// parallel, in particle order.
+    pub fn par_batches_mut(&mut self) -> impl IndexedParallelIterator<Item = RowsMut<'_>> {
+        let (off, cap, wrap, inv_h, stride) = (&self.off, &self.cap, &self.wrap, &self.inv_h, self.stride);
+        self.heads
+            .par_chunks_mut(LANES)
+            .zip(self.w.par_chunks_mut((LANES * stride).max(1)))
+            .map(move |(heads, w)| RowsMut {
+                heads,
+                w,
+                stride,
+                off,
+                cap,
+                wrap,
+                inv_h,
+            })
     }
 
     /// The rows to fill, in parallel, in particle order.
@@ -1030,6 +1316,69 @@ mod tests {
                     for_each_weight(pw.axes(comp), |i, j, k, w| u.push((i, j, k, w.to_bits())));
                     for_each_weight(t.row(i).axes(comp), |i, j, k, w| v.push((i, j, k, w.to_bits())));
                     assert_eq!(u, v, "particle {i} at {x:?}, a {a:?}, component {comp:?}");
+                }
+            }
+        }
+    }
+
+    /// Rows filled in batches ([`RowsMut::set`]) hold the weights and z spans
+    /// of rows filled one at a time ([`RowMut::set`]), bit for bit: walled
+    /// axes (the vector lanes, with particles at, beyond and near both ends,
+    /// of mixed sizes), a short last batch, and the row-by-row fallbacks
+    /// (a periodic axis, the centroid method, a single-cell axis).
+    #[test]
+    fn batched_rows_match_particle_weights() {
+        let walled = [ax(5, 1e-3, false), ax(3, 1.2e-3, false), ax(7, 1e-3, false)];
+        let cases = [
+            (walled, Some(0.5e-3)),
+            (walled, Some(1.7e-3)),
+            ([ax(5, 1e-3, false), ax(3, 1.2e-3, true), ax(7, 1e-3, false)], Some(0.5e-3)),
+            (walled, None),
+            ([ax(5, 1e-3, false), ax(1, 1.2e-3, false), ax(7, 1e-3, false)], Some(0.5e-3)),
+        ];
+        let n = 203;
+        let xs: Vec<[f64; 3]> = (0..n)
+            .map(|k| {
+                let t = k as f64 / (n - 1) as f64;
+                // Slightly beyond both ends too (clamped to the axis).
+                [
+                    0.1 - 1e-4 + 5.2e-3 * t,
+                    0.1 + 3.7e-3 * (t * 5.1).fract() - 5e-5,
+                    0.1 + 7e-3 * (t * 7.3).fract(),
+                ]
+            })
+            .collect();
+        // Mixed sizes within a batch: 0.6 to 1 times the widest kernel.
+        let scale = |i: usize| 1.0 - 0.4 * ((i * 37) % 11) as f64 / 10.0;
+        for (axes, a) in cases {
+            let half = |i: usize| a.map(|a| a * scale(i));
+            let mut one = WeightTable::new(&axes, a);
+            one.resize(n);
+            let spans_one: Vec<Option<(u32, u32)>> = one
+                .par_rows_mut()
+                .enumerate()
+                .map(|(i, mut r)| r.set(&axes, xs[i], half(i)))
+                .collect();
+            let mut batched = WeightTable::new(&axes, a);
+            batched.resize(n);
+            let mut spans = vec![None; n];
+            for (c, (mut rows, sp)) in batched
+                .par_batches_mut()
+                .collect::<Vec<_>>()
+                .into_iter()
+                .zip(spans.chunks_mut(LANES))
+                .enumerate()
+            {
+                let i0 = c * LANES;
+                rows.set(&axes, |l| xs[i0 + l], |l| half(i0 + l), |l, z| sp[l] = z);
+            }
+            assert_eq!(spans, spans_one, "z spans, axes {axes:?}, a {a:?}");
+            for (i, x) in xs.iter().enumerate() {
+                for comp in [None, Some(0), Some(1), Some(2)] {
+                    let (mut u, mut v) = (Vec::new(), Vec::new());
+                    for_each_weight(one.row(i).axes(comp), |i, j, k, w| u.push((i, j, k, w.to_bits())));
+                    for_each_weight(batched.row(i).axes(comp), |i, j, k, w| v.push((i, j, k, w.to_bits())));
+                    assert_eq!(u, v, "particle {i} at {x:?}, a {a:?}, component {comp:?}, axes {axes:?}");
                 }
             }
         }

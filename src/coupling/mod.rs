@@ -373,14 +373,23 @@ impl Coupling {
         self.weights.resize(p.len());
         let slab_of = self.slabs.slab_of_mut(self.weights.len());
         self.weights
-            .par_rows_mut()
-            .zip(slab_of.par_iter_mut())
+            .par_batches_mut()
+            .zip(slab_of.par_chunks_mut(kernel::LANES))
             .enumerate()
-            .for_each(|(i, (mut w, s))| {
-                let x = p.x[i];
-                let z = w.set(&axes, [x[0], x[1], x[2]], Self::half_width(method, p.radius[i]));
-                let planes = z.map(|(lo, hi)| (lo as usize + ng, hi as usize + ng));
-                *s = Slabs::slab_for(t, planes);
+            .for_each(|(c, (mut rows, s))| {
+                let i0 = c * kernel::LANES;
+                rows.set(
+                    &axes,
+                    |l| {
+                        let x = p.x[i0 + l];
+                        [x[0], x[1], x[2]]
+                    },
+                    |l| Self::half_width(method, p.radius[i0 + l]),
+                    |l, z| {
+                        let planes = z.map(|(lo, hi)| (lo as usize + ng, hi as usize + ng));
+                        s[l] = Slabs::slab_for(t, planes);
+                    },
+                );
             });
         self.slabs.sort();
     }
@@ -392,11 +401,11 @@ impl Coupling {
         let g = gas.grid.clone();
         let inv_v = 1.0 / g.cell_volume();
         let phi = &mut gas.eps_next;
-        phi.iter_mut().for_each(|v| *v = 0.0);
         let p = &dem.particles;
         let vol: f64 = p.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
         let ws = &self.weights;
-        self.slabs.scatter(&mut [phi.as_mut_slice()], |i, out| {
+        // The scatter zeroes the array first (slab by slab).
+        self.slabs.scatter_fresh(&mut [phi.as_mut_slice()], |i, out| {
             let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
             let mut sc = Scatter {
                 lanes: out.lanes([0]),
@@ -567,21 +576,21 @@ impl Coupling {
         let inv_v = 1.0 / g.cell_volume();
         let reacting: Vec<usize> = (0..gas.species.len()).filter(|&s| self.params.k_r[s] != 0.0).collect();
         let mut arrays: Vec<&mut [f64]> = Vec::with_capacity(6 + reacting.len());
+        // The scatter zeroes the arrays it adds into (slab by slab).
         for (kc, fc) in gas.drag_coef.iter_mut().zip(gas.force.iter_mut()) {
-            kc.iter_mut().for_each(|v| *v = 0.0);
-            fc.iter_mut().for_each(|v| *v = 0.0);
             arrays.push(kc.as_mut_slice());
             arrays.push(fc.as_mut_slice());
         }
         for (s, sp) in gas.species.iter_mut().enumerate() {
-            sp.sink_coef.iter_mut().for_each(|v| *v = 0.0);
             sp.sink_rate.iter_mut().for_each(|v| *v = 0.0);
             if self.params.k_r[s] != 0.0 {
                 arrays.push(sp.sink_coef.as_mut_slice());
+            } else {
+                sp.sink_coef.iter_mut().for_each(|v| *v = 0.0);
             }
         }
         let (ws, kd, vd, alpha) = (&self.weights, &self.k_drag, &self.v_dep, &self.alpha);
-        self.slabs.scatter(&mut arrays, |i, out| {
+        self.slabs.scatter_fresh(&mut arrays, |i, out| {
             let w = &ws.row(i);
             let k = kd[i] * inv_v;
             let v = vd[i];
@@ -629,22 +638,39 @@ impl Coupling {
             gd.resize(g.len(), 0.0);
         }
         {
+            // Plane by plane in parallel (each plane's cells are its own);
+            // the face tests hoisted out of the x-loop.
+            let plane = g.plane();
+            let ng = crate::grid::NG as isize;
+            let (n, h) = (g.n.map(|v| v as isize), g.h);
             let [gx, gy, gz] = &mut self.grad_p;
-            let mut gr = [gx.as_mut_slice(), gy.as_mut_slice(), gz.as_mut_slice()];
-            g.for_each_cell(|i, j, k, c| {
-                let ijk = [i, j, k];
-                for (d, out) in gr.iter_mut().enumerate() {
-                    let s = g.stride(d);
-                    let face = |fi: isize, f: usize| {
-                        if periodic[d] || (fi >= 1 && fi < g.n[d] as isize) {
-                            (pr[f] - pr[f - s]) / g.h[d]
-                        } else {
-                            0.0
+            gx.par_chunks_mut(plane)
+                .zip(gy.par_chunks_mut(plane).zip(gz.par_chunks_mut(plane)))
+                .enumerate()
+                .for_each(|(kk, (ox, (oy, oz)))| {
+                    let k = kk as isize - ng;
+                    if k < 0 || k >= n[2] {
+                        return;
+                    }
+                    let base = kk * plane;
+                    let (sy, sz) = (g.stride(1), g.stride(2));
+                    // Whether the low and high faces of a cell carry an
+                    // unknown along y (per row) and z (per plane).
+                    let z_ok = (periodic[2] || k >= 1, periodic[2] || k + 1 < n[2]);
+                    for j in 0..n[1] {
+                        let y_ok = (periodic[1] || j >= 1, periodic[1] || j + 1 < n[1]);
+                        let row = g.idx(0, j, k);
+                        for i in 0..n[0] {
+                            let c = row + i as usize;
+                            let x_ok = (periodic[0] || i >= 1, periodic[0] || i + 1 < n[0]);
+                            let face = |ok: bool, hi: usize, lo: usize, h: f64| if ok { (pr[hi] - pr[lo]) / h } else { 0.0 };
+                            let l = c - base;
+                            ox[l] = 0.5 * (face(x_ok.0, c, c - 1, h[0]) + face(x_ok.1, c + 1, c, h[0]));
+                            oy[l] = 0.5 * (face(y_ok.0, c, c - sy, h[1]) + face(y_ok.1, c + sy, c, h[1]));
+                            oz[l] = 0.5 * (face(z_ok.0, c, c - sz, h[2]) + face(z_ok.1, c + sz, c, h[2]));
                         }
-                    };
-                    out[c] = 0.5 * (face(ijk[d], c) + face(ijk[d] + 1, c + s));
-                }
-            });
+                    }
+                });
         }
         let gc = &self.grad_p;
         // The first species' mass fraction is gathered with the gradient:

@@ -20,6 +20,11 @@
 //! saved; the per-slab lists are built once per gas step by a counting
 //! sort.
 //!
+//! A scatter into arrays that start from zero ([`Slabs::scatter_fresh`])
+//! lets each even slab zero its window just before its particles add to it:
+//! the windows of the even slabs tile the arrays, so the zeroing runs in
+//! parallel and the planes are in cache when the particles write them.
+//!
 //! Soundness: the writer checks every index against its slab's window
 //! (`assert!`), so a wrong binning panics instead of racing.
 
@@ -265,24 +270,57 @@ impl Slabs {
     where
         F: Fn(usize, &mut Writer) + Sync,
     {
+        self.scatter_with(arrays, false, f)
+    }
+
+    /// [`Slabs::scatter`] into arrays that start from zero: each even slab
+    /// zeroes its window (the windows of the even slabs tile the arrays)
+    /// before its particles add to it, in parallel and while those planes
+    /// are about to be written. The same bits as zeroing the arrays first;
+    /// a separate serial pass over them cost a pass of memory traffic (the
+    /// riser's deposition zeroes eight arrays of 1 MB every gas step).
+    pub fn scatter_fresh<F>(&self, arrays: &mut [&mut [f64]], f: F)
+    where
+        F: Fn(usize, &mut Writer) + Sync,
+    {
+        self.scatter_with(arrays, true, f)
+    }
+
+    fn scatter_with<F>(&self, arrays: &mut [&mut [f64]], zero: bool, f: F)
+    where
+        F: Fn(usize, &mut Writer) + Sync,
+    {
         assert!(
             arrays.iter().all(|a| a.len() == self.len),
             "scatter arrays must all have the grid's length"
         );
         let ptrs: Vec<SyncPtr> = arrays.iter_mut().map(|a| SyncPtr(a.as_mut_ptr())).collect();
         let n_slabs = self.start.len().saturating_sub(1);
+        if zero && n_slabs == 0 {
+            // Never binned: no slab zeroes anything.
+            arrays.iter_mut().for_each(|a| a.fill(0.0));
+        }
         let window = self.thickness * self.plane;
         for parity in 0..2 {
             (0..n_slabs.div_ceil(2)).into_par_iter().for_each(|h| {
                 let s = 2 * h + parity;
-                if s >= n_slabs || self.start[s] == self.start[s + 1] {
+                if s >= n_slabs {
                     return;
                 }
-                let mut w = Writer {
-                    ptrs: &ptrs,
-                    lo: s * window,
-                    hi: ((s + 2) * window).min(self.len),
-                };
+                let (lo, hi) = (s * window, ((s + 2) * window).min(self.len));
+                if zero && parity == 0 {
+                    for p in &ptrs {
+                        // SAFETY: `lo..hi` lies in every array (`hi <= len`,
+                        // checked above), and the windows of the even slabs
+                        // are disjoint: no other thread touches these
+                        // elements during the even pass.
+                        unsafe { std::ptr::write_bytes(p.0.add(lo), 0, hi - lo) };
+                    }
+                }
+                if self.start[s] == self.start[s + 1] {
+                    return;
+                }
+                let mut w = Writer { ptrs: &ptrs, lo, hi };
                 for &i in &self.order[self.start[s]..self.start[s + 1]] {
                     f(i as usize, &mut w);
                 }
@@ -351,6 +389,39 @@ mod tests {
         let (a3, b3, _) = run(3);
         assert!(a1.iter().zip(&a3).all(|(x, y)| x.to_bits() == y.to_bits()));
         assert!(b1.iter().zip(&b3).all(|(x, y)| x.to_bits() == y.to_bits()));
+    }
+
+    /// A fresh scatter into arrays full of stale values gives the bits of a
+    /// scatter into zeroed arrays, with empty slabs between busy ones, an
+    /// odd number of slabs, leftovers, and before any binning.
+    #[test]
+    fn fresh_scatter_zeroes_every_slab_first() {
+        let (plane, planes) = (6, 41);
+        let n = 60;
+        // Particles in the lower half only: the upper slabs stay empty.
+        let ranges = |i: usize| {
+            let l = (i * 7) % 20;
+            Some((l, (l + if i == 13 { 9 } else { i % 3 }).min(planes - 1)))
+        };
+        let add = |i: usize, w: &mut Writer| {
+            let (l, h) = ranges(i).unwrap();
+            for k in l..=h {
+                w.add(0, k * plane + i % plane, 1.0 + i as f64 * 1e-3);
+            }
+        };
+        let mut s = Slabs::new(plane, plane * planes, 4);
+        s.bin(n, ranges);
+        assert!(s.leftover() > 0);
+        let mut zeroed = vec![0.0; plane * planes];
+        s.scatter(&mut [&mut zeroed], add);
+        let mut stale: Vec<f64> = (0..plane * planes).map(|k| k as f64 - 3.5).collect();
+        s.scatter_fresh(&mut [&mut stale], add);
+        assert!(zeroed.iter().zip(&stale).all(|(a, b)| a.to_bits() == b.to_bits()));
+        // Never binned: nothing is added, and the array is still zeroed.
+        let unbinned = Slabs::new(plane, plane * planes, 4);
+        let mut stale = vec![2.0; plane * planes];
+        unbinned.scatter_fresh(&mut [&mut stale], |_, _| {});
+        assert!(stale.iter().all(|&v| v == 0.0));
     }
 
     #[test]
