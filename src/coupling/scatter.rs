@@ -294,12 +294,12 @@ impl Slabs {
             arrays.iter().all(|a| a.len() == self.len),
             "scatter arrays must all have the grid's length"
         );
-        let ptrs: Vec<SyncPtr> = arrays.iter_mut().map(|a| SyncPtr(a.as_mut_ptr())).collect();
         let n_slabs = self.start.len().saturating_sub(1);
         if zero && n_slabs == 0 {
             // Never binned: no slab zeroes anything.
             arrays.iter_mut().for_each(|a| a.fill(0.0));
         }
+        let ptrs: Vec<SyncPtr> = arrays.iter_mut().map(|a| SyncPtr(a.as_mut_ptr())).collect();
         let window = self.thickness * self.plane;
         for parity in 0..2 {
             (0..n_slabs.div_ceil(2)).into_par_iter().for_each(|h| {
