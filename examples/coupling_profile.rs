@@ -14,7 +14,9 @@
 //! `--toggle-collect` undercounts: the calls of the rounds are inlined into
 //! `main` and escape the toggle.)
 //!
-//! It also prints a fingerprint of what the stages wrote (voidage, drag
+//! It prints the time of each pass of the rounds per particle (the
+//! coupling's stage timers, the summary's `coupling_stages`) and a
+//! fingerprint of what the stages wrote (voidage, drag
 //! coefficients, forces and sinks on the gas; fluid forces and diagnostics
 //! of the particles) after one more coupled step: a rework of the coupling
 //! that keeps every bit keeps it, for any thread count.
@@ -65,6 +67,7 @@ fn main() {
         sim.step().expect("step");
     }
     let reps: usize = std::env::var("REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(10);
+    sim.coupling.as_mut().unwrap().timers = Default::default();
     let t = std::time::Instant::now();
     for _ in 0..reps {
         let (cp, gas, dem) = (sim.coupling.as_mut().unwrap(), sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap());
@@ -79,6 +82,19 @@ fn main() {
         per * 1e9 / n as f64,
         rayon::current_num_threads()
     );
+    if reps > 0 {
+        // The passes of those rounds (the coupling's stage timers).
+        let passes: Vec<String> = sim
+            .coupling
+            .as_ref()
+            .unwrap()
+            .timers
+            .seconds()
+            .iter()
+            .map(|(k, v)| format!("{} {:.0}", k.trim_start_matches("coupling."), v / reps as f64 * 1e9 / n as f64))
+            .collect();
+        println!("  per pass, ns per particle: {}", passes.join(", "));
+    }
     sim.step().expect("step");
     println!("fingerprint after one more coupled step: {:016x}", fingerprint(&sim));
     // A box periodic in x and y, narrow enough (2.5 kernel widths) that

@@ -114,6 +114,12 @@ pub struct Summary {
     /// `gas.momentum`, `gas.pressure.precond_update` and `gas.pressure.solve`
     /// parts of `gas.pressure` (do not add them to the stages).
     pub gas_stages: Vec<(String, f64)>,
+    /// Seconds per pass of the coupling (`coupling.weights`,
+    /// `coupling.voidage`, `coupling.drag`, `coupling.sinks`,
+    /// `coupling.deposit`: the parts of `coupling_map`; `coupling.grad_p`,
+    /// `coupling.gathers`, `coupling.exchange`: the parts of
+    /// `coupling_forces`; do not add them to the stages).
+    pub coupling_stages: Vec<(String, f64)>,
     /// The solids count (initial + inserted = removed + held).
     pub solids: Option<crate::dem::insertion::SolidsBudget>,
     /// The error that stopped the run, if any.
@@ -358,6 +364,11 @@ impl Simulation {
                 .gas
                 .as_ref()
                 .map(|g| g.timers.seconds().into_iter().map(|(a, b)| (a.to_string(), b)).collect())
+                .unwrap_or_default(),
+            coupling_stages: self
+                .coupling
+                .as_ref()
+                .map(|c| c.timers.seconds().into_iter().map(|(a, b)| (a.to_string(), b)).collect())
                 .unwrap_or_default(),
             solids: self.dem.as_ref().map(|d| d.solids_budget()),
             error: None,

@@ -234,6 +234,12 @@ pub struct Coupling {
     /// Scratch: the first species' gas mass fraction at each particle,
     /// gathered with the pressure gradient (the same cells and weights).
     w_first: Vec<f64>,
+    /// Wall time of each pass of [`Coupling::map`] and
+    /// [`Coupling::forces`] (`coupling.weights`, `coupling.voidage`,
+    /// `coupling.drag`, `coupling.sinks`, `coupling.deposit`;
+    /// `coupling.grad_p`, `coupling.gathers`, `coupling.exchange`): the
+    /// summary's `coupling_stages`.
+    pub timers: crate::timers::StageTimers,
 }
 
 /// Wrap or clamp nothing: the axes of a grid.
@@ -312,6 +318,7 @@ impl Coupling {
             response_guard: true,
             slabs: Slabs::new(gas.grid.plane(), gas.grid.len(), thickness),
             grad_p: Default::default(),
+            timers: Default::default(),
         };
         c.resize(dem.particles.len());
         c.compute_weights(dem);
@@ -450,25 +457,35 @@ impl Coupling {
     /// the gas (see the module docs).
     pub fn map(&mut self, gas: &mut Gas, dem: &Dem) -> Result<(), CouplingError> {
         self.resize(dem.particles.len());
-        self.compute_weights(dem);
-        self.voidage(gas, dem);
-        match self.params.drag {
-            DragModel::Beetstra2007 => self.drag_coefficients(drag::Beetstra2007, gas, dem),
-            DragModel::WenYu1966 => self.drag_coefficients(drag::WenYu1966, gas, dem),
-            DragModel::Gidaspow1994 => self.drag_coefficients(drag::Gidaspow1994, gas, dem),
-            DragModel::DiFelice1994 => self.drag_coefficients(drag::DiFelice1994, gas, dem),
-            DragModel::KochHill2001 => self.drag_coefficients(drag::KochHill2001, gas, dem),
-            DragModel::SchillerNaumann1935 => self.drag_coefficients(drag::SchillerNaumann1935, gas, dem),
+        let mut timers = std::mem::take(&mut self.timers);
+        timers.time("coupling.weights", || self.compute_weights(dem));
+        timers.time("coupling.voidage", || self.voidage(gas, dem));
+        let guard = timers.time("coupling.drag", || {
+            match self.params.drag {
+                DragModel::Beetstra2007 => self.drag_coefficients(drag::Beetstra2007, gas, dem),
+                DragModel::WenYu1966 => self.drag_coefficients(drag::WenYu1966, gas, dem),
+                DragModel::Gidaspow1994 => self.drag_coefficients(drag::Gidaspow1994, gas, dem),
+                DragModel::DiFelice1994 => self.drag_coefficients(drag::DiFelice1994, gas, dem),
+                DragModel::KochHill2001 => self.drag_coefficients(drag::KochHill2001, gas, dem),
+                DragModel::SchillerNaumann1935 => self.drag_coefficients(drag::SchillerNaumann1935, gas, dem),
+            }
+            if self.response_guard && !self.params.implicit_particle_drag {
+                self.check_response_time(gas, dem)
+            } else {
+                Ok(())
+            }
+        });
+        if let Err(e) = guard {
+            self.timers = timers;
+            return Err(e);
         }
-        if self.response_guard && !self.params.implicit_particle_drag {
-            self.check_response_time(gas, dem)?;
-        }
-        match self.params.mass_transfer {
+        timers.time("coupling.sinks", || match self.params.mass_transfer {
             MassTransferModel::Gunn1978 => self.sink_coefficients(mass_transfer::Gunn1978, gas, dem),
             MassTransferModel::Froessling1938 => self.sink_coefficients(mass_transfer::Froessling1938, gas, dem),
             MassTransferModel::RanzMarshall1952 => self.sink_coefficients(mass_transfer::RanzMarshall1952, gas, dem),
-        }
-        self.deposit(gas);
+        });
+        timers.time("coupling.deposit", || self.deposit(gas));
+        self.timers = timers;
         Ok(())
     }
 
@@ -634,6 +651,7 @@ impl Coupling {
         // The cell-centred pressure gradient, the mean of the two face
         // gradients of the gas (zero on faces without an unknown), once per
         // cell: the particles interpolate it.
+        let t = std::time::Instant::now();
         for gd in self.grad_p.iter_mut() {
             gd.resize(g.len(), 0.0);
         }
@@ -672,6 +690,8 @@ impl Coupling {
                     }
                 });
         }
+        self.timers.add("coupling.grad_p", t.elapsed());
+        let t = std::time::Instant::now();
         let gc = &self.grad_p;
         // The first species' mass fraction is gathered with the gradient:
         // one visit of the cell weights for both.
@@ -700,6 +720,8 @@ impl Coupling {
                 let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
                 *fp = -vp * grad;
             });
+        self.timers.add("coupling.gathers", t.elapsed());
+        let t = std::time::Instant::now();
         if dem.external_force.len() != n {
             dem.external_force.resize(n, Vec3::zeros());
         }
@@ -744,6 +766,7 @@ impl Coupling {
         if self.params.budgets {
             self.budgets(gas);
         }
+        self.timers.add("coupling.exchange", t.elapsed());
     }
 
     /// Both sides of each exchange (sequential sums: deterministic).
@@ -875,6 +898,34 @@ mod tests {
         assert_eq!(gas.eps[gas.grid.idx(1, 1, 2)], 0.7);
         // The volume before the floor is still the particles' (the report says so).
         assert!((c.last.deposited_volume - c.last.particle_volume).abs() < 1e-15 * c.last.particle_volume.max(1e-30) + 1e-22);
+    }
+
+    /// The summary lists the time of every pass of the coupling, and they
+    /// add up to no more than the two coupling stages they are parts of.
+    #[test]
+    fn summary_lists_the_coupling_passes() {
+        let mut sim = scene("{ x = [0.002, 0.002, 0.002], d = 0.4e-3 }", "");
+        for _ in 0..3 {
+            sim.step().unwrap();
+        }
+        let s = sim.summary(0.0);
+        let names: Vec<&str> = s.coupling_stages.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "coupling.weights",
+                "coupling.voidage",
+                "coupling.drag",
+                "coupling.sinks",
+                "coupling.deposit",
+                "coupling.grad_p",
+                "coupling.gathers",
+                "coupling.exchange"
+            ]
+        );
+        let parts: f64 = s.coupling_stages.iter().map(|(_, t)| t).sum();
+        let whole: f64 = s.stages.iter().filter(|(n, _)| n.starts_with("coupling_")).map(|(_, t)| t).sum();
+        assert!(parts > 0.0 && parts <= whole, "passes {parts} s, stages {whole} s");
     }
 
     /// A kernel wider than a direction of the domain is refused at set-up.
