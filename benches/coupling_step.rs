@@ -33,12 +33,19 @@ fn bench(c: &mut Criterion) {
             cp.forces(gas, dem);
         })
     });
+    // The passes from here on: those of the coupled steps, as the stages.
+    sim.coupling.as_mut().unwrap().timers = Default::default();
     g.bench_function("coupled_step_with_10_dem_substeps", |b| b.iter(|| sim.step().expect("step")));
     g.finish();
     let s = sim.summary(0.0);
     let stage = |n: &str| s.stages.iter().filter(|x| x.0 == n).map(|x| x.1).sum::<f64>();
     for (name, secs) in &s.stages {
         println!("stage {name}: {secs:.3} s");
+    }
+    // The passes of the coupling stages over the benchmark's coupled steps
+    // (parts of coupling_map and coupling_forces, less the first three steps).
+    for (name, secs) in &s.coupling_stages {
+        println!("pass {name}: {secs:.3} s");
     }
     // The figures: the coupling's share of a coupled step against
     // the DEM's and the gas's, and its cost per particle per gas step.
