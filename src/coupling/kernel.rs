@@ -35,6 +35,13 @@
 //!
 //! ## Centroid method
 //! Weight one on the (staggered) volume that holds the particle centre.
+//!
+//! ## Filling the table
+//! The coupling fills a [`WeightTable`] [`LANES`] particles at a time
+//! ([`RowsMut::set`]): the operations of one particle's sets, lane by lane,
+//! with selects for their branches, so the same bits as a row at a time
+//! ([`RowMut::set`]); rows on periodic axes and centroid rows go one at a
+//! time (`examples/weights_batches.rs` compares the two).
 
 use rayon::prelude::*;
 
