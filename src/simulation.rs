@@ -332,7 +332,7 @@ impl Simulation {
             pairs_in_list: self.dem.as_ref().map(|d| d.list.len()).unwrap_or(0),
             contacts: self.dem.as_ref().map(|d| d.last.pair.contacts + d.last.wall.contacts).unwrap_or(0),
             final_kinetic_energy: ke,
-            stages: timers.seconds().into_iter().map(|(a, b)| (a.to_string(), b)).collect(),
+            stages: timers.seconds_owned(),
             dem: self.dem_derived(),
             gas_steps: self.gas_steps,
             seconds_per_gas_step: if self.gas_steps > 0 {
@@ -360,16 +360,8 @@ impl Simulation {
             } else {
                 0.0
             },
-            gas_stages: self
-                .gas
-                .as_ref()
-                .map(|g| g.timers.seconds().into_iter().map(|(a, b)| (a.to_string(), b)).collect())
-                .unwrap_or_default(),
-            coupling_stages: self
-                .coupling
-                .as_ref()
-                .map(|c| c.timers.seconds().into_iter().map(|(a, b)| (a.to_string(), b)).collect())
-                .unwrap_or_default(),
+            gas_stages: self.gas.as_ref().map(|g| g.timers.seconds_owned()).unwrap_or_default(),
+            coupling_stages: self.coupling.as_ref().map(|c| c.timers.seconds_owned()).unwrap_or_default(),
             solids: self.dem.as_ref().map(|d| d.solids_budget()),
             error: None,
         }

@@ -38,6 +38,11 @@ impl StageTimers {
         self.stages.iter().map(|(n, d)| (*n, d.as_secs_f64())).collect()
     }
 
+    /// [`StageTimers::seconds`] with owned names (a summary's form).
+    pub fn seconds_owned(&self) -> Vec<(String, f64)> {
+        self.stages.iter().map(|(n, d)| (n.to_string(), d.as_secs_f64())).collect()
+    }
+
     /// Total over stages, s.
     pub fn total(&self) -> f64 {
         self.stages.iter().map(|(_, d)| d.as_secs_f64()).sum()

@@ -214,6 +214,14 @@ pub fn check_width(ax: &Axis, a: f64) -> Result<(), String> {
     Ok(())
 }
 
+/// Whether `f64::floor` is one instruction on the build's CPU (SSE4.1's
+/// `roundsd`/`roundpd`, or any non-x86 target); without it, it is a libm
+/// call, and [`floor_i`] and [`floor_f`] correct a truncation by hand.
+const HW_FLOOR: bool = cfg!(any(
+    target_feature = "sse4.1",
+    not(any(target_arch = "x86", target_arch = "x86_64"))
+));
+
 /// `floor(v)` as an integer, for finite `|v| < 2^63`. Where the build's
 /// CPU has SSE4.1 (`.cargo/config.toml` builds for the compiling CPU)
 /// `f64::floor` is one `roundsd`; without it, it is a libm call, which cost
@@ -221,10 +229,7 @@ pub fn check_width(ax: &Axis, a: f64) -> Result<(), String> {
 /// corrected by hand there. Both are exact: the same integer.
 #[inline]
 fn floor_i(v: f64) -> isize {
-    if cfg!(any(
-        target_feature = "sse4.1",
-        not(any(target_arch = "x86", target_arch = "x86_64"))
-    )) {
+    if HW_FLOOR {
         return v.floor() as isize;
     }
     let t = v as isize;
@@ -848,10 +853,7 @@ pub const LANES: usize = 4;
 /// without it, as in [`floor_i`]).
 #[inline(always)]
 fn floor_f(v: f64) -> f64 {
-    if cfg!(any(
-        target_feature = "sse4.1",
-        not(any(target_arch = "x86", target_arch = "x86_64"))
-    )) {
+    if HW_FLOOR {
         return v.floor();
     }
     floor_i(v) as f64
