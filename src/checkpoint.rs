@@ -11,8 +11,9 @@
 //! counters, the inserter's random stream and accumulator, the outlet
 //! counts, the gas fields (velocity, pressure, voidage at both levels, the
 //! coupling's deposited terms, species), the inflow values a pulse has set,
-//! the coupling's warnings, the run's and the analyses' time series and
-//! sums, and the ParaView collections. Work arrays, solver scratch and the
+//! the gas each particle saw at the last gas step (the coupling's next
+//! closures read it), the coupling's warnings, the run's and the analyses'
+//! time series and sums, and the ParaView collections. Work arrays, solver scratch and the
 //! coupling's per-particle terms are recomputed by the next step. Wall-clock
 //! timers restart.
 //!
@@ -30,7 +31,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Bumped whenever the layout changes.
-pub const FORMAT: u32 = 1;
+pub const FORMAT: u32 = 2;
 
 /// The file name inside a run's output folder.
 pub const FILE: &str = "checkpoint.bin";
@@ -45,6 +46,7 @@ pub struct DemState {
     pub particle_steps: u64,
     pub skin: f64,
     pub external_force: Vec<Vec3>,
+    pub fluid_samples: Vec<crate::dem::FluidSample>,
     pub initial_mobile: (u64, f64),
     pub inserter: Option<InserterState>,
     pub outlets_removed: Vec<u64>,
@@ -104,6 +106,7 @@ pub struct DemStateRef<'a> {
     pub particle_steps: u64,
     pub skin: f64,
     pub external_force: &'a [Vec3],
+    pub fluid_samples: &'a [crate::dem::FluidSample],
     pub initial_mobile: (u64, f64),
     pub inserter: Option<InserterState>,
     pub outlets_removed: &'a [u64],
@@ -144,6 +147,7 @@ impl<'a> Checkpoint<DemStateRef<'a>> {
             particle_steps: d.particle_steps,
             skin: d.list.skin,
             external_force: &d.external_force,
+            fluid_samples: &d.fluid_samples,
             initial_mobile: d.initial_mobile,
             inserter: d.inserter.as_ref().map(|i| InserterState {
                 rng: i.rng.clone(),
@@ -257,6 +261,9 @@ impl Checkpoint {
                 if s.wall_hist.len() != s.particles.len() * d.wall_stride() {
                     return Err(bad("wall springs"));
                 }
+                if !s.fluid_samples.is_empty() && s.fluid_samples.len() != s.particles.len() {
+                    return Err(bad("fluid samples"));
+                }
                 d.particles = s.particles;
                 d.wall_hist = s.wall_hist;
                 d.list.restore_springs(&s.springs);
@@ -265,6 +272,7 @@ impl Checkpoint {
                 d.steps = s.steps;
                 d.particle_steps = s.particle_steps;
                 d.external_force = s.external_force;
+                d.fluid_samples = s.fluid_samples;
                 d.initial_mobile = s.initial_mobile;
                 match (&mut d.inserter, s.inserter) {
                     (Some(i), Some(st)) => {

@@ -679,9 +679,10 @@ impl<const F: usize> RunVisitor for Gather<'_, F> {
 ///
 /// A [`ParticleWeights`] takes 624 bytes whatever the kernel (room for
 /// [`MAX_W`] volumes per set, indices stored); a riser row takes 192 (20
-/// weights and a 32-byte head). The coupling reads the weights in four
-/// passes per gas step (voidage, drag, deposition, forces); with 50,000
-/// particles the unpacked form streams 31 MB through each. With the scatter
+/// weights and a 32-byte head). The coupling reads the weights in two
+/// passes per gas step (deposition, forces; the drag pass only for
+/// particles without a fluid sample); with 50,000 particles the unpacked
+/// form streams 31 MB through each. With the scatter
 /// lanes and cheaper drag and Sherwood powers (the same commits) map and
 /// forces took 0.93 times their time (`SIMULTANEOUS=1 benches/ab.sh
 /// c09fab9`, median of three pairs).

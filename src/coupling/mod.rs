@@ -2,23 +2,48 @@
 //! (MODEL.md sections 2–5 and 7).
 //!
 //! ## One coupled gas step (the order, a documented choice)
-//! 1. **map** (particles at `x^n`, gas at `u^n`): kernel weights of every
-//!    particle ([`kernel`]); the voidage `eps^{n+1}` of the gas step from
-//!    `x^n` (floored at `voidage_floor`, with a warning); per particle the
-//!    interpolated `eps_p`, `u(r_p)`, `Re_p` and the drag coefficient
-//!    `K_p = 3 pi mu d eps_p F(eps_p, Re_p)` (kg/s, from the case's drag law);
-//!    deposited on the staggered velocity volumes as the gas's semi-implicit
-//!    drag `drag_coef = sum_p K_p W / V` and explicit force
-//!    `force = sum_p K_p v_p W / V`; per particle and species `Sh`, `k_mt`,
-//!    `k_eff = k_r k_mt / (a_v k_mt + k_r)` and the implicit sink
-//!    `sink_coef = sum_p rho A_p k_eff W / V` (MODEL.md section 4).
+//! 1. **map** (particles at `x^n` with velocities `v^n`, gas at `u^n`):
+//!    kernel weights of every particle ([`kernel`]); per particle `Re_p` and
+//!    the drag coefficient `K_p = 3 pi mu d eps_p F(eps_p, Re_p)` (kg/s, from
+//!    the case's drag law), with `eps_p` and `u(r_p)` the particle's
+//!    [`crate::dem::FluidSample`] (see "The closures' arguments" below);
+//!    per particle and species `Sh`, `k_mt`,
+//!    `k_eff = k_r k_mt / (a_v k_mt + k_r)`; then one deposit of the volume
+//!    `V_p` as the voidage `eps^{n+1}` of the gas step (floored at
+//!    `voidage_floor`, with a warning), of the gas's semi-implicit drag
+//!    `drag_coef = sum_p K_p W / V` and explicit force
+//!    `force = sum_p K_p v_p W / V` on the staggered velocity volumes, and of
+//!    the implicit sink `sink_coef = sum_p rho A_p k_eff W / V` (MODEL.md
+//!    section 4).
 //! 2. **gas**: momentum with drag `-K u^{n+1} + K v_p^n`, pressure, species.
-//! 3. **forces**: `u^{n+1}` and the pressure gradient interpolated back with
-//!    the *same* weights: drag `K_p (u^{n+1}(r_p) - v_p^n)` and pressure force
+//! 3. **forces**: `u^{n+1}`, the pressure gradient, `w^{n+1}` and
+//!    `eps^{n+1}` interpolated back with the *same* weights: drag
+//!    `K_p (u^{n+1}(r_p) - v_p^n)` and pressure force
 //!    `-V_p grad p^{n+1}(r_p)`, held fixed as the DEM's external force over the
 //!    sub-steps; the species each particle consumed, `rho A_p k_eff w(r_p)`
-//!    with `w^{n+1}`, and its surface value `w_p = a_v k_mt w / (a_v k_mt + k_r)`.
+//!    with `w^{n+1}`, and its surface value `w_p = a_v k_mt w / (a_v k_mt + k_r)`;
+//!    and the particle's fluid sample `(eps^{n+1}(r_p), u^{n+1}(r_p))`.
 //! 4. **DEM**: `sub_steps` DEM steps (contacts, walls, gravity, fluid force).
+//!
+//! ## The closures' arguments
+//! The drag and mass-transfer laws of step `n` take `eps_p` and `u(r_p)`
+//! from the gas the DEM sub-steps of step `n - 1` saw (MODEL.md section 7:
+//! "run the DEM sub-steps with the gas fields frozen; drag, Sh and k_mt
+//! from interpolated fields"): the fields `eps^n`, `u^n` at the particle's
+//! position of the last forces stage, `x^{n-1}`, sampled there with the
+//! weights already at hand. Only the particle's own velocity `v^n` in
+//! `Re_p` is current. Against sampling `eps^{n+1}` and `u^n` at `x^n` in
+//! the map this lags the sample point by one gas step's travel
+//! (`v dt`, up to a fifth of a cell in the riser) and the voidage by one gas
+//! step, and saves four of the thirteen visits of a particle's weights
+//! per gas step; the volume then shares its deposit with the drag and the
+//! sinks (one pass, one visit fewer). Conservation is untouched: the gas
+//! and the particles use the same `K_p`, `v_p^n` and `alpha`. A particle
+//! without a sample (the first step, or inserted since the last one)
+//! samples `eps^n` and `u^n` at `x^n` in the map; at the first step that is
+//! the voidage of its own position (the initial voidage is mapped when the
+//! coupling is built). Checkpoints keep the samples, so a resume continues
+//! bit-identically.
 //!
 //! ## Conservation by construction
 //! Deposition and interpolation use the same weights `W`, so
@@ -235,7 +260,7 @@ pub struct Coupling {
     /// gathered with the pressure gradient (the same cells and weights).
     w_first: Vec<f64>,
     /// Wall time of each pass of [`Coupling::map`] and
-    /// [`Coupling::forces`] (`coupling.weights`, `coupling.voidage`,
+    /// [`Coupling::forces`] (`coupling.weights`,
     /// `coupling.drag`, `coupling.sinks`, `coupling.deposit`;
     /// `coupling.grad_p`, `coupling.gathers`, `coupling.exchange`): the
     /// summary's `coupling_stages`.
@@ -322,7 +347,8 @@ impl Coupling {
         };
         c.resize(dem.particles.len());
         c.compute_weights(dem);
-        c.voidage(gas, dem);
+        // The drag and sink coefficients are still zero: only the voidage.
+        c.deposit(gas, dem);
         gas.eps.copy_from_slice(&gas.eps_next);
         Ok(c)
     }
@@ -401,25 +427,13 @@ impl Coupling {
         self.slabs.sort();
     }
 
-    /// Voidage of the particles' current positions into `gas.eps_next`
-    /// (the parallel slab scatter of [`scatter`]: the same bits for any
-    /// thread count), with the floor.
-    fn voidage(&mut self, gas: &mut Gas, dem: &Dem) {
-        let g = gas.grid.clone();
-        let inv_v = 1.0 / g.cell_volume();
+    /// The voidage floor on `gas.eps_next` (which holds the deposited solid
+    /// fraction `sum_p V_p W / V` when called), with its warning, and the
+    /// volume balance of the report.
+    fn floor_voidage(&mut self, gas: &mut Gas, dem: &Dem) {
+        let g = &gas.grid;
         let phi = &mut gas.eps_next;
-        let p = &dem.particles;
-        let vol: f64 = p.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
-        let ws = &self.weights;
-        // The scatter zeroes the array first (slab by slab).
-        self.slabs.scatter_fresh(&mut [phi.as_mut_slice()], |i, out| {
-            let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
-            let mut sc = Scatter {
-                lanes: out.lanes([0]),
-                val: |wt| [vp * wt * inv_v],
-            };
-            visit_runs(&ws.row(i), None, &g, &mut sc);
-        });
+        let vol: f64 = dem.particles.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
         let floor = self.params.voidage_floor;
         let mut deposited = 0.0;
         let mut floored = 0usize;
@@ -459,7 +473,6 @@ impl Coupling {
         self.resize(dem.particles.len());
         let mut timers = std::mem::take(&mut self.timers);
         timers.time("coupling.weights", || self.compute_weights(dem));
-        timers.time("coupling.voidage", || self.voidage(gas, dem));
         let guard = timers.time("coupling.drag", || {
             match self.params.drag {
                 DragModel::Beetstra2007 => self.drag_coefficients(drag::Beetstra2007, gas, dem),
@@ -484,7 +497,7 @@ impl Coupling {
             MassTransferModel::Froessling1938 => self.sink_coefficients(mass_transfer::Froessling1938, gas, dem),
             MassTransferModel::RanzMarshall1952 => self.sink_coefficients(mass_transfer::RanzMarshall1952, gas, dem),
         });
-        timers.time("coupling.deposit", || self.deposit(gas));
+        timers.time("coupling.deposit", || self.deposit(gas, dem));
         self.timers = timers;
         Ok(())
     }
@@ -501,7 +514,10 @@ impl Coupling {
         let g = &gas.grid;
         let (rho, mu) = (gas.params.rho, gas.params.mu);
         let p = &dem.particles;
-        let (eps_f, u) = (&gas.eps_next, &gas.u);
+        let samples = &dem.fluid_samples;
+        // Where a particle has no sample (inserted since the last gas step,
+        // or the first step), the same fields at its present position.
+        let (eps_f, u) = (&gas.eps, &gas.u);
         let ws = &self.weights;
         let dg = &mut self.diag;
         self.k_drag
@@ -511,13 +527,18 @@ impl Coupling {
             .zip(dg.f.par_iter_mut().zip(dg.id.par_iter_mut()))
             .enumerate()
             .for_each(|(i, (((k, vd), (ep, re)), (fo, id)))| {
-                let w = &ws.row(i);
-                let eps = Self::interp(g, w, None, eps_f);
-                let ug = Vec3::new(
-                    Self::interp(g, w, Some(0), &u[0]),
-                    Self::interp(g, w, Some(1), &u[1]),
-                    Self::interp(g, w, Some(2), &u[2]),
-                );
+                let (eps, ug) = match samples.get(i) {
+                    Some(s) if s.is_set() => (s.eps, s.u),
+                    _ => {
+                        let w = &ws.row(i);
+                        let ug = Vec3::new(
+                            Self::interp(g, w, Some(0), &u[0]),
+                            Self::interp(g, w, Some(1), &u[1]),
+                            Self::interp(g, w, Some(2), &u[2]),
+                        );
+                        (Self::interp(g, w, None, eps_f), ug)
+                    }
+                };
                 let v = p.v[i];
                 let d = 2.0 * p.radius[i];
                 let r = eps * rho * (ug - v).norm() * d / mu;
@@ -584,16 +605,20 @@ impl Coupling {
         }
     }
 
-    /// Deposit onto the gas in one parallel scatter ([`scatter`]): per
-    /// velocity component the drag coefficient `K_p W / V` and the explicit
-    /// force `K_p v_p W / V`, and per reacting species the sink coefficient
-    /// `alpha W / V`.
-    fn deposit(&mut self, gas: &mut Gas) {
+    /// Deposit onto the gas in one parallel scatter ([`scatter`]): the
+    /// particles' volume `V_p W / V` (the voidage `eps^{n+1}` of the gas step,
+    /// then floored), per velocity component the drag coefficient `K_p W / V`
+    /// and the explicit force `K_p v_p W / V`, and per reacting species the
+    /// sink coefficient `alpha W / V`. The volume and the first reacting
+    /// species' sink share one visit of the cell weights.
+    fn deposit(&mut self, gas: &mut Gas, dem: &Dem) {
         let g = gas.grid.clone();
         let inv_v = 1.0 / g.cell_volume();
+        let p = &dem.particles;
         let reacting: Vec<usize> = (0..gas.species.len()).filter(|&s| self.params.k_r[s] != 0.0).collect();
-        let mut arrays: Vec<&mut [f64]> = Vec::with_capacity(6 + reacting.len());
+        let mut arrays: Vec<&mut [f64]> = Vec::with_capacity(7 + reacting.len());
         // The scatter zeroes the arrays it adds into (slab by slab).
+        arrays.push(gas.eps_next.as_mut_slice());
         for (kc, fc) in gas.drag_coef.iter_mut().zip(gas.force.iter_mut()) {
             arrays.push(kc.as_mut_slice());
             arrays.push(fc.as_mut_slice());
@@ -616,7 +641,7 @@ impl Coupling {
             let component = |d: usize, out: &mut scatter::Writer| {
                 let kv = k * v[d];
                 let mut sc = Scatter {
-                    lanes: out.lanes([2 * d, 2 * d + 1]),
+                    lanes: out.lanes([1 + 2 * d, 2 + 2 * d]),
                     val: |wt| [k * wt, kv * wt],
                 };
                 visit_runs(w, Some(d), &g, &mut sc);
@@ -624,17 +649,33 @@ impl Coupling {
             component(0, out);
             component(1, out);
             component(2, out);
-            for (q, &s) in reacting.iter().enumerate() {
+            let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
+            let al0 = reacting.first().map_or(0.0, |&s| alpha[s][i] * inv_v);
+            if al0 != 0.0 {
+                let mut sc = Scatter {
+                    lanes: out.lanes([0, 7]),
+                    val: |wt| [vp * wt * inv_v, al0 * wt],
+                };
+                visit_runs(w, None, &g, &mut sc);
+            } else {
+                let mut sc = Scatter {
+                    lanes: out.lanes([0]),
+                    val: |wt| [vp * wt * inv_v],
+                };
+                visit_runs(w, None, &g, &mut sc);
+            }
+            for (q, &s) in reacting.iter().enumerate().skip(1) {
                 let al = alpha[s][i] * inv_v;
                 if al != 0.0 {
                     let mut sc = Scatter {
-                        lanes: out.lanes([6 + q]),
+                        lanes: out.lanes([7 + q]),
                         val: |wt| [al * wt],
                     };
                     visit_runs(w, None, &g, &mut sc);
                 }
             }
         });
+        self.floor_voidage(gas, dem);
     }
 
     /// Stage 3: fluid forces on the particles from the new gas state (into
@@ -693,15 +734,19 @@ impl Coupling {
         self.timers.add("coupling.grad_p", t.elapsed());
         let t = std::time::Instant::now();
         let gc = &self.grad_p;
-        // The first species' mass fraction is gathered with the gradient:
-        // one visit of the cell weights for both.
+        // The first species' mass fraction and the voidage are gathered with
+        // the gradient: one visit of the cell weights for all five.
         let w_first = gas.species.first().map(|sp| &sp.w[..]);
+        let eps_new = &gas.eps; // after the step, eps holds eps^{n+1}
+        if dem.fluid_samples.len() != n {
+            dem.fluid_samples.resize(n, crate::dem::FluidSample::NONE);
+        }
         self.f_drag
             .par_iter_mut()
             .zip(self.f_pressure.par_iter_mut().zip(self.u_p.par_iter_mut()))
-            .zip(self.w_first.par_iter_mut())
+            .zip(self.w_first.par_iter_mut().zip(dem.fluid_samples.par_iter_mut()))
             .enumerate()
-            .for_each(|(i, ((fd, (fp, up)), wf))| {
+            .for_each(|(i, ((fd, (fp, up)), (wf, fs)))| {
                 let w = &ws.row(i);
                 let ug = Vec3::new(
                     Self::interp(g, w, Some(0), &u[0]),
@@ -711,11 +756,12 @@ impl Coupling {
                 *fd = kd[i] * (ug - vd[i]);
                 *up = ug;
                 // Without species the fourth field is a stand-in, not stored.
-                let mut gv = Gather::new([&gc[0][..], &gc[1][..], &gc[2][..], w_first.unwrap_or(&gc[0])]);
+                let mut gv = Gather::new([&gc[0][..], &gc[1][..], &gc[2][..], w_first.unwrap_or(&gc[0]), &eps_new[..]]);
                 visit_runs(w, None, g, &mut gv);
                 if w_first.is_some() {
                     *wf = gv.s[3];
                 }
+                *fs = crate::dem::FluidSample { eps: gv.s[4], u: ug };
                 let grad = Vec3::new(gv.s[0], gv.s[1], gv.s[2]);
                 let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
                 *fp = -vp * grad;
@@ -871,6 +917,86 @@ mod tests {
         Simulation::new(Case::from_toml(&text, std::path::Path::new(".")).unwrap()).unwrap()
     }
 
+    /// Six beads spread over the 4 mm box, storage order not the sorted one.
+    const SPREAD: &str = "{ x = [0.0035, 0.0035, 0.0035], d = 0.4e-3 }, { x = [0.0005, 0.0006, 0.0007], d = 0.4e-3 }, \
+        { x = [0.002, 0.0031, 0.0012], d = 0.5e-3 }, { x = [0.0011, 0.0025, 0.0033], d = 0.4e-3 }, \
+        { x = [0.0031, 0.0008, 0.0021], d = 0.3e-3 }, { x = [0.0018, 0.0019, 0.0028], d = 0.4e-3 }";
+
+    /// [`SPREAD`] after one coupled step, with a gas velocity that differs
+    /// from face to face (m/s) in place of the solved one, sampled by a
+    /// forces stage.
+    fn sampled() -> Simulation {
+        let mut sim = scene(SPREAD, "");
+        sim.step().unwrap();
+        let (cp, gas, dem) = (sim.coupling.as_mut().unwrap(), sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap());
+        for d in 0..3 {
+            for (c, u) in gas.u[d].iter_mut().enumerate() {
+                *u = 0.1 * (d + 1) as f64 + 0.01 * (c % 13) as f64;
+            }
+        }
+        cp.forces(gas, dem);
+        sim
+    }
+
+    /// The closures of a gas step read the gas each particle saw at the last
+    /// forces stage (its fluid sample): where the particles have not moved
+    /// since, that is bit for bit what the map interpolates without one,
+    /// and a changed sample changes that particle's closures alone.
+    #[test]
+    fn closures_read_the_fluid_sample() {
+        let mut sim = sampled();
+        let (cp, gas, dem) = (sim.coupling.as_mut().unwrap(), sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap());
+        assert!(dem.fluid_samples.len() == 6 && dem.fluid_samples.iter().all(|s| s.is_set()));
+        cp.map(gas, dem).unwrap();
+        let (k1, re1, eps1) = (cp.k_drag.clone(), cp.diag.re.clone(), cp.diag.eps.clone());
+        assert!(re1.iter().all(|&r| r > 0.0), "{re1:?}");
+        dem.fluid_samples.iter_mut().for_each(|s| *s = crate::dem::FluidSample::NONE);
+        cp.map(gas, dem).unwrap();
+        assert_eq!((&k1, &re1, &eps1), (&cp.k_drag, &cp.diag.re, &cp.diag.eps));
+        cp.forces(gas, dem);
+        dem.fluid_samples[2].u[2] += 1.0;
+        cp.map(gas, dem).unwrap();
+        for (i, (now, was)) in cp.diag.re.iter().zip(&re1).enumerate() {
+            assert_eq!(now != was, i == 2, "particle {i}: Re {now} against {was}");
+        }
+    }
+
+    /// The samples stay with their particles through a sort, a removal and
+    /// an insertion; the inserted particle has none.
+    #[test]
+    fn fluid_samples_follow_their_particles() {
+        let mut sim = sampled();
+        let dem = sim.dem.as_mut().unwrap();
+        let before: std::collections::HashMap<u64, crate::dem::FluidSample> =
+            dem.particles.id.iter().copied().zip(dem.fluid_samples.iter().copied()).collect();
+        let removed = dem.particles.id[1];
+        dem.remove_particle(1);
+        let new = dem.add_particle(crate::dem::particles::NewParticle {
+            x: crate::closures::contact::Vec3::new(0.001, 0.003, 0.001),
+            v: crate::closures::contact::Vec3::zeros(),
+            w: crate::closures::contact::Vec3::zeros(),
+            radius: 0.2e-3,
+            density: 2500.0,
+            material: 0,
+            frozen: true,
+            active: true,
+            id: None,
+        });
+        let new_id = dem.particles.id[new];
+        let order: Vec<u64> = dem.particles.id.clone();
+        dem.sort_particles();
+        assert_ne!(order, dem.particles.id, "the sort reorders the store");
+        assert_eq!(dem.fluid_samples.len(), dem.particles.len());
+        for (i, id) in dem.particles.id.iter().enumerate() {
+            assert_ne!(*id, removed);
+            if *id == new_id {
+                assert!(!dem.fluid_samples[i].is_set());
+            } else {
+                assert_eq!(dem.fluid_samples[i], before[id], "particle {id}");
+            }
+        }
+    }
+
     /// Eight 0.9 mm particles packed into one 1 mm cell with the centroid
     /// method: the floor acts, and the warning names the cell and the time.
     #[test]
@@ -914,7 +1040,6 @@ mod tests {
             names,
             [
                 "coupling.weights",
-                "coupling.voidage",
                 "coupling.drag",
                 "coupling.sinks",
                 "coupling.deposit",

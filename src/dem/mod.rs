@@ -128,6 +128,33 @@ pub struct ImplicitDrag {
     pub impulse: Vec3,
 }
 
+/// The gas as one particle saw it at the end of the last gas step, with
+/// the fluid forces: the coupling evaluates the next gas step's drag and
+/// mass-transfer closures from it ([`crate::coupling`], "Order of a gas
+/// step"). The DEM only keeps it with its particle (sorts, insertions,
+/// removals).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FluidSample {
+    /// Voidage at the particle, -; NaN: not sampled (inserted since).
+    pub eps: f64,
+    /// Gas velocity at the particle, m/s.
+    pub u: Vec3,
+}
+
+impl FluidSample {
+    /// No sample yet.
+    pub const NONE: FluidSample = FluidSample {
+        eps: f64::NAN,
+        u: Vec3::new(0.0, 0.0, 0.0),
+    };
+
+    /// Whether the coupling has sampled the gas for this particle.
+    #[inline]
+    pub fn is_set(&self) -> bool {
+        !self.eps.is_nan()
+    }
+}
+
 /// What a step reports.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct DemStepInfo {
@@ -163,6 +190,9 @@ pub struct Dem {
     /// Drag integrated implicitly in the particle velocity (not part of
     /// `external_force`); empty when none.
     pub implicit_drag: Vec<ImplicitDrag>,
+    /// The gas at each particle at the end of the last gas step (the
+    /// coupling's); empty when uncoupled.
+    pub fluid_samples: Vec<FluidSample>,
     pub timers: StageTimers,
     /// Statistics of the last step.
     pub last: DemStepInfo,
@@ -233,6 +263,7 @@ impl Dem {
             max_overlap: s.max_overlap,
             external_force: Vec::new(),
             implicit_drag: Vec::new(),
+            fluid_samples: Vec::new(),
             timers: StageTimers::default(),
             last: DemStepInfo::default(),
             skin_fraction: s.skin,
@@ -362,6 +393,9 @@ impl Dem {
         if !self.implicit_drag.is_empty() {
             self.implicit_drag.push(ImplicitDrag::default());
         }
+        if !self.fluid_samples.is_empty() {
+            self.fluid_samples.push(FluidSample::NONE);
+        }
         self.list.stale = true;
         i
     }
@@ -431,6 +465,9 @@ impl Dem {
         if !self.implicit_drag.is_empty() {
             self.implicit_drag.swap_remove(i);
         }
+        if !self.fluid_samples.is_empty() {
+            self.fluid_samples.swap_remove(i);
+        }
         self.list.stale = true;
     }
 
@@ -453,6 +490,9 @@ impl Dem {
         }
         if !self.implicit_drag.is_empty() {
             permute_in_place(&mut self.implicit_drag, 1, &order);
+        }
+        if !self.fluid_samples.is_empty() {
+            permute_in_place(&mut self.fluid_samples, 1, &order);
         }
         self.list.stale = true;
     }
