@@ -277,6 +277,28 @@ fn axes_of(g: &Grid, periodic: [bool; 3]) -> [Axis; 3] {
     })
 }
 
+/// Along a run of cells from flat index `c0` (stride `s` to the neighbours
+/// along the axis, spacing `h`, m), the cell-centred gradient
+/// `out[a] = (g_lo + g_hi) / 2` of the face gradients `(p_hi - p_lo) / h`,
+/// a face without an unknown (`ok`, low and high) counting zero.
+#[inline(always)]
+fn half_sums(out: &mut [f64], pr: &[f64], c0: usize, s: usize, h: f64, ok: (bool, bool)) {
+    let m = out.len();
+    if m == 0 {
+        return;
+    }
+    let (lo, mid, hi) = (&pr[c0 - s..c0 - s + m], &pr[c0..c0 + m], &pr[c0 + s..c0 + s + m]);
+    let runs = out.iter_mut().zip(lo.iter().zip(mid.iter().zip(hi)));
+    // The same sums as with both faces written out (`x + 0.0` is not `x`
+    // for `x = -0.0`).
+    match ok {
+        (true, true) => runs.for_each(|(o, (a, (b, c)))| *o = 0.5 * ((b - a) / h + (c - b) / h)),
+        (true, false) => runs.for_each(|(o, (a, (b, _)))| *o = 0.5 * ((b - a) / h + 0.0)),
+        (false, true) => runs.for_each(|(o, (_, (b, c)))| *o = 0.5 * (0.0 + (c - b) / h)),
+        (false, false) => out.iter_mut().for_each(|o| *o = 0.5 * (0.0 + 0.0)),
+    }
+}
+
 impl Coupling {
     /// Build the coupling of `dem` and `gas`, check the kernel against the
     /// grid, draw the active labels, and map the initial voidage into both
@@ -697,11 +719,13 @@ impl Coupling {
             gd.resize(g.len(), 0.0);
         }
         {
-            // Plane by plane in parallel (each plane's cells are its own);
-            // the face tests hoisted out of the x-loop.
+            // Plane by plane in parallel (each plane's cells are its own),
+            // a row of cells at a time: the face tests are per row along y
+            // and z, and along x only the end cells differ.
             let plane = g.plane();
             let ng = crate::grid::NG as isize;
             let (n, h) = (g.n.map(|v| v as isize), g.h);
+            let n0 = g.n[0];
             let [gx, gy, gz] = &mut self.grad_p;
             gx.par_chunks_mut(plane)
                 .zip(gy.par_chunks_mut(plane).zip(gz.par_chunks_mut(plane)))
@@ -716,17 +740,20 @@ impl Coupling {
                     // Whether the low and high faces of a cell carry an
                     // unknown along y (per row) and z (per plane).
                     let z_ok = (periodic[2] || k >= 1, periodic[2] || k + 1 < n[2]);
+                    let x_ends = (periodic[0], periodic[0]);
                     for j in 0..n[1] {
                         let y_ok = (periodic[1] || j >= 1, periodic[1] || j + 1 < n[1]);
                         let row = g.idx(0, j, k);
-                        for i in 0..n[0] {
-                            let c = row + i as usize;
-                            let x_ok = (periodic[0] || i >= 1, periodic[0] || i + 1 < n[0]);
-                            let face = |ok: bool, hi: usize, lo: usize, h: f64| if ok { (pr[hi] - pr[lo]) / h } else { 0.0 };
-                            let l = c - base;
-                            ox[l] = 0.5 * (face(x_ok.0, c, c - 1, h[0]) + face(x_ok.1, c + 1, c, h[0]));
-                            oy[l] = 0.5 * (face(y_ok.0, c, c - sy, h[1]) + face(y_ok.1, c + sy, c, h[1]));
-                            oz[l] = 0.5 * (face(z_ok.0, c, c - sz, h[2]) + face(z_ok.1, c + sz, c, h[2]));
+                        let l = row - base;
+                        half_sums(&mut oy[l..l + n0], pr, row, sy, h[1], y_ok);
+                        half_sums(&mut oz[l..l + n0], pr, row, sz, h[2], z_ok);
+                        let ox = &mut ox[l..l + n0];
+                        if n0 == 1 {
+                            half_sums(ox, pr, row, 1, h[0], x_ends);
+                        } else {
+                            half_sums(&mut ox[..1], pr, row, 1, h[0], (periodic[0], true));
+                            half_sums(&mut ox[1..n0 - 1], pr, row + 1, 1, h[0], (true, true));
+                            half_sums(&mut ox[n0 - 1..], pr, row + n0 - 1, 1, h[0], (true, periodic[0]));
                         }
                     }
                 });
@@ -741,12 +768,16 @@ impl Coupling {
         if dem.fluid_samples.len() != n {
             dem.fluid_samples.resize(n, crate::dem::FluidSample::NONE);
         }
+        if dem.external_force.len() != n {
+            dem.external_force.resize(n, Vec3::zeros());
+        }
         self.f_drag
             .par_iter_mut()
             .zip(self.f_pressure.par_iter_mut().zip(self.u_p.par_iter_mut()))
             .zip(self.w_first.par_iter_mut().zip(dem.fluid_samples.par_iter_mut()))
+            .zip(dem.external_force.par_iter_mut())
             .enumerate()
-            .for_each(|(i, ((fd, (fp, up)), (wf, fs)))| {
+            .for_each(|(i, (((fd, (fp, up)), (wf, fs)), fe))| {
                 let w = &ws.row(i);
                 let ug = Vec3::new(
                     Self::interp(g, w, Some(0), &u[0]),
@@ -765,12 +796,12 @@ impl Coupling {
                 let grad = Vec3::new(gv.s[0], gv.s[1], gv.s[2]);
                 let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
                 *fp = -vp * grad;
+                // The explicit drag's external force (the implicit one's
+                // is set below).
+                *fe = *fd + *fp;
             });
         self.timers.add("coupling.gathers", t.elapsed());
         let t = std::time::Instant::now();
-        if dem.external_force.len() != n {
-            dem.external_force.resize(n, Vec3::zeros());
-        }
         if self.params.implicit_particle_drag {
             // The drag acts in the DEM kicks; the external force is the pressure's.
             dem.implicit_drag.resize(n, crate::dem::ImplicitDrag::default());
@@ -781,10 +812,6 @@ impl Coupling {
                     u: self.u_p[i],
                     impulse: Vec3::zeros(),
                 };
-            }
-        } else {
-            for i in 0..n {
-                dem.external_force[i] = self.f_drag[i] + self.f_pressure[i];
             }
         }
         // Species consumed per particle, with the gas's new mass fractions.
