@@ -673,6 +673,64 @@ impl<const F: usize> RunVisitor for Gather<'_, F> {
     }
 }
 
+/// [`Gather`] of four fields stored interleaved (`packed[c] = [f0, f1, f2,
+/// f3]` per volume, one 32-byte load) and `F` separate ones: the same
+/// sums, in the same order, as a [`Gather`] of the eight fields apart.
+pub struct PackedGather<'a, const F: usize> {
+    pub packed: &'a [[f64; 4]],
+    pub fields: [&'a [f64]; F],
+    /// The four packed sums.
+    pub s4: [f64; 4],
+    pub s: [f64; F],
+}
+
+impl<'a, const F: usize> PackedGather<'a, F> {
+    #[inline(always)]
+    pub fn new(packed: &'a [[f64; 4]], fields: [&'a [f64]; F]) -> Self {
+        Self {
+            packed,
+            fields,
+            s4: [0.0; 4],
+            s: [0.0; F],
+        }
+    }
+}
+
+impl<const F: usize> RunVisitor for PackedGather<'_, F> {
+    #[inline(always)]
+    fn covers(&self, lo: usize, hi: usize) -> bool {
+        lo <= hi && hi <= self.packed.len() && self.fields.iter().all(|f| hi <= f.len())
+    }
+    #[inline(always)]
+    unsafe fn run_unchecked<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
+        let w: [f64; N] = std::array::from_fn(|a| wx[a] * wyz);
+        // SAFETY: `start + N <= packed.len()` and `<= field.len()` (the
+        // caller's contract, `covers`).
+        let v4: &[[f64; 4]; N] = unsafe { &*(self.packed.as_ptr().add(start) as *const [[f64; 4]; N]) };
+        for (wa, va) in w.iter().zip(v4) {
+            for (s, v) in self.s4.iter_mut().zip(va) {
+                *s += wa * v;
+            }
+        }
+        for (s, field) in self.s.iter_mut().zip(self.fields) {
+            // SAFETY: as above.
+            let v: &[f64; N] = unsafe { &*(field.as_ptr().add(start) as *const [f64; N]) };
+            for a in 0..N {
+                *s += w[a] * v[a];
+            }
+        }
+    }
+    #[inline(always)]
+    fn one(&mut self, idx: usize, w: f64) {
+        for (s, v) in self.s4.iter_mut().zip(&self.packed[idx]) {
+            *s += w * v;
+        }
+        for (s, field) in self.s.iter_mut().zip(self.fields) {
+            *s += w * field[idx];
+        }
+    }
+}
+
 /// The weights of all particles, packed: per particle six sets (cells along
 /// x, y, z, then each axis's velocity volumes), each its first axis index,
 /// its count and its weights in one row of `stride` values.
@@ -1451,6 +1509,43 @@ mod tests {
                 }
                 if a == Some(1.6e-3) {
                     assert!(lengths.contains(&5), "the wide kernel has runs of 5 volumes: {lengths:?}");
+                }
+            }
+        }
+    }
+
+    /// Four fields interleaved and one apart give the bits of five apart,
+    /// on runs and (periodic, wrapping) one volume at a time.
+    #[test]
+    fn packed_gather_matches_separate_fields() {
+        let g = crate::grid::Grid::new([6, 3, 7], [6e-3, 3.6e-3, 7e-3], [0.1; 3]);
+        let f = |q: usize, c: usize| ((c * 7919 + q * 104_729) % 1000) as f64 * 1e-3 - 0.37;
+        let fields: Vec<Vec<f64>> = (0..5).map(|q| (0..g.len()).map(|c| f(q, c)).collect()).collect();
+        let packed: Vec<[f64; 4]> = (0..g.len()).map(|c| [f(0, c), f(1, c), f(2, c), f(3, c)]).collect();
+        for per in [false, true] {
+            let axes = [ax(6, 1e-3, per), ax(3, 1.2e-3, false), ax(7, 1e-3, per)];
+            for a in [Some(0.4e-3), Some(1.3e-3), None] {
+                let mut t = WeightTable::new(&axes, a);
+                t.resize(3);
+                for (k, mut r) in t.par_rows_mut().collect::<Vec<_>>().into_iter().enumerate() {
+                    r.set(
+                        &axes,
+                        [0.1 + 0.3e-3 + 2.1e-3 * k as f64, 0.1 + 1.9e-3, 0.1 + 6.8e-3 - 3e-3 * k as f64],
+                        a,
+                    );
+                }
+                for i in 0..3 {
+                    let row = t.row(i);
+                    let mut apart = Gather::new([&fields[0][..], &fields[1][..], &fields[2][..], &fields[3][..], &fields[4][..]]);
+                    visit_runs(&row, None, &g, &mut apart);
+                    let mut pg = PackedGather::new(&packed, [&fields[4][..]]);
+                    visit_runs(&row, None, &g, &mut pg);
+                    let got = [pg.s4[0], pg.s4[1], pg.s4[2], pg.s4[3], pg.s[0]];
+                    assert_eq!(
+                        got.map(f64::to_bits),
+                        apart.s.map(f64::to_bits),
+                        "particle {i}, a {a:?}, periodic {per}"
+                    );
                 }
             }
         }

@@ -107,7 +107,7 @@ use crate::closures::mass_transfer::{self, MassTransferInput, MassTransferLaw, M
 use crate::dem::Dem;
 use crate::gas::Gas;
 use crate::grid::Grid;
-use kernel::{visit_runs, Axis, Gather, Method, Row, WeightTable};
+use kernel::{visit_runs, Axis, Gather, Method, PackedGather, Row, WeightTable};
 use rayon::prelude::*;
 use scatter::{Scatter, Slabs};
 use std::f64::consts::PI;
@@ -255,7 +255,10 @@ pub struct Coupling {
     /// Per-slab particle lists of the parallel scatter ([`scatter`]).
     slabs: Slabs,
     /// Scratch: the cell-centred pressure gradient of the gas, Pa/m.
-    grad_p: [Vec<f64>; 3],
+    /// (Packed per cell with the first species' mass fraction, `[dp/dx,
+    /// dp/dy, dp/dz, w]`: the forces stage gathers all four in one load
+    /// per cell.)
+    grad_p: Vec<[f64; 4]>,
     /// Scratch: the first species' gas mass fraction at each particle,
     /// gathered with the pressure gradient (the same cells and weights).
     w_first: Vec<f64>,
@@ -279,10 +282,11 @@ fn axes_of(g: &Grid, periodic: [bool; 3]) -> [Axis; 3] {
 
 /// Along a run of cells from flat index `c0` (stride `s` to the neighbours
 /// along the axis, spacing `h`, m), the cell-centred gradient
-/// `out[a] = (g_lo + g_hi) / 2` of the face gradients `(p_hi - p_lo) / h`,
-/// a face without an unknown (`ok`, low and high) counting zero.
+/// `out[a][lane] = (g_lo + g_hi) / 2` of the face gradients
+/// `(p_hi - p_lo) / h`, a face without an unknown (`ok`, low and high)
+/// counting zero.
 #[inline(always)]
-fn half_sums(out: &mut [f64], pr: &[f64], c0: usize, s: usize, h: f64, ok: (bool, bool)) {
+fn half_sums(out: &mut [[f64; 4]], lane: usize, pr: &[f64], c0: usize, s: usize, h: f64, ok: (bool, bool)) {
     let m = out.len();
     if m == 0 {
         return;
@@ -292,10 +296,10 @@ fn half_sums(out: &mut [f64], pr: &[f64], c0: usize, s: usize, h: f64, ok: (bool
     // The same sums as with both faces written out (`x + 0.0` is not `x`
     // for `x = -0.0`).
     match ok {
-        (true, true) => runs.for_each(|(o, (a, (b, c)))| *o = 0.5 * ((b - a) / h + (c - b) / h)),
-        (true, false) => runs.for_each(|(o, (a, (b, _)))| *o = 0.5 * ((b - a) / h + 0.0)),
-        (false, true) => runs.for_each(|(o, (_, (b, c)))| *o = 0.5 * (0.0 + (c - b) / h)),
-        (false, false) => out.iter_mut().for_each(|o| *o = 0.5 * (0.0 + 0.0)),
+        (true, true) => runs.for_each(|(o, (a, (b, c)))| o[lane] = 0.5 * ((b - a) / h + (c - b) / h)),
+        (true, false) => runs.for_each(|(o, (a, (b, _)))| o[lane] = 0.5 * ((b - a) / h + 0.0)),
+        (false, true) => runs.for_each(|(o, (_, (b, c)))| o[lane] = 0.5 * (0.0 + (c - b) / h)),
+        (false, false) => out.iter_mut().for_each(|o| o[lane] = 0.5 * (0.0 + 0.0)),
     }
 }
 
@@ -715,9 +719,10 @@ impl Coupling {
         // gradients of the gas (zero on faces without an unknown), once per
         // cell: the particles interpolate it.
         let t = std::time::Instant::now();
-        for gd in self.grad_p.iter_mut() {
-            gd.resize(g.len(), 0.0);
-        }
+        self.grad_p.resize(g.len(), [0.0; 4]);
+        // The first species' mass fraction rides in the fourth slot (zero
+        // without species).
+        let w_first = gas.species.first().map(|sp| &sp.w[..]);
         {
             // Plane by plane in parallel (each plane's cells are its own),
             // a row of cells at a time: the face tests are per row along y
@@ -726,44 +731,42 @@ impl Coupling {
             let ng = crate::grid::NG as isize;
             let (n, h) = (g.n.map(|v| v as isize), g.h);
             let n0 = g.n[0];
-            let [gx, gy, gz] = &mut self.grad_p;
-            gx.par_chunks_mut(plane)
-                .zip(gy.par_chunks_mut(plane).zip(gz.par_chunks_mut(plane)))
-                .enumerate()
-                .for_each(|(kk, (ox, (oy, oz)))| {
-                    let k = kk as isize - ng;
-                    if k < 0 || k >= n[2] {
-                        return;
+            self.grad_p.par_chunks_mut(plane).enumerate().for_each(|(kk, out)| {
+                let k = kk as isize - ng;
+                if k < 0 || k >= n[2] {
+                    return;
+                }
+                let base = kk * plane;
+                let (sy, sz) = (g.stride(1), g.stride(2));
+                // Whether the low and high faces of a cell carry an
+                // unknown along y (per row) and z (per plane).
+                let z_ok = (periodic[2] || k >= 1, periodic[2] || k + 1 < n[2]);
+                for j in 0..n[1] {
+                    let y_ok = (periodic[1] || j >= 1, periodic[1] || j + 1 < n[1]);
+                    let row = g.idx(0, j, k);
+                    let l = row - base;
+                    let o = &mut out[l..l + n0];
+                    half_sums(o, 1, pr, row, sy, h[1], y_ok);
+                    half_sums(o, 2, pr, row, sz, h[2], z_ok);
+                    if n0 == 1 {
+                        half_sums(o, 0, pr, row, 1, h[0], (periodic[0], periodic[0]));
+                    } else {
+                        half_sums(&mut o[..1], 0, pr, row, 1, h[0], (periodic[0], true));
+                        half_sums(&mut o[1..n0 - 1], 0, pr, row + 1, 1, h[0], (true, true));
+                        half_sums(&mut o[n0 - 1..], 0, pr, row + n0 - 1, 1, h[0], (true, periodic[0]));
                     }
-                    let base = kk * plane;
-                    let (sy, sz) = (g.stride(1), g.stride(2));
-                    // Whether the low and high faces of a cell carry an
-                    // unknown along y (per row) and z (per plane).
-                    let z_ok = (periodic[2] || k >= 1, periodic[2] || k + 1 < n[2]);
-                    let x_ends = (periodic[0], periodic[0]);
-                    for j in 0..n[1] {
-                        let y_ok = (periodic[1] || j >= 1, periodic[1] || j + 1 < n[1]);
-                        let row = g.idx(0, j, k);
-                        let l = row - base;
-                        half_sums(&mut oy[l..l + n0], pr, row, sy, h[1], y_ok);
-                        half_sums(&mut oz[l..l + n0], pr, row, sz, h[2], z_ok);
-                        let ox = &mut ox[l..l + n0];
-                        if n0 == 1 {
-                            half_sums(ox, pr, row, 1, h[0], x_ends);
-                        } else {
-                            half_sums(&mut ox[..1], pr, row, 1, h[0], (periodic[0], true));
-                            half_sums(&mut ox[1..n0 - 1], pr, row + 1, 1, h[0], (true, true));
-                            half_sums(&mut ox[n0 - 1..], pr, row + n0 - 1, 1, h[0], (true, periodic[0]));
-                        }
+                    match w_first {
+                        Some(w) => o.iter_mut().zip(&w[row..row + n0]).for_each(|(o, w)| o[3] = *w),
+                        None => o.iter_mut().for_each(|o| o[3] = 0.0),
                     }
-                });
+                }
+            });
         }
         self.timers.add("coupling.grad_p", t.elapsed());
         let t = std::time::Instant::now();
-        let gc = &self.grad_p;
+        let gc = &self.grad_p[..];
         // The first species' mass fraction and the voidage are gathered with
         // the gradient: one visit of the cell weights for all five.
-        let w_first = gas.species.first().map(|sp| &sp.w[..]);
         let eps_new = &gas.eps; // after the step, eps holds eps^{n+1}
         if dem.fluid_samples.len() != n {
             dem.fluid_samples.resize(n, crate::dem::FluidSample::NONE);
@@ -786,14 +789,14 @@ impl Coupling {
                 );
                 *fd = kd[i] * (ug - vd[i]);
                 *up = ug;
-                // Without species the fourth field is a stand-in, not stored.
-                let mut gv = Gather::new([&gc[0][..], &gc[1][..], &gc[2][..], w_first.unwrap_or(&gc[0]), &eps_new[..]]);
+                let mut gv = PackedGather::new(gc, [&eps_new[..]]);
                 visit_runs(w, None, g, &mut gv);
+                // Without species the fourth slot is zero, not stored.
                 if w_first.is_some() {
-                    *wf = gv.s[3];
+                    *wf = gv.s4[3];
                 }
-                *fs = crate::dem::FluidSample { eps: gv.s[4], u: ug };
-                let grad = Vec3::new(gv.s[0], gv.s[1], gv.s[2]);
+                *fs = crate::dem::FluidSample { eps: gv.s[0], u: ug };
+                let grad = Vec3::new(gv.s4[0], gv.s4[1], gv.s4[2]);
                 let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
                 *fp = -vp * grad;
                 // The explicit drag's external force (the implicit one's
