@@ -115,7 +115,7 @@ pub struct Summary {
     /// parts of `gas.pressure` (do not add them to the stages).
     pub gas_stages: Vec<(String, f64)>,
     /// Seconds per pass of the coupling (`coupling.weights`,
-    /// `coupling.drag`, `coupling.sinks`,
+    /// `coupling.closures`,
     /// `coupling.deposit`: the parts of `coupling_map`; `coupling.grad_p`,
     /// `coupling.gathers`, `coupling.exchange`: the parts of
     /// `coupling_forces`; do not add them to the stages).

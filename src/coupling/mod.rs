@@ -262,9 +262,12 @@ pub struct Coupling {
     /// Scratch: the first species' gas mass fraction at each particle,
     /// gathered with the pressure gradient (the same cells and weights).
     w_first: Vec<f64>,
+    /// Scratch of the voidage floor: per particle chunk the volume, per
+    /// z-plane [`PlaneFloor`] (kept between steps: no allocation per step).
+    floor_scratch: (Vec<f64>, Vec<PlaneFloor>),
     /// Wall time of each pass of [`Coupling::map`] and
     /// [`Coupling::forces`] (`coupling.weights`,
-    /// `coupling.drag`, `coupling.sinks`, `coupling.deposit`;
+    /// `coupling.closures`, `coupling.deposit`;
     /// `coupling.grad_p`, `coupling.gathers`, `coupling.exchange`): the
     /// summary's `coupling_stages`.
     pub timers: crate::timers::StageTimers,
@@ -278,6 +281,42 @@ fn axes_of(g: &Grid, periodic: [bool; 3]) -> [Axis; 3] {
         n: g.n[d],
         periodic: periodic[d],
     })
+}
+
+/// A z-plane's part of the voidage floor: the deposited solid fraction
+/// summed over its cells, the cells floored, and the first of them with the
+/// voidage the particles left there.
+type PlaneFloor = (f64, usize, Option<([isize; 3], f64)>);
+
+/// What one species' sink closure needs.
+#[derive(Debug, Clone, Copy)]
+struct SinkSpec {
+    /// Diffusivity `D_AB`, m^2/s.
+    d_ab: f64,
+    /// Rate constant for active particles, 1/s.
+    k_r: f64,
+    /// `Sc^(1/3)`, formed once per species.
+    sc_cbrt: f64,
+}
+
+impl SinkSpec {
+    /// `(alpha, Sh, k_mt)` of a particle of diameter `d` (m): the implicit
+    /// sink coefficient `alpha = rho A_p k_eff` (kg/s) with
+    /// `k_eff = k_r k_mt / (a_v k_mt + k_r)` (zero for an inert particle),
+    /// the Sherwood number and `k_mt = Sh D_AB / d` (m/s).
+    #[inline(always)]
+    fn sink<M: MassTransferLaw>(&self, law: &M, rho: f64, d: f64, active: bool, eps: f64, re: f64) -> (f64, f64, f64) {
+        let v = law.sh(MassTransferInput {
+            eps,
+            re,
+            sc_cbrt: self.sc_cbrt,
+        });
+        let k = v * self.d_ab / d;
+        let kr = if active { self.k_r } else { 0.0 };
+        let av = 6.0 / d;
+        let k_eff = if kr > 0.0 { kr * k / (av * k + kr) } else { 0.0 };
+        (rho * PI * d * d * k_eff, v, k)
+    }
 }
 
 /// Along a run of cells from flat index `c0` (stride `s` to the neighbours
@@ -369,6 +408,7 @@ impl Coupling {
             response_guard: true,
             slabs: Slabs::new(gas.grid.plane(), gas.grid.len(), thickness),
             grad_p: Default::default(),
+            floor_scratch: Default::default(),
             timers: Default::default(),
         };
         c.resize(dem.particles.len());
@@ -459,24 +499,50 @@ impl Coupling {
     fn floor_voidage(&mut self, gas: &mut Gas, dem: &Dem) {
         let g = &gas.grid;
         let phi = &mut gas.eps_next;
-        let vol: f64 = dem.particles.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
+        // Sums over fixed chunks and planes, added in order: the same bits
+        // whatever the thread count.
+        let scratch = &mut self.floor_scratch;
+        dem.particles
+            .radius
+            .par_chunks(4096)
+            .map(|rs| rs.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum::<f64>())
+            .collect_into_vec(&mut scratch.0);
+        let vol: f64 = scratch.0.iter().sum();
         let floor = self.params.voidage_floor;
-        let mut deposited = 0.0;
-        let mut floored = 0usize;
-        let mut first: Option<([isize; 3], f64)> = None;
-        g.for_each_cell(|i, j, k, c| {
-            deposited += phi[c];
-            let e = 1.0 - phi[c];
-            if e < floor {
-                floored += 1;
-                if first.is_none() {
-                    first = Some(([i, j, k], e));
+        let plane = g.plane();
+        let ng = crate::grid::NG as isize;
+        // Per z-plane: the deposited fraction, the floored cells, the first.
+        phi.par_chunks_mut(plane)
+            .enumerate()
+            .map(|(kk, out)| {
+                let k = kk as isize - ng;
+                let mut r: PlaneFloor = (0.0, 0, None);
+                if k < 0 || k >= g.n[2] as isize {
+                    return r;
                 }
-                phi[c] = floor;
-            } else {
-                phi[c] = e;
-            }
-        });
+                for j in 0..g.n[1] as isize {
+                    let row = g.idx(0, j, k) - kk * plane;
+                    for (i, v) in out[row..row + g.n[0]].iter_mut().enumerate() {
+                        r.0 += *v;
+                        let e = 1.0 - *v;
+                        if e < floor {
+                            r.1 += 1;
+                            if r.2.is_none() {
+                                r.2 = Some(([i as isize, j, k], e));
+                            }
+                            *v = floor;
+                        } else {
+                            *v = e;
+                        }
+                    }
+                }
+                r
+            })
+            .collect_into_vec(&mut scratch.1);
+        let per_plane = &scratch.1;
+        let deposited: f64 = per_plane.iter().map(|r| r.0).sum();
+        let floored: usize = per_plane.iter().map(|r| r.1).sum();
+        let first = per_plane.iter().find_map(|r| r.2);
         self.last.deposited_volume = deposited * g.cell_volume();
         self.last.particle_volume = vol;
         self.last.floored_cells = floored;
@@ -499,14 +565,14 @@ impl Coupling {
         self.resize(dem.particles.len());
         let mut timers = std::mem::take(&mut self.timers);
         timers.time("coupling.weights", || self.compute_weights(dem));
-        let guard = timers.time("coupling.drag", || {
+        let guard = timers.time("coupling.closures", || {
             match self.params.drag {
-                DragModel::Beetstra2007 => self.drag_coefficients(drag::Beetstra2007, gas, dem),
-                DragModel::WenYu1966 => self.drag_coefficients(drag::WenYu1966, gas, dem),
-                DragModel::Gidaspow1994 => self.drag_coefficients(drag::Gidaspow1994, gas, dem),
-                DragModel::DiFelice1994 => self.drag_coefficients(drag::DiFelice1994, gas, dem),
-                DragModel::KochHill2001 => self.drag_coefficients(drag::KochHill2001, gas, dem),
-                DragModel::SchillerNaumann1935 => self.drag_coefficients(drag::SchillerNaumann1935, gas, dem),
+                DragModel::Beetstra2007 => self.closures_with(drag::Beetstra2007, gas, dem),
+                DragModel::WenYu1966 => self.closures_with(drag::WenYu1966, gas, dem),
+                DragModel::Gidaspow1994 => self.closures_with(drag::Gidaspow1994, gas, dem),
+                DragModel::DiFelice1994 => self.closures_with(drag::DiFelice1994, gas, dem),
+                DragModel::KochHill2001 => self.closures_with(drag::KochHill2001, gas, dem),
+                DragModel::SchillerNaumann1935 => self.closures_with(drag::SchillerNaumann1935, gas, dem),
             }
             if self.response_guard && !self.params.implicit_particle_drag {
                 self.check_response_time(gas, dem)
@@ -518,11 +584,6 @@ impl Coupling {
             self.timers = timers;
             return Err(e);
         }
-        timers.time("coupling.sinks", || match self.params.mass_transfer {
-            MassTransferModel::Gunn1978 => self.sink_coefficients(mass_transfer::Gunn1978, gas, dem),
-            MassTransferModel::Froessling1938 => self.sink_coefficients(mass_transfer::Froessling1938, gas, dem),
-            MassTransferModel::RanzMarshall1952 => self.sink_coefficients(mass_transfer::RanzMarshall1952, gas, dem),
-        });
         timers.time("coupling.deposit", || self.deposit(gas, dem));
         self.timers = timers;
         Ok(())
@@ -536,7 +597,21 @@ impl Coupling {
         v.s[0]
     }
 
-    fn drag_coefficients<L: DragLaw>(&mut self, law: L, gas: &Gas, dem: &Dem) {
+    /// [`Coupling::closures`] with the case's mass-transfer law.
+    fn closures_with<L: DragLaw>(&mut self, law: L, gas: &Gas, dem: &Dem) {
+        match self.params.mass_transfer {
+            MassTransferModel::Gunn1978 => self.closures(law, mass_transfer::Gunn1978, gas, dem),
+            MassTransferModel::Froessling1938 => self.closures(law, mass_transfer::Froessling1938, gas, dem),
+            MassTransferModel::RanzMarshall1952 => self.closures(law, mass_transfer::RanzMarshall1952, gas, dem),
+        }
+    }
+
+    /// Per particle `eps_p`, `u(r_p)` (its fluid sample), `Re_p`, the drag
+    /// `F` and `K_p = 3 pi mu d eps_p F`; per particle and species `Sh`,
+    /// `k_mt` and the implicit sink coefficient `alpha = rho A_p k_eff`
+    /// (kg/s). The first species in the same pass as the drag, the others
+    /// one pass each.
+    fn closures<L: DragLaw, M: MassTransferLaw>(&mut self, law: L, mt: M, gas: &Gas, dem: &Dem) {
         let g = &gas.grid;
         let (rho, mu) = (gas.params.rho, gas.params.mu);
         let p = &dem.particles;
@@ -545,46 +620,78 @@ impl Coupling {
         // or the first step), the same fields at its present position.
         let (eps_f, u) = (&gas.eps, &gas.u);
         let ws = &self.weights;
+        let drag_one = |i: usize| {
+            let (eps, ug) = match samples.get(i) {
+                Some(s) if s.is_set() => (s.eps, s.u),
+                _ => {
+                    let w = &ws.row(i);
+                    let ug = Vec3::new(
+                        Self::interp(g, w, Some(0), &u[0]),
+                        Self::interp(g, w, Some(1), &u[1]),
+                        Self::interp(g, w, Some(2), &u[2]),
+                    );
+                    (Self::interp(g, w, None, eps_f), ug)
+                }
+            };
+            let v = p.v[i];
+            let d = 2.0 * p.radius[i];
+            let r = eps * rho * (ug - v).norm() * d / mu;
+            let f = law.f(DragInput { eps, re: r });
+            (3.0 * PI * mu * d * eps * f, v, eps, r, f)
+        };
+        let sink = |s: usize| SinkSpec {
+            d_ab: gas.species[s].d_ab,
+            k_r: self.params.k_r[s],
+            sc_cbrt: (mu / (rho * gas.species[s].d_ab)).cbrt(),
+        };
+        let first = (!gas.species.is_empty()).then(|| sink(0));
         let dg = &mut self.diag;
-        self.k_drag
+        let drag_out = self
+            .k_drag
             .par_iter_mut()
             .zip(self.v_dep.par_iter_mut())
             .zip(dg.eps.par_iter_mut().zip(dg.re.par_iter_mut()))
-            .zip(dg.f.par_iter_mut().zip(dg.id.par_iter_mut()))
-            .enumerate()
-            .for_each(|(i, (((k, vd), (ep, re)), (fo, id)))| {
-                let (eps, ug) = match samples.get(i) {
-                    Some(s) if s.is_set() => (s.eps, s.u),
-                    _ => {
-                        let w = &ws.row(i);
-                        let ug = Vec3::new(
-                            Self::interp(g, w, Some(0), &u[0]),
-                            Self::interp(g, w, Some(1), &u[1]),
-                            Self::interp(g, w, Some(2), &u[2]),
-                        );
-                        (Self::interp(g, w, None, eps_f), ug)
-                    }
-                };
-                let v = p.v[i];
-                let d = 2.0 * p.radius[i];
-                let r = eps * rho * (ug - v).norm() * d / mu;
-                let f = law.f(DragInput { eps, re: r });
-                *k = 3.0 * PI * mu * d * eps * f;
-                *vd = v;
-                *ep = eps;
-                *re = r;
-                *fo = f;
+            .zip(dg.f.par_iter_mut().zip(dg.id.par_iter_mut()));
+        match (first, self.alpha.first_mut(), dg.sh.first_mut(), dg.k_mt.first_mut()) {
+            (Some(sp), Some(al), Some(sh), Some(km)) => drag_out
+                .zip(al.par_iter_mut().zip(sh.par_iter_mut().zip(km.par_iter_mut())))
+                .enumerate()
+                .for_each(|(i, ((((k, vd), (ep, re)), (fo, id)), (al, (sh, km))))| {
+                    (*k, *vd, *ep, *re, *fo) = drag_one(i);
+                    *id = p.id[i];
+                    (*al, *sh, *km) = sp.sink(&mt, rho, 2.0 * p.radius[i], p.active[i], *ep, *re);
+                }),
+            _ => drag_out.enumerate().for_each(|(i, (((k, vd), (ep, re)), (fo, id)))| {
+                (*k, *vd, *ep, *re, *fo) = drag_one(i);
                 *id = p.id[i];
-            });
+            }),
+        }
+        for s in 1..gas.species.len() {
+            let sp = sink(s);
+            let (eps, re) = (&self.diag.eps, &self.diag.re);
+            self.alpha[s]
+                .par_iter_mut()
+                .zip(self.diag.sh[s].par_iter_mut().zip(self.diag.k_mt[s].par_iter_mut()))
+                .enumerate()
+                .for_each(|(i, (al, (sh, km)))| {
+                    (*al, *sh, *km) = sp.sink(&mt, rho, 2.0 * p.radius[i], p.active[i], eps[i], re[i]);
+                });
+        }
     }
 
     fn check_response_time(&self, gas: &Gas, dem: &Dem) -> Result<(), CouplingError> {
         let p = &dem.particles;
         let dt = gas.params.dt;
+        // The largest `K dt / m` and, among equals, the first particle: the
+        // same whatever the thread count.
         let worst = (0..p.len())
+            .into_par_iter()
             .filter(|&i| p.inv_mass[i] > 0.0)
             .map(|i| (self.k_drag[i] * p.inv_mass[i] * dt, i))
-            .fold((0.0, usize::MAX), |a, b| if b.0 > a.0 { b } else { a });
+            .reduce(
+                || (0.0, usize::MAX),
+                |a, b| if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) { b } else { a },
+            );
         if worst.0 > 1.0 {
             let i = worst.1;
             return Err(CouplingError {
@@ -597,38 +704,6 @@ impl Coupling {
             });
         }
         Ok(())
-    }
-
-    /// Per particle and species: `Sh`, `k_mt` and the implicit sink
-    /// coefficient `alpha = rho A_p k_eff` (kg/s).
-    fn sink_coefficients<M: MassTransferLaw>(&mut self, law: M, gas: &Gas, dem: &Dem) {
-        let (rho, mu) = (gas.params.rho, gas.params.mu);
-        let p = &dem.particles;
-        for s in 0..gas.species.len() {
-            let d_ab = gas.species[s].d_ab;
-            let k_r = self.params.k_r[s];
-            let sc_cbrt = (mu / (rho * d_ab)).cbrt();
-            let (eps, re) = (&self.diag.eps, &self.diag.re);
-            self.alpha[s]
-                .par_iter_mut()
-                .zip(self.diag.sh[s].par_iter_mut().zip(self.diag.k_mt[s].par_iter_mut()))
-                .enumerate()
-                .for_each(|(i, (al, (sh, kmt)))| {
-                    let d = 2.0 * p.radius[i];
-                    let v = law.sh(MassTransferInput {
-                        eps: eps[i],
-                        re: re[i],
-                        sc_cbrt,
-                    });
-                    let k = v * d_ab / d;
-                    let kr = if p.active[i] { k_r } else { 0.0 };
-                    let av = 6.0 / d;
-                    let k_eff = if kr > 0.0 { kr * k / (av * k + kr) } else { 0.0 };
-                    *sh = v;
-                    *kmt = k;
-                    *al = rho * PI * d * d * k_eff;
-                });
-        }
     }
 
     /// Deposit onto the gas in one parallel scatter ([`scatter`]): the
@@ -1070,8 +1145,7 @@ mod tests {
             names,
             [
                 "coupling.weights",
-                "coupling.drag",
-                "coupling.sinks",
+                "coupling.closures",
                 "coupling.deposit",
                 "coupling.grad_p",
                 "coupling.gathers",
