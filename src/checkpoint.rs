@@ -13,9 +13,9 @@
 //! coupling's deposited terms, species), the inflow values a pulse has set,
 //! the gas each particle saw at the last gas step (the coupling's next
 //! closures read it), the coupling's warnings, the run's and the analyses'
-//! time series and sums, and the ParaView collections. Work arrays, solver scratch and the
-//! coupling's per-particle terms are recomputed by the next step. Wall-clock
-//! timers restart.
+//! time series and sums, and the ParaView collections. Work arrays, solver
+//! scratch and the coupling's per-particle terms are recomputed by the next
+//! step. Wall-clock timers restart.
 //!
 //! The format is bincode (serde) with a format number and the cfddem version;
 //! a checkpoint of another format is refused with a message.

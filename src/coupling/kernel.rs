@@ -656,19 +656,30 @@ impl<const F: usize> RunVisitor for Gather<'_, F> {
     #[inline(always)]
     unsafe fn run_unchecked<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
         let w: [f64; N] = std::array::from_fn(|a| wx[a] * wyz);
-        for (s, field) in self.s.iter_mut().zip(self.fields) {
-            // SAFETY: `start + N <= field.len()` (the caller's contract,
-            // `covers`).
-            let v: &[f64; N] = unsafe { &*(field.as_ptr().add(start) as *const [f64; N]) };
-            for a in 0..N {
-                *s += w[a] * v[a];
-            }
-        }
+        // SAFETY: the caller's contract, `covers`.
+        unsafe { self.add_run(start, &w) }
     }
     #[inline(always)]
     fn one(&mut self, idx: usize, w: f64) {
         for (s, field) in self.s.iter_mut().zip(self.fields) {
             *s += w * field[idx];
+        }
+    }
+}
+
+impl<const F: usize> Gather<'_, F> {
+    /// `s[f] += w[a] field_f[start + a]` for `a < N`, in that order.
+    ///
+    /// # Safety
+    /// `start + N <= field.len()` for every field.
+    #[inline(always)]
+    unsafe fn add_run<const N: usize>(&mut self, start: usize, w: &[f64; N]) {
+        for (s, field) in self.s.iter_mut().zip(self.fields) {
+            // SAFETY: the caller's contract.
+            let v: &[f64; N] = unsafe { &*(field.as_ptr().add(start) as *const [f64; N]) };
+            for a in 0..N {
+                *s += w[a] * v[a];
+            }
         }
     }
 }
@@ -678,10 +689,10 @@ impl<const F: usize> RunVisitor for Gather<'_, F> {
 /// sums, in the same order, as a [`Gather`] of the eight fields apart.
 pub struct PackedGather<'a, const F: usize> {
     pub packed: &'a [[f64; 4]],
-    pub fields: [&'a [f64]; F],
     /// The four packed sums.
     pub s4: [f64; 4],
-    pub s: [f64; F],
+    /// The separate fields and their sums.
+    pub rest: Gather<'a, F>,
 }
 
 impl<'a, const F: usize> PackedGather<'a, F> {
@@ -689,9 +700,8 @@ impl<'a, const F: usize> PackedGather<'a, F> {
     pub fn new(packed: &'a [[f64; 4]], fields: [&'a [f64]; F]) -> Self {
         Self {
             packed,
-            fields,
             s4: [0.0; 4],
-            s: [0.0; F],
+            rest: Gather::new(fields),
         }
     }
 }
@@ -699,35 +709,28 @@ impl<'a, const F: usize> PackedGather<'a, F> {
 impl<const F: usize> RunVisitor for PackedGather<'_, F> {
     #[inline(always)]
     fn covers(&self, lo: usize, hi: usize) -> bool {
-        lo <= hi && hi <= self.packed.len() && self.fields.iter().all(|f| hi <= f.len())
+        hi <= self.packed.len() && self.rest.covers(lo, hi)
     }
     #[inline(always)]
     unsafe fn run_unchecked<const N: usize>(&mut self, start: usize, wx: &[f64; N], wyz: f64) {
         let w: [f64; N] = std::array::from_fn(|a| wx[a] * wyz);
-        // SAFETY: `start + N <= packed.len()` and `<= field.len()` (the
-        // caller's contract, `covers`).
+        // SAFETY: `start + N <= packed.len()` (the caller's contract,
+        // `covers`).
         let v4: &[[f64; 4]; N] = unsafe { &*(self.packed.as_ptr().add(start) as *const [[f64; 4]; N]) };
         for (wa, va) in w.iter().zip(v4) {
             for (s, v) in self.s4.iter_mut().zip(va) {
                 *s += wa * v;
             }
         }
-        for (s, field) in self.s.iter_mut().zip(self.fields) {
-            // SAFETY: as above.
-            let v: &[f64; N] = unsafe { &*(field.as_ptr().add(start) as *const [f64; N]) };
-            for a in 0..N {
-                *s += w[a] * v[a];
-            }
-        }
+        // SAFETY: as above, for the separate fields.
+        unsafe { self.rest.add_run(start, &w) }
     }
     #[inline(always)]
     fn one(&mut self, idx: usize, w: f64) {
         for (s, v) in self.s4.iter_mut().zip(&self.packed[idx]) {
             *s += w * v;
         }
-        for (s, field) in self.s.iter_mut().zip(self.fields) {
-            *s += w * field[idx];
-        }
+        self.rest.one(idx, w);
     }
 }
 
@@ -1540,7 +1543,7 @@ mod tests {
                     visit_runs(&row, None, &g, &mut apart);
                     let mut pg = PackedGather::new(&packed, [&fields[4][..]]);
                     visit_runs(&row, None, &g, &mut pg);
-                    let got = [pg.s4[0], pg.s4[1], pg.s4[2], pg.s4[3], pg.s[0]];
+                    let got = [pg.s4[0], pg.s4[1], pg.s4[2], pg.s4[3], pg.rest.s[0]];
                     assert_eq!(
                         got.map(f64::to_bits),
                         apart.s.map(f64::to_bits),

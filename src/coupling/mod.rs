@@ -597,6 +597,16 @@ impl Coupling {
         v.s[0]
     }
 
+    /// The gas velocity at a particle, each component on its own volumes.
+    #[inline(always)]
+    fn interp_u(g: &Grid, w: &Row, u: &[crate::grid::Field; 3]) -> Vec3 {
+        Vec3::new(
+            Self::interp(g, w, Some(0), &u[0]),
+            Self::interp(g, w, Some(1), &u[1]),
+            Self::interp(g, w, Some(2), &u[2]),
+        )
+    }
+
     /// [`Coupling::closures`] with the case's mass-transfer law.
     fn closures_with<L: DragLaw>(&mut self, law: L, gas: &Gas, dem: &Dem) {
         match self.params.mass_transfer {
@@ -625,12 +635,7 @@ impl Coupling {
                 Some(s) if s.is_set() => (s.eps, s.u),
                 _ => {
                     let w = &ws.row(i);
-                    let ug = Vec3::new(
-                        Self::interp(g, w, Some(0), &u[0]),
-                        Self::interp(g, w, Some(1), &u[1]),
-                        Self::interp(g, w, Some(2), &u[2]),
-                    );
-                    (Self::interp(g, w, None, eps_f), ug)
+                    (Self::interp(g, w, None, eps_f), Self::interp_u(g, w, u))
                 }
             };
             let v = p.v[i];
@@ -857,11 +862,7 @@ impl Coupling {
             .enumerate()
             .for_each(|(i, (((fd, (fp, up)), (wf, fs)), fe))| {
                 let w = &ws.row(i);
-                let ug = Vec3::new(
-                    Self::interp(g, w, Some(0), &u[0]),
-                    Self::interp(g, w, Some(1), &u[1]),
-                    Self::interp(g, w, Some(2), &u[2]),
-                );
+                let ug = Self::interp_u(g, w, u);
                 *fd = kd[i] * (ug - vd[i]);
                 *up = ug;
                 let mut gv = PackedGather::new(gc, [&eps_new[..]]);
@@ -870,7 +871,7 @@ impl Coupling {
                 if w_first.is_some() {
                     *wf = gv.s4[3];
                 }
-                *fs = crate::dem::FluidSample { eps: gv.s[0], u: ug };
+                *fs = crate::dem::FluidSample { eps: gv.rest.s[0], u: ug };
                 let grad = Vec3::new(gv.s4[0], gv.s4[1], gv.s4[2]);
                 let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
                 *fp = -vp * grad;
