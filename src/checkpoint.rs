@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Bumped whenever the layout changes.
-pub const FORMAT: u32 = 2;
+pub const FORMAT: u32 = 3;
 
 /// The file name inside a run's output folder.
 pub const FILE: &str = "checkpoint.bin";
@@ -39,7 +39,8 @@ pub const FILE: &str = "checkpoint.bin";
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct DemState {
     pub particles: Particles,
-    pub wall_hist: Vec<Vec3>,
+    /// The wall springs in use by (particle id, wall index), sorted.
+    pub wall_springs: Vec<(u64, u32, Vec3)>,
     pub springs: Vec<((u64, u64), Vec3)>,
     pub time: f64,
     pub steps: u64,
@@ -99,8 +100,8 @@ pub struct SamplerState {
 #[derive(Debug, Serialize)]
 pub struct DemStateRef<'a> {
     pub particles: &'a Particles,
-    pub wall_hist: &'a [Vec3],
-    pub springs: Vec<((u64, u64), Vec3)>,
+    pub wall_springs: Vec<(u64, u32, Vec3)>,
+    pub springs: crate::dem::neighbor::SpringsById<'a>,
     pub time: f64,
     pub steps: u64,
     pub particle_steps: u64,
@@ -140,7 +141,7 @@ impl<'a> Checkpoint<DemStateRef<'a>> {
     pub fn of(sim: &'a Simulation, vtk: Option<&crate::output::vtk::Snapshots>) -> Self {
         let dem = sim.dem.as_ref().map(|d| DemStateRef {
             particles: &d.particles,
-            wall_hist: &d.wall_hist,
+            wall_springs: d.wall_springs.in_use_by_id(&d.particles),
             springs: d.list.springs_by_id(&d.particles),
             time: d.time,
             steps: d.steps,
@@ -258,14 +259,13 @@ impl Checkpoint {
         sim.series = self.series;
         match (&mut sim.dem, self.dem) {
             (Some(d), Some(s)) => {
-                if s.wall_hist.len() != s.particles.len() * d.wall_stride() {
-                    return Err(bad("wall springs"));
-                }
                 if !s.fluid_samples.is_empty() && s.fluid_samples.len() != s.particles.len() {
                     return Err(bad("fluid samples"));
                 }
                 d.particles = s.particles;
-                d.wall_hist = s.wall_hist;
+                d.wall_springs
+                    .restore(s.wall_springs, d.walls.len())
+                    .map_err(|e| CaseError::new("(checkpoint)", format!("the checkpoint's wall springs do not match its case: {e}")))?;
                 d.list.restore_springs(&s.springs);
                 d.list.skin = s.skin;
                 d.time = s.time;

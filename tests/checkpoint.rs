@@ -37,6 +37,11 @@ fn assert_same(a: &Simulation, b: &Simulation) {
             }
         }
         assert_eq!(pa.active, pb.active);
+        assert_eq!(
+            da.wall_springs.in_use_by_id(pa),
+            db.wall_springs.in_use_by_id(pb),
+            "wall springs in use"
+        );
         assert_eq!(da.solids_budget(), db.solids_budget());
     }
     if let (Some(ga), Some(gb)) = (&a.gas, &b.gas) {

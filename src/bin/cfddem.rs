@@ -124,37 +124,49 @@ fn set_threads(n: Option<usize>) {
     }
 }
 
-/// One glibc malloc arena for all threads.
+/// glibc's malloc set for cfddem's memory: one arena for all threads and a
+/// fixed mmap threshold of 4 MiB.
 ///
 /// Choice: each thread that allocates gets an arena of its own (the rayon
 /// workers allocate in the neighbour-list builds), and each arena keeps the
 /// blocks freed in it for later, so the resident size carries one
 /// fragmented heap per arena. With one arena the peak resident memory of
 /// `dense_80k` (80,000 beads, 2000 steps) fell from 115.6 MB to 103.8 MB at
-/// one thread and from 115.8 MB to 103.9 MB at two, and `dilute_80k`, which
-/// rebuilds every few steps, ran at 0.97 and 1.01 times the rate at one
-/// thread (simultaneous pairs) and within the run-to-run spread at two.
-/// (Fixing the mmap threshold instead went further, 86.7 MB, but slowed
-/// those builds by 5-10 %; see `reference/liggghts/bench/README.md`.)
+/// one thread and from 115.8 MB to 103.9 MB at two.
+///
+/// The threshold: by default glibc raises its mmap threshold to the size of
+/// each mapped block freed (up to 32 MiB), after which the per-pair arrays
+/// of every build come from the heap and the holes they leave stay
+/// resident: about 30 MB of `dense_80k`'s peak. Fixed at 4 MiB the arrays
+/// above it (a dense list's springs and pair records) are mapped and
+/// returned whole, and the smaller ones of a dilute list's frequent builds
+/// stay in the heap: the peak of `dense_80k` fell from 102.5 MB to 74.9 MB,
+/// while `dilute_80k` ran at 1.01, 0.99 and 1.04 times its rate (simultaneous
+/// pairs; at 1 MiB, 69.2 MB and 0.95-1.03, which is why the threshold is
+/// not lower). The build's per-particle work arrays are kept from build to
+/// build (`neighbor::BuildScratch`) so that they are not paged in anew.
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
-fn one_malloc_arena() {
+fn tune_malloc() {
     extern "C" {
         fn mallopt(param: std::ffi::c_int, value: std::ffi::c_int) -> std::ffi::c_int;
     }
     /// `M_ARENA_MAX` of glibc's `<malloc.h>`.
     const M_ARENA_MAX: std::ffi::c_int = -8;
+    /// `M_MMAP_THRESHOLD` of glibc's `<malloc.h>`.
+    const M_MMAP_THRESHOLD: std::ffi::c_int = -3;
     // SAFETY: `mallopt` only sets a tunable of the allocator; it is called
     // before any thread starts.
     unsafe {
         mallopt(M_ARENA_MAX, 1);
+        mallopt(M_MMAP_THRESHOLD, 4 << 20);
     }
 }
 
 #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
-fn one_malloc_arena() {}
+fn tune_malloc() {}
 
 fn main() -> ExitCode {
-    one_malloc_arena();
+    tune_malloc();
     let cli = Cli::parse();
     match cli.command {
         Command::Run { case, out, threads, quiet } => {

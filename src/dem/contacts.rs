@@ -23,6 +23,7 @@
 use super::integrate::kick_one;
 use super::neighbor::{PairList, PairOut};
 use super::particles::Particles;
+use super::wall_springs::WallSprings;
 use super::walls::Wall;
 use crate::closures::contact::{tangential_v3, ContactLaw, TangentialRule, Vec3, V3};
 use rayon::prelude::*;
@@ -382,16 +383,17 @@ pub struct BodyForces<'a> {
 /// The per-particle pass: body forces, the gather of pair forces and torques
 /// (side b's in partner-id order from `out`, then side a's sums from the
 /// pair pass), particle–wall contacts, and, with `kick`, the
-/// second half kick, all in one pass over the particles. `wall_hist` holds
-/// one spring per particle and wall (`i * max(1, walls.len()) + w`). Returns the wall
-/// contact statistics.
+/// second half kick, all in one pass over the particles. `wall_springs`
+/// holds the springs of the walls each particle may touch (its layout
+/// allowing for the window's reach, see [`super::wall_springs`]). Returns
+/// the wall contact statistics.
 #[allow(clippy::too_many_arguments)]
 pub fn particle_forces<L: ContactLaw>(
     law: &L,
     p: &mut Particles,
     list: &PairList,
     walls: &[Wall],
-    wall_hist: &mut [Vec3],
+    wall_springs: &mut WallSprings,
     body: BodyForces,
     dt: f64,
     windowed: bool,
@@ -399,12 +401,12 @@ pub fn particle_forces<L: ContactLaw>(
     predict: bool,
     kick: bool,
 ) -> ContactStats {
-    let nw = walls.len();
     let n = p.len();
     assert!(
         list.b_start.len() == n + 1 && list.a_force.len() == n,
         "particle_forces: the pair list is stale"
     );
+    assert!(wall_springs.fits(n), "particle_forces: the wall springs' layout is stale");
     let (outs, b_start) = (&list.out[..], &list.b_start);
     let (a_force, a_torque, a_start) = (&list.a_force[..n], &list.a_torque[..n], &list.a_start[..n + 1]);
     assert!(b_start[n] as usize == outs.len());
@@ -416,23 +418,23 @@ pub fn particle_forces<L: ContactLaw>(
     // How far from a wall the impulse window can still reach: the largest
     // speed times dt/2.
     let wall_reach = if windowed { 0.5 * body.max_speed * dt } else { 0.0 };
-    // The walls marked near each particle at the last build, while the
-    // window does not reach past what the marks allow for; otherwise all.
-    let near = list.near_walls().filter(|m| m.len() == n && wall_reach <= 0.5 * list.skin);
-    let all_walls: u64 = if nw >= 64 { u64::MAX } else { (1u64 << nw) - 1 };
-    // One slot per wall and particle, at least one (so the chunks line up).
-    let stride = nw.max(1);
-    debug_assert_eq!(wall_hist.len(), p.f.len() * stride);
+    assert!(
+        wall_reach <= wall_springs.reach(),
+        "particle_forces: the window reaches past the wall springs' layout"
+    );
+    let (slot_start, slot_wall, spring_chunks) = wall_springs.chunks_mut(PARTICLE_CHUNK);
+    let slot_start = &slot_start[..n + 1];
     let stats: Vec<ContactStats> =
         p.f.par_chunks_mut(PARTICLE_CHUNK)
             .zip(p.t.par_chunks_mut(PARTICLE_CHUNK))
             .zip(p.v.par_chunks_mut(PARTICLE_CHUNK).zip(p.w.par_chunks_mut(PARTICLE_CHUNK)))
-            .zip(wall_hist.par_chunks_mut(PARTICLE_CHUNK * stride))
+            .zip(spring_chunks.into_par_iter())
             .enumerate()
             .map(|(c, (((fc, tc), (vc, wc)), hc))| {
                 out_of_line(|| {
                     let mut st = ContactStats::default();
                     let i0 = c * PARTICLE_CHUNK;
+                    let s0 = slot_start[i0] as usize;
                     for k in 0..fc.len() {
                         let i = i0 + k;
                         if inv_mass[i] == 0.0 {
@@ -457,10 +459,6 @@ pub fn particle_forces<L: ContactLaw>(
                             f += a_force[i];
                             t += a_torque[i];
                         }
-                        let mut mask = match near {
-                            Some(m) => m[i],
-                            None => all_walls,
-                        };
                         let xi = V3::from(&x[i]);
                         // The velocities the damping sees (as `Predicted`;
                         // `fc`, `tc` still hold the last forces here).
@@ -472,14 +470,10 @@ pub fn particle_forces<L: ContactLaw>(
                         } else {
                             (V3::from(&vc[k]), V3::from(&wc[k]))
                         };
-                        while mask != 0 {
-                            let iw = mask.trailing_zeros() as usize;
-                            mask &= mask - 1;
-                            if iw >= nw {
-                                break;
-                            }
-                            let wall = &walls[iw];
-                            let h = &mut hc[k * stride + iw];
+                        // The walls it may touch, in increasing index.
+                        for s in slot_start[i] as usize..slot_start[i + 1] as usize {
+                            let wall = &walls[slot_wall[s] as usize];
+                            let h = &mut hc[s - s0];
                             let psi = r - (xi - V3::from(&wall.point)).dot(V3::from(&wall.normal));
                             // Beyond what the impulse window can reach: no contact.
                             if psi < -wall_reach {

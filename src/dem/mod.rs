@@ -15,6 +15,7 @@ pub mod insertion;
 pub mod integrate;
 pub mod neighbor;
 pub mod particles;
+pub mod wall_springs;
 pub mod walls;
 
 use crate::case::{CaseError, ContactSpec, ParticlesSection};
@@ -168,8 +169,9 @@ pub struct DemStepInfo {
 pub struct Dem {
     pub particles: Particles,
     pub walls: Vec<Wall>,
-    /// Tangential springs of particle–wall contacts, `i * wall_stride() + w`.
-    pub wall_hist: Vec<Vec3>,
+    /// Tangential springs of particle–wall contacts, for the walls each
+    /// particle may touch before the next build.
+    pub wall_springs: wall_springs::WallSprings,
     pub list: PairList,
     pub pair_law: Law,
     pub wall_law: Law,
@@ -248,7 +250,7 @@ impl Dem {
         let pair_law = Law::from_spec(&s.contact);
         let wall_law = Law::from_spec(s.wall_contact.as_ref().unwrap_or(&s.contact));
         let mut dem = Dem {
-            wall_hist: vec![Vec3::zeros(); particles.len() * walls.len().max(1)],
+            wall_springs: wall_springs::WallSprings::default(),
             particles,
             walls,
             list: PairList::new(0.0),
@@ -368,22 +370,22 @@ impl Dem {
 
     /// Compute the forces of the initial state (the first half kick needs them).
     pub fn prime(&mut self) {
-        self.list.build(&self.particles);
-        self.list.cull_walls(&self.particles, &self.walls);
+        self.rebuild();
         let p = &self.particles;
         let vmax = p.v.iter().map(|v| v.norm()).fold(0.0, f64::max);
         self.forces(vmax, false);
     }
 
-    /// Slots per particle in `wall_hist`: one per wall, at least one.
-    pub fn wall_stride(&self) -> usize {
-        self.walls.len().max(1)
+    /// Rebuild the pair list and lay the wall springs out for it.
+    fn rebuild(&mut self) {
+        self.list.build(&self.particles);
+        let skin = self.list.skin;
+        self.wall_springs.layout(&self.particles, &self.walls, skin, 0.5 * skin);
     }
 
     /// Add a particle after construction (insertion); returns its index.
     pub fn add_particle(&mut self, np: particles::NewParticle) -> usize {
         let i = self.particles.push(np);
-        self.wall_hist.extend(std::iter::repeat_n(Vec3::zeros(), self.wall_stride()));
         if self.skin_fraction > 0.0 {
             self.list.skin = self.list.skin.max(self.skin_fraction * 2.0 * np.radius);
         }
@@ -452,12 +454,7 @@ impl Dem {
     /// Remove particle `i` (swap-remove).
     pub fn remove_particle(&mut self, i: usize) {
         self.list.stash_history(&self.particles);
-        let nw = self.wall_stride();
-        let last = self.particles.len() - 1;
-        for w in 0..nw {
-            self.wall_hist[i * nw + w] = self.wall_hist[last * nw + w];
-        }
-        self.wall_hist.truncate(last * nw);
+        self.wall_springs.stash(&self.particles);
         self.particles.swap_remove(i);
         if !self.external_force.is_empty() {
             self.external_force.swap_remove(i);
@@ -482,9 +479,8 @@ impl Dem {
         keys.sort_unstable();
         let order: Vec<usize> = keys.iter().map(|k| k.2).collect();
         self.list.stash_history(&self.particles);
+        self.wall_springs.stash(&self.particles);
         self.particles.permute(&order);
-        let nw = self.wall_stride();
-        permute_in_place(&mut self.wall_hist, nw, &order);
         if !self.external_force.is_empty() {
             permute_in_place(&mut self.external_force, 1, &order);
         }
@@ -506,8 +502,13 @@ impl Dem {
         // The predicted velocities of `windowed` (see `integrate`), except
         // in the initial state (`prime`), where the velocities are used as they are.
         let predict = windowed && kick;
-        let p = &mut self.particles;
         let dt = self.dt;
+        // How far past the surfaces the wall kernel's impulse window looks
+        // (the kernel's own expression): the wall springs' layout must allow for it.
+        let wall_reach = if windowed { 0.5 * max_speed * dt } else { 0.0 };
+        self.wall_springs
+            .ensure_reach(&self.particles, &self.walls, self.list.skin, wall_reach);
+        let p = &mut self.particles;
         let pair = with_law!(&self.pair_law, |l| contacts::pair_forces(
             l,
             p,
@@ -528,7 +529,7 @@ impl Dem {
             p,
             &self.list,
             &self.walls,
-            &mut self.wall_hist,
+            &mut self.wall_springs,
             body,
             dt,
             windowed,
@@ -561,8 +562,7 @@ impl Dem {
             // Keep a margin for contacts that start inside the impulse window.
             let margin = if windowed { drift.max_speed * dt } else { 0.0 };
             if self.list.needs_rebuild(&self.particles, disp2, margin) {
-                self.list.build(&self.particles);
-                self.list.cull_walls(&self.particles, &self.walls);
+                self.rebuild();
                 true
             } else {
                 false

@@ -23,13 +23,13 @@
 //! - `touching` marks the pairs in contact this step; a pair that stops
 //!   touching clears its spring and its `out` once, so the gather adds the
 //!   zeros of the others without a test.
-//! - Each build also marks, per particle, the walls near enough to touch it
-//!   before the next build ([`PairList::cull_walls`]), so the wall kernel
-//!   tests one or two walls instead of all.
+//! - After each build the wall springs are laid out for the walls near
+//!   enough to touch each particle before the next build
+//!   ([`super::wall_springs`]), so the wall kernel tests one or two walls
+//!   instead of all.
 
 use super::contacts::at;
 use super::particles::Particles;
-use super::walls::Wall;
 use crate::closures::contact::{Vec3, V3};
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -83,11 +83,6 @@ pub struct PairList {
     /// 1 where the pair is in contact this step (after the pair pass; after a
     /// build, where its spring is not zero).
     pub touching: Vec<u8>,
-    /// Per particle, bit `w` set when wall `w` is close enough to touch it
-    /// before the next build (see [`PairList::cull_walls`]).
-    near_walls: Vec<u64>,
-    /// `builds` when `near_walls` was made.
-    walls_culled: u64,
     /// Per particle, its row of pairs as side a: `a_start[i]..a_start[i+1]`.
     pub a_start: Vec<u32>,
     /// Per particle, the range `b_start[i]..b_start[i+1]` of `out` that holds
@@ -115,6 +110,57 @@ pub struct PairList {
     pub stale: bool,
     /// Whether the storage indices of the list no longer match the particles.
     stale_indices: bool,
+    /// The build's work arrays, kept between builds.
+    scratch: BuildScratch,
+}
+
+/// Work arrays of [`PairList::build`] (kept so that a build every few steps
+/// does not page fresh memory in each time): about 24 bytes per particle and
+/// 12 per pair.
+#[derive(Debug, Clone, Default)]
+struct BuildScratch {
+    /// Per particle, its cell's coordinates.
+    cell_xyz: Vec<[u32; 3]>,
+    /// Per particle, its cell.
+    cell_of: Vec<u32>,
+    /// Per cell, the start of its particles in `cell_items` (`cells + 1`).
+    cell_start: Vec<u32>,
+    /// The particles by cell.
+    cell_items: Vec<u32>,
+    /// Fill counters of the counting sort into cells.
+    fill: Vec<u32>,
+    /// Fill counters of the counting sort of side b.
+    fill_b: Vec<u32>,
+    /// The pairs found, per chunk of particles.
+    chunks: Vec<Vec<(u32, u32)>>,
+    /// The pairs in side b's order.
+    b_adj: Vec<u32>,
+}
+
+/// The springs in use by id pair, sorted (see [`PairList::springs_by_id`]);
+/// serialises as a `Vec<((u64, u64), Vec3)>` does.
+#[derive(Debug)]
+pub enum SpringsById<'s> {
+    /// Taken from the stash by id (a removal or re-sort since the build).
+    Stashed(Vec<((u64, u64), Vec3)>),
+    /// Read from the list in the order of `order` (pair indices).
+    List {
+        list: &'s PairList,
+        p: &'s Particles,
+        order: Vec<u32>,
+    },
+}
+
+impl serde::Serialize for SpringsById<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            SpringsById::Stashed(v) => v.serialize(s),
+            SpringsById::List { list, p, order } => s.collect_seq(order.iter().map(|&k| {
+                let k = k as usize;
+                ((p.id[list.a[k] as usize], p.id[list.b[k] as usize]), list.hist[k])
+            })),
+        }
+    }
 }
 
 /// Geometry of the linked-cell grid.
@@ -195,6 +241,21 @@ impl CellGrid {
     }
 }
 
+/// Empty `v` and give it room for `n` elements: when it must grow, for a
+/// sixteenth more (not the doubling of `Vec`'s growth, which held twice the
+/// pair arrays after a list grew by one pair, nor an exact fit, which
+/// reallocated them at each build of a settling bed and left a hole in the
+/// heap each time), and releasing what a list that shrank by more than a
+/// quarter no longer needs.
+fn fit<T>(v: &mut Vec<T>, n: usize) {
+    v.clear();
+    if v.capacity() < n {
+        v.reserve_exact(n + n / 16);
+    } else if v.capacity() > n + n / 4 {
+        v.shrink_to(n + n / 16);
+    }
+}
+
 /// `starts[i]..starts[i+1]` counts the entries of `owner` equal to `i`
 /// (`n + 1` starts, a prefix sum of the counts).
 fn row_starts(owner: &[u32], n: usize, starts: &mut Vec<u32>) {
@@ -255,16 +316,26 @@ impl PairList {
             .map(|k| ((p.id[self.a[k] as usize], p.id[self.b[k] as usize]), self.hist[k]))
     }
 
-    /// The tangential springs in use, by id pair (sorted), for a checkpoint.
-    pub fn springs_by_id(&self, p: &Particles) -> Vec<((u64, u64), Vec3)> {
-        let mut v: Vec<((u64, u64), Vec3)> = match &self.carry {
-            Some(c) => c.iter().map(|(k, h)| (*k, *h)).collect(),
-            // Straight from the list (no map in between: at 80,000 particles
-            // the map was 11 MB more at the checkpoint).
-            None => self.springs_in_list(p).collect(),
-        };
-        v.sort_unstable_by_key(|e| e.0);
-        v
+    /// The tangential springs in use, by id pair (sorted), for a checkpoint:
+    /// serialised as a sequence of `((id_a, id_b), spring)` straight from
+    /// the list, in the order of a sorted index (4 bytes per spring instead
+    /// of a 40-byte copy of each: 8 MB less at 80,000 dense particles).
+    pub fn springs_by_id<'s>(&'s self, p: &'s Particles) -> SpringsById<'s> {
+        match &self.carry {
+            Some(c) => {
+                let mut v: Vec<((u64, u64), Vec3)> = c.iter().map(|(k, h)| (*k, *h)).collect();
+                v.sort_unstable_by_key(|e| e.0);
+                SpringsById::Stashed(v)
+            }
+            None => {
+                let key = |k: u32| (p.id[self.a[k as usize] as usize], p.id[self.b[k as usize] as usize]);
+                let mut order: Vec<u32> = (0..self.a.len() as u32)
+                    .filter(|&k| self.hist[k as usize] != Vec3::zeros())
+                    .collect();
+                order.sort_unstable_by_key(|&k| key(k));
+                SpringsById::List { list: self, p, order }
+            }
+        }
     }
 
     /// Hand springs by id pair to the next build (a resumed checkpoint).
@@ -298,87 +369,94 @@ impl PairList {
         // are merged over from it below.
         let carry = self.carry.take();
         debug_assert!(carry.is_some() || !self.stale_indices);
+        // `out` is remade below (its values are this step's): release it
+        // now, so that it is not held with the old and the new springs at
+        // once (48 bytes per pair against the springs' 24).
+        self.out = Vec::new();
         let grid = CellGrid::covering(&p.x, 2.0 * p.max_radius() + self.skin);
+        // The build's work arrays are kept from build to build (with a
+        // build every few steps, fresh ones cost their page faults each time).
+        let mut sc = std::mem::take(&mut self.scratch);
         // Counting sort of particles into cells (ascending index inside a cell).
-        // Cell scratch lives only through the search (memory per particle).
-        let mut cell_xyz: Vec<[u32; 3]> = Vec::with_capacity(n);
-        cell_xyz.par_extend(p.x.par_iter().with_min_len(4096).map(|x| grid.coords(x).map(|c| c as u32)));
-        let mut cell_of: Vec<u32> = Vec::with_capacity(n);
-        cell_of.par_extend(
-            cell_xyz
+        fit(&mut sc.cell_xyz, n);
+        sc.cell_xyz
+            .par_extend(p.x.par_iter().with_min_len(4096).map(|x| grid.coords(x).map(|c| c as u32)));
+        fit(&mut sc.cell_of, n);
+        sc.cell_of.par_extend(
+            sc.cell_xyz
                 .par_iter()
                 .with_min_len(4096)
                 .map(|c| grid.index(c.map(|c| c as usize)) as u32),
         );
-        let mut cell_start = vec![0u32; grid.count() + 1];
-        for &c in &cell_of {
+        fit(&mut sc.cell_start, grid.count() + 1);
+        sc.cell_start.resize(grid.count() + 1, 0);
+        let cell_start = &mut sc.cell_start;
+        for &c in &sc.cell_of {
             cell_start[c as usize + 1] += 1;
         }
         for c in 0..grid.count() {
             cell_start[c + 1] += cell_start[c];
         }
-        let mut cell_items = vec![0u32; n];
-        {
-            let mut fill: Vec<u32> = cell_start[..grid.count()].to_vec();
-            for (i, &c) in cell_of.iter().enumerate() {
-                cell_items[fill[c as usize] as usize] = i as u32;
-                fill[c as usize] += 1;
-            }
+        fit(&mut sc.cell_items, n);
+        sc.cell_items.resize(n, 0);
+        fit(&mut sc.fill, grid.count());
+        sc.fill.extend_from_slice(&cell_start[..grid.count()]);
+        for (i, &c) in sc.cell_of.iter().enumerate() {
+            sc.cell_items[sc.fill[c as usize] as usize] = i as u32;
+            sc.fill[c as usize] += 1;
         }
         let skin = self.skin;
-        drop(cell_of);
+        let (cell_start, cell_items, cell_xyz) = (&sc.cell_start, &sc.cell_items, &sc.cell_xyz);
         let (x, ids, radius, inv_mass) = (&p.x[..n], &p.id[..n], &p.radius[..n], &p.inv_mass[..n]);
         assert!(cell_items.len() == n && cell_start.len() == grid.count() + 1 && cell_xyz.len() == n);
         // Pairs in a-major order, partners sorted by id; built in parallel
         // chunks and concatenated in order (deterministic).
         const CHUNK: usize = 512;
-        let chunks: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                super::contacts::out_of_line(|| {
-                    let mut out = Vec::new();
-                    let mut mine: Vec<(u64, u32)> = Vec::new();
-                    let [dx, dy, dz] = grid.dims;
-                    for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                        mine.clear();
-                        let xi = V3::from(&x[i]);
-                        let ri = radius[i];
-                        let idi = ids[i];
-                        let frozen_i = inv_mass[i] == 0.0;
-                        let [cx, cy, cz] = cell_xyz[i].map(|c| c as usize);
-                        // The three cells x-1, x, x+1 of a row are consecutive
-                        // in `cell_items`: one range per (y, z) row.
-                        let x0 = cx.saturating_sub(1);
-                        let x1 = (cx + 2).min(dx);
-                        for z in cz.saturating_sub(1)..(cz + 2).min(dz) {
-                            for y in cy.saturating_sub(1)..(cy + 2).min(dy) {
-                                let row = (z * dy + y) * dx;
-                                // SAFETY: row + x1 <= dx * dy * dz = cell_start.len() - 1.
-                                let (s0, s1) = unsafe { (at(&cell_start, row + x0) as usize, at(&cell_start, row + x1) as usize) };
-                                for q in s0..s1 {
-                                    // SAFETY: cell_start runs up to n = cell_items.len(),
-                                    // whose entries are particle indices below n.
-                                    let j = unsafe { at(&cell_items, q) } as usize;
-                                    let idj = unsafe { at(ids, j) };
-                                    if idj <= idi || (frozen_i && unsafe { at(inv_mass, j) } == 0.0) {
-                                        continue;
-                                    }
-                                    let (rj, xj) = unsafe { (at(radius, j), V3::from(x.get_unchecked(j))) };
-                                    let cut = ri + rj + skin;
-                                    if (xj - xi).norm2() < cut * cut {
-                                        mine.push((idj, j as u32));
-                                    }
+        sc.chunks.resize_with(n.div_ceil(CHUNK), Vec::new);
+        sc.chunks.truncate(n.div_ceil(CHUNK));
+        sc.chunks.par_iter_mut().enumerate().for_each(|(c, out)| {
+            super::contacts::out_of_line(|| {
+                out.clear();
+                let mut mine: Vec<(u64, u32)> = Vec::new();
+                let [dx, dy, dz] = grid.dims;
+                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    mine.clear();
+                    let xi = V3::from(&x[i]);
+                    let ri = radius[i];
+                    let idi = ids[i];
+                    let frozen_i = inv_mass[i] == 0.0;
+                    let [cx, cy, cz] = cell_xyz[i].map(|c| c as usize);
+                    // The three cells x-1, x, x+1 of a row are consecutive
+                    // in `cell_items`: one range per (y, z) row.
+                    let x0 = cx.saturating_sub(1);
+                    let x1 = (cx + 2).min(dx);
+                    for z in cz.saturating_sub(1)..(cz + 2).min(dz) {
+                        for y in cy.saturating_sub(1)..(cy + 2).min(dy) {
+                            let row = (z * dy + y) * dx;
+                            // SAFETY: row + x1 <= dx * dy * dz = cell_start.len() - 1.
+                            let (s0, s1) = unsafe { (at(cell_start, row + x0) as usize, at(cell_start, row + x1) as usize) };
+                            for q in s0..s1 {
+                                // SAFETY: cell_start runs up to n = cell_items.len(),
+                                // whose entries are particle indices below n.
+                                let j = unsafe { at(cell_items, q) } as usize;
+                                let idj = unsafe { at(ids, j) };
+                                if idj <= idi || (frozen_i && unsafe { at(inv_mass, j) } == 0.0) {
+                                    continue;
+                                }
+                                let (rj, xj) = unsafe { (at(radius, j), V3::from(x.get_unchecked(j))) };
+                                let cut = ri + rj + skin;
+                                if (xj - xi).norm2() < cut * cut {
+                                    mine.push((idj, j as u32));
                                 }
                             }
                         }
-                        mine.sort_unstable();
-                        out.extend(mine.iter().map(|&(_, j)| (i as u32, j)));
                     }
-                    out
-                })
+                    mine.sort_unstable();
+                    out.extend(mine.iter().map(|&(_, j)| (i as u32, j)));
+                }
             })
-            .collect();
-        drop((cell_start, cell_items, cell_xyz, grid));
+        });
+        let chunks = &sc.chunks;
         let npairs: usize = chunks.iter().map(Vec::len).sum();
         let mut hist = Vec::with_capacity(npairs);
         match &carry {
@@ -409,33 +487,32 @@ impl PairList {
         // The springs by id are in the new list now: free them before the
         // gather structure is allocated.
         drop(carry);
-        self.a.clear();
-        self.b.clear();
-        self.a.reserve(npairs);
-        self.b.reserve(npairs);
+        fit(&mut self.a, npairs);
+        fit(&mut self.b, npairs);
         for &(a, b) in chunks.iter().flatten() {
             self.a.push(a);
             self.b.push(b);
         }
-        drop(chunks);
-        self.touching.clear();
+        fit(&mut self.touching, npairs);
         self.touching.extend(self.hist.iter().map(|h| (*h != Vec3::zeros()) as u8));
         // `out` is zero where `touching` is not set; the pair pass writes the
         // others before the gather reads them.
-        self.out.clear();
-        self.out.resize(npairs, PairOut::default());
+        self.out = vec![PairOut::default(); npairs];
         // Rows of side a: the list is a-major, in storage order of a.
         row_starts(&self.a, n, &mut self.a_start);
         // Side b: per particle, its pairs sorted by partner (a) id (they come
         // in storage order of a, which is id order until a re-sort).
         row_starts(&self.b, n, &mut self.b_start);
-        let mut b_adj = vec![0u32; npairs];
-        let mut fill: Vec<u32> = self.b_start[..n].to_vec();
+        let b_adj = &mut sc.b_adj;
+        fit(b_adj, npairs);
+        b_adj.resize(npairs, 0);
+        let fill = &mut sc.fill_b;
+        fit(fill, n);
+        fill.extend_from_slice(&self.b_start[..n]);
         for (k, &b) in self.b.iter().enumerate() {
             b_adj[fill[b as usize] as usize] = k as u32;
             fill[b as usize] += 1;
         }
-        drop(fill);
         let a_idx = &self.a;
         for i in 0..n {
             let seg = &mut b_adj[self.b_start[i] as usize..self.b_start[i + 1] as usize];
@@ -443,7 +520,7 @@ impl PairList {
                 seg.sort_unstable_by_key(|&k| ids[a_idx[k as usize] as usize]);
             }
         }
-        self.b_slot.clear();
+        fit(&mut self.b_slot, npairs);
         self.b_slot.resize(npairs, 0);
         for (e, &k) in b_adj.iter().enumerate() {
             self.b_slot[k as usize] = e as u32;
@@ -452,40 +529,9 @@ impl PairList {
         self.a_torque.resize(n, V3::ZERO);
         self.x_ref.clear();
         self.x_ref.extend_from_slice(&p.x);
+        self.scratch = sc;
         self.builds += 1;
         self.stale = false;
         self.stale_indices = false;
-    }
-
-    /// After a build: per particle, the walls that may touch it before the
-    /// next build. Between builds a particle moves at most half the skin
-    /// (less the window margin, see [`PairList::needs_rebuild`]), so a wall
-    /// farther than `radius + skin` from the centre now cannot touch it
-    /// then; the wall kernel uses the marks while its impulse-window reach
-    /// stays below half the skin, and tests every wall otherwise.
-    pub fn cull_walls(&mut self, p: &Particles, walls: &[Wall]) {
-        let skin = self.skin;
-        self.near_walls.clear();
-        if walls.len() > 64 {
-            // No marks: the kernel tests every wall.
-            return;
-        } else {
-            self.near_walls
-                .par_extend(p.x.par_iter().zip(p.radius.par_iter()).with_min_len(4096).map(|(x, &r)| {
-                    let mut m = 0u64;
-                    for (w, wall) in walls.iter().enumerate() {
-                        if wall.distance(x) < r + skin {
-                            m |= 1 << w;
-                        }
-                    }
-                    m
-                }));
-        }
-        self.walls_culled = self.builds;
-    }
-
-    /// The wall marks of the current build, if [`PairList::cull_walls`] made them.
-    pub fn near_walls(&self) -> Option<&[u64]> {
-        (self.builds > 0 && self.walls_culled == self.builds && !self.stale).then_some(&self.near_walls[..])
     }
 }

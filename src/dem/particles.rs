@@ -191,9 +191,9 @@ impl Particles {
 
 /// Reorder `v`, blocks of `stride` elements, in place so that block `k`
 /// becomes old block `order[k]` (`order` a permutation), by following the
-/// permutation's cycles: no second copy of `v` (the wall springs, for one,
-/// are 144 bytes per particle with six walls, 11.5 MB at 80,000 particles).
-/// Every per-particle array of a re-sort goes through here.
+/// permutation's cycles: no second copy of `v` (the particle arrays are 160
+/// bytes per particle, 12.8 MB at 80,000). Every per-particle array of a
+/// re-sort goes through here.
 pub fn permute_in_place<T: Copy>(v: &mut [T], stride: usize, order: &[usize]) {
     assert_eq!(v.len(), stride * order.len(), "permute_in_place: length");
     let mut done = vec![false; order.len()];
