@@ -3,7 +3,8 @@
 //!
 //! One DEM step ([`Dem::step`]) runs these stages, each with a timer:
 //! 1. `integration`: half kick and drift ([`integrate::kick_drift`]);
-//! 2. `neighbour`: re-sort and rebuild the Verlet list when needed ([`neighbor`]);
+//! 2. `neighbour`: re-sort and rebuild the Verlet list when needed
+//!    ([`neighbor`]), and lay the wall springs out for it ([`wall_springs`]);
 //! 3. `contacts`: body forces, pair forces, gather, wall forces ([`contacts`]);
 //! 4. `integration`: second half kick;
 //! 5. guards: non-finite state and runaway overlap stop the run with an error.
