@@ -418,10 +418,8 @@ pub fn particle_forces<L: ContactLaw>(
     // How far from a wall the impulse window can still reach: the largest
     // speed times dt/2.
     let wall_reach = if windowed { 0.5 * body.max_speed * dt } else { 0.0 };
-    assert!(
-        wall_reach <= wall_springs.reach(),
-        "particle_forces: the window reaches past the wall springs' layout"
-    );
+    // A window reaching past what the layout allows for remakes it here.
+    wall_springs.ensure_reach(p, walls, list.skin, wall_reach);
     let (slot_start, slot_wall, spring_chunks) = wall_springs.chunks_mut(PARTICLE_CHUNK);
     let slot_start = &slot_start[..n + 1];
     let stats: Vec<ContactStats> =

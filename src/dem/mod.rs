@@ -504,11 +504,6 @@ impl Dem {
         // in the initial state (`prime`), where the velocities are used as they are.
         let predict = windowed && kick;
         let dt = self.dt;
-        // How far past the surfaces the wall kernel's impulse window looks
-        // (the kernel's own expression): the wall springs' layout must allow for it.
-        let wall_reach = if windowed { 0.5 * max_speed * dt } else { 0.0 };
-        self.wall_springs
-            .ensure_reach(&self.particles, &self.walls, self.list.skin, wall_reach);
         let p = &mut self.particles;
         let pair = with_law!(&self.pair_law, |l| contacts::pair_forces(
             l,

@@ -155,10 +155,7 @@ impl serde::Serialize for SpringsById<'_> {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         match self {
             SpringsById::Stashed(v) => v.serialize(s),
-            SpringsById::List { list, p, order } => s.collect_seq(order.iter().map(|&k| {
-                let k = k as usize;
-                ((p.id[list.a[k] as usize], p.id[list.b[k] as usize]), list.hist[k])
-            })),
+            SpringsById::List { list, p, order } => s.collect_seq(order.iter().map(|&k| list.spring_entry(p, k as usize))),
         }
     }
 }
@@ -313,7 +310,13 @@ impl PairList {
     fn springs_in_list<'s>(&'s self, p: &'s Particles) -> impl Iterator<Item = ((u64, u64), Vec3)> + 's {
         (0..self.a.len())
             .filter(|&k| self.hist[k] != Vec3::zeros())
-            .map(|k| ((p.id[self.a[k] as usize], p.id[self.b[k] as usize]), self.hist[k]))
+            .map(|k| self.spring_entry(p, k))
+    }
+
+    /// Pair `k`'s ids and spring.
+    #[inline]
+    fn spring_entry(&self, p: &Particles, k: usize) -> ((u64, u64), Vec3) {
+        ((p.id[self.a[k] as usize], p.id[self.b[k] as usize]), self.hist[k])
     }
 
     /// The tangential springs in use, by id pair (sorted), for a checkpoint:
@@ -328,11 +331,10 @@ impl PairList {
                 SpringsById::Stashed(v)
             }
             None => {
-                let key = |k: u32| (p.id[self.a[k as usize] as usize], p.id[self.b[k as usize] as usize]);
                 let mut order: Vec<u32> = (0..self.a.len() as u32)
                     .filter(|&k| self.hist[k as usize] != Vec3::zeros())
                     .collect();
-                order.sort_unstable_by_key(|&k| key(k));
+                order.sort_unstable_by_key(|&k| self.spring_entry(p, k as usize).0);
                 SpringsById::List { list: self, p, order }
             }
         }

@@ -15,7 +15,7 @@
 //! farther than `radius + skin` at the build stays farther than
 //! `radius + skin / 2`, out of reach of a kernel whose impulse window reaches
 //! at most `skin / 2` past the surface ([`WallSprings::reach`]). When the
-//! window reaches farther (fast particles, a small skin), the forces relayout
+//! window reaches farther (fast particles, a small skin), the wall kernel relayouts
 //! the slots at the current positions with a cut that covers twice that
 //! reach ([`WallSprings::ensure_reach`]). A spring in use (a contact at the
 //! last step) keeps its slot at a relayout whatever the cut.
@@ -95,15 +95,7 @@ impl WallSprings {
     /// The slot layout and the springs cut into one mutable slice per chunk
     /// of `chunk` particles (the wall kernel's parallel chunks).
     pub fn chunks_mut(&mut self, chunk: usize) -> (&[u32], &[u32], Vec<&mut [Vec3]>) {
-        let n = self.start.len().saturating_sub(1);
-        let mut rest: &mut [Vec3] = &mut self.spring;
-        let mut out = Vec::with_capacity(n.div_ceil(chunk));
-        for c in 0..n.div_ceil(chunk) {
-            let len = (self.start[((c + 1) * chunk).min(n)] - self.start[c * chunk]) as usize;
-            let (head, tail) = std::mem::take(&mut rest).split_at_mut(len);
-            out.push(head);
-            rest = tail;
-        }
+        let out = split_by_particles(&mut self.spring, &self.start, chunk);
         (&self.start, &self.wall, out)
     }
 
@@ -205,18 +197,12 @@ impl WallSprings {
         spring.clear();
         spring.resize(slots, Vec3::zeros());
         // One disjoint piece of the slot arrays per chunk of particles.
-        let mut pieces = Vec::with_capacity(n.div_ceil(CHUNK));
-        let (mut rw, mut rh): (&mut [u32], &mut [Vec3]) = (&mut wall, &mut spring);
-        for c in 0..n.div_ceil(CHUNK) {
-            let len = (start[((c + 1) * CHUNK).min(n)] - start[c * CHUNK]) as usize;
-            let (hw, tw) = std::mem::take(&mut rw).split_at_mut(len);
-            let (hh, th) = std::mem::take(&mut rh).split_at_mut(len);
-            pieces.push((c, hw, hh));
-            rw = tw;
-            rh = th;
-        }
         let st = &start;
-        pieces.into_par_iter().for_each(|(c, pw, ph)| {
+        let pieces = split_by_particles(&mut wall, st, CHUNK)
+            .into_par_iter()
+            .zip(split_by_particles(&mut spring, st, CHUNK))
+            .enumerate();
+        pieces.for_each(|(c, (pw, ph))| {
             let i0 = c * CHUNK;
             let s0 = st[i0] as usize;
             for i in i0..((c + 1) * CHUNK).min(n) {
@@ -302,4 +288,20 @@ impl WallSprings {
         self.next = Default::default();
         self.reach = 0.0;
     }
+}
+
+/// `v` (per-slot values, the slots of particle `i` at
+/// `start[i]..start[i+1]`) cut into one mutable slice per chunk of `chunk`
+/// particles, in order.
+fn split_by_particles<'v, T>(v: &'v mut [T], start: &[u32], chunk: usize) -> Vec<&'v mut [T]> {
+    let n = start.len().saturating_sub(1);
+    let mut rest = v;
+    let mut out = Vec::with_capacity(n.div_ceil(chunk));
+    for c in 0..n.div_ceil(chunk) {
+        let len = (start[((c + 1) * chunk).min(n)] - start[c * chunk]) as usize;
+        let (head, tail) = std::mem::take(&mut rest).split_at_mut(len);
+        out.push(head);
+        rest = tail;
+    }
+    out
 }
