@@ -293,18 +293,32 @@ pub(crate) fn particle_list(xs: &[[f64; 3]], vs: Option<&[[f64; 3]]>, d: f64, fr
 }
 
 /// An error's text, for `map_err` in the checks.
-/// Voidage of a settled bed's interior: the spheres whose centres lie more
-/// than two diameters `d` (m) above the floor (z = 0) and below the bed
-/// height `h_bed` (m), over that slab of cross-section `area` (m^2). The
-/// reference voidage for Ergun: the voidage from the bed height counts the
-/// rough top (and Ergun's U_mf goes about as eps^3 / (1 - eps)).
+/// Voidage of a settled bed's interior: the slab of cross-section `area`
+/// (m^2) from two diameters `d` (m) above the floor (z = 0) to two below
+/// the bed height `h_bed` (m), with each sphere's volume inside the slab
+/// counted exactly (the segment between the planes). The reference
+/// voidage for Ergun: the voidage from the bed height counts the rough top
+/// (and Ergun's U_mf goes about as eps^3 / (1 - eps)). Counting whole
+/// spheres by their centres, as before 2026-12-21, left the slab's two
+/// faces to chance: in the 400-bead bed of `stability/wp_substeps_stiffness`
+/// (about 75 spheres cut by a face) two pours that differed in the last
+/// bits of the drag gave 0.439 and 0.419, and Ergun's U_mf 0.559 and
+/// 0.496 m/s, while the measured U_mf moved by 1 %.
 pub(crate) fn interior_voidage(p: &crate::dem::particles::Particles, area: f64, h_bed: f64, d: f64) -> f64 {
     let (z1, z2) = (2.0 * d, h_bed - 2.0 * d);
     let vol_in: f64 =
         p.x.iter()
             .zip(&p.radius)
-            .filter(|(x, _)| x[2] > z1 && x[2] < z2)
-            .map(|(_, r)| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+            .map(|(x, &r)| {
+                // The part of the sphere between the planes, in the sphere's
+                // frame: pi * int_a^b (r^2 - s^2) ds.
+                let (a, b) = ((z1 - x[2]).max(-r), (z2 - x[2]).min(r));
+                if b > a {
+                    std::f64::consts::PI * (r * r * (b - a) - (b.powi(3) - a.powi(3)) / 3.0)
+                } else {
+                    0.0
+                }
+            })
             .sum();
     1.0 - vol_in / (area * (z2 - z1))
 }
@@ -431,4 +445,47 @@ pub fn run_case(case: &CaseEntry, out: &Path, full: bool) -> Vec<Record> {
         }
     }
     records
+}
+
+#[cfg(test)]
+mod tests {
+    use super::interior_voidage;
+    use crate::closures::contact::Vec3;
+    use crate::dem::particles::{NewParticle, Particles};
+    use std::f64::consts::PI;
+
+    /// Spheres inside, outside and cut by the slab's faces count with the
+    /// volume they have between the faces.
+    #[test]
+    fn interior_voidage_counts_each_sphere_inside_the_slab() {
+        let (d, r) = (1e-3, 0.5e-3);
+        // Slab z in (2d, h - 2d) = (2, 6) mm over 1e-5 m^2.
+        let (h, area) = (8e-3, 1e-5);
+        let mut p = Particles::default();
+        let mut put = |z: f64| {
+            p.push(NewParticle {
+                x: Vec3::new(0.0, 0.0, z),
+                v: Vec3::zeros(),
+                w: Vec3::zeros(),
+                radius: r,
+                density: 2500.0,
+                material: 0,
+                frozen: false,
+                active: true,
+                id: None,
+            });
+        };
+        // Inside; centred on the lower face (half inside); on the upper face
+        // with its centre outside by r/2 (a cap of height r/2); outside.
+        put(4e-3);
+        put(2e-3);
+        put(6e-3 + 0.5 * r);
+        put(1e-3);
+        let sphere = 4.0 / 3.0 * PI * r.powi(3);
+        let cap = PI * (0.5 * r).powi(2) * (3.0 * r - 0.5 * r) / 3.0;
+        let solid = sphere + 0.5 * sphere + cap;
+        let want = 1.0 - solid / (area * 4e-3);
+        let got = interior_voidage(&p, area, h, d);
+        assert!((got - want).abs() < 1e-14, "{got} against {want}");
+    }
 }

@@ -78,8 +78,8 @@
 //! - Fluidisation-curve error: U_mf where the fixed-bed fit
 //!   `dp = a U + b U^2` (samples below 0.7 W/A) meets the measured plateau
 //!   (mean dp for U in [1.4, 2.0] U_mf), against Ergun at the bed's
-//!   interior voidage (the spheres with centres more than two diameters
-//!   from the floor and the top, over that slab: the voidage from the bed
+//!   interior voidage (the slab more than two diameters from the floor and
+//!   the top, each sphere's volume in it exact: the voidage from the bed
 //!   height counts the rough top, 0.464 against 0.434 inside for the
 //!   400-bead bed, and Ergun's U_mf goes about as eps^3 / (1 - eps), so it
 //!   put the shallow bed's reference 19 % high). dp is the mean pressure of the lowest cells (centres
