@@ -102,8 +102,8 @@ pub mod scatter;
 use crate::case::coupling::{MethodSpec, ParticleDragSpec};
 use crate::case::{CaseError, CouplingSection, GasSection};
 use crate::closures::contact::Vec3;
-use crate::closures::drag::{self, DragInput, DragLaw, DragModel};
-use crate::closures::mass_transfer::{self, MassTransferInput, MassTransferLaw, MassTransferModel};
+use crate::closures::drag::{self, DragLaw, DragModel, LANES};
+use crate::closures::mass_transfer::{self, MassTransferLaw, MassTransferModel};
 use crate::dem::Dem;
 use crate::gas::Gas;
 use crate::grid::Grid;
@@ -300,24 +300,29 @@ struct SinkSpec {
 }
 
 impl SinkSpec {
-    /// `(alpha, Sh, k_mt)` of a particle of diameter `d` (m): the implicit
-    /// sink coefficient `alpha = rho A_p k_eff` (kg/s) with
+    /// `(alpha, Sh, k_mt)` of [`LANES`] particles of diameters `d` (m):
+    /// the implicit sink coefficient `alpha = rho A_p k_eff` (kg/s) with
     /// `k_eff = k_r k_mt / (a_v k_mt + k_r)` (zero for an inert particle),
-    /// the Sherwood number and `k_mt = Sh D_AB / d` (m/s).
+    /// the Sherwood number and `k_mt = Sh D_AB / d` (m/s), lane by lane.
     #[inline(always)]
-    fn sink<M: MassTransferLaw>(&self, law: &M, rho: f64, d: f64, active: bool, eps: f64, re: f64) -> (f64, f64, f64) {
-        let v = law.sh(MassTransferInput {
-            eps,
-            re,
-            sc_cbrt: self.sc_cbrt,
-        });
-        let k = v * self.d_ab / d;
-        let kr = if active { self.k_r } else { 0.0 };
-        let av = 6.0 / d;
-        let k_eff = if kr > 0.0 { kr * k / (av * k + kr) } else { 0.0 };
-        (rho * PI * d * d * k_eff, v, k)
+    fn sink<M: MassTransferLaw>(&self, law: &M, rho: f64, d: Lanes, active: [bool; LANES], eps: Lanes, re: Lanes) -> [Lanes; 3] {
+        let sh = law.sh_lanes(eps, re, self.sc_cbrt);
+        let mut out = [[0.0; LANES]; 3];
+        for l in 0..LANES {
+            let k = sh[l] * self.d_ab / d[l];
+            let kr = if active[l] { self.k_r } else { 0.0 };
+            let av = 6.0 / d[l];
+            let k_eff = if kr > 0.0 { kr * k / (av * k + kr) } else { 0.0 };
+            out[0][l] = rho * PI * d[l] * d[l] * k_eff;
+            out[1][l] = sh[l];
+            out[2][l] = k;
+        }
+        out
     }
 }
+
+/// One value per lane of a batch of particles.
+type Lanes = [f64; LANES];
 
 /// Along a run of cells from flat index `c0` (stride `s` to the neighbours
 /// along the axis, spacing `h`, m), the cell-centred gradient
@@ -411,6 +416,15 @@ impl Coupling {
             floor_scratch: Default::default(),
             timers: Default::default(),
         };
+        // The species' explicit sink rates, and the sink coefficients of
+        // the species that do not react, are zero in a coupled run: set
+        // once here (nothing else writes them), not by every deposit.
+        for (s, sp) in gas.species.iter_mut().enumerate() {
+            sp.sink_rate.fill(0.0);
+            if c.params.k_r[s] == 0.0 {
+                sp.sink_coef.fill(0.0);
+            }
+        }
         c.resize(dem.particles.len());
         c.compute_weights(dem);
         // The drag and sink coefficients are still zero: only the voidage.
@@ -620,7 +634,9 @@ impl Coupling {
     /// `F` and `K_p = 3 pi mu d eps_p F`; per particle and species `Sh`,
     /// `k_mt` and the implicit sink coefficient `alpha = rho A_p k_eff`
     /// (kg/s). The first species in the same pass as the drag, the others
-    /// one pass each.
+    /// one pass each; [`LANES`] particles at a time (the laws' `_lanes`
+    /// forms: their powers as vector code), a short last batch padded with
+    /// its last particle.
     fn closures<L: DragLaw, M: MassTransferLaw>(&mut self, law: L, mt: M, gas: &Gas, dem: &Dem) {
         let g = &gas.grid;
         let (rho, mu) = (gas.params.rho, gas.params.mu);
@@ -630,19 +646,34 @@ impl Coupling {
         // or the first step), the same fields at its present position.
         let (eps_f, u) = (&gas.eps, &gas.u);
         let ws = &self.weights;
-        let drag_one = |i: usize| {
-            let (eps, ug) = match samples.get(i) {
-                Some(s) if s.is_set() => (s.eps, s.u),
-                _ => {
-                    let w = &ws.row(i);
-                    (Self::interp(g, w, None, eps_f), Self::interp_u(g, w, u))
-                }
-            };
-            let v = p.v[i];
-            let d = 2.0 * p.radius[i];
-            let r = eps * rho * (ug - v).norm() * d / mu;
-            let f = law.f(DragInput { eps, re: r });
-            (3.0 * PI * mu * d * eps * f, v, eps, r, f)
+        // Particle `i0 + l` of a batch of `m`; the padding repeats the last.
+        let at = |i0: usize, m: usize| move |l: usize| i0 + l.min(m - 1);
+        let batch = |i0: usize, m: usize| {
+            let i = at(i0, m);
+            let mut eps = [0.0; LANES];
+            let mut re = [0.0; LANES];
+            let mut d = [0.0; LANES];
+            let mut v = [Vec3::zeros(); LANES];
+            for l in 0..LANES {
+                let (e, ug) = match samples.get(i(l)) {
+                    Some(s) if s.is_set() => (s.eps, s.u),
+                    _ => {
+                        let w = &ws.row(i(l));
+                        (Self::interp(g, w, None, eps_f), Self::interp_u(g, w, u))
+                    }
+                };
+                v[l] = p.v[i(l)];
+                d[l] = 2.0 * p.radius[i(l)];
+                eps[l] = e;
+                re[l] = e * rho * (ug - v[l]).norm() * d[l] / mu;
+            }
+            let f = law.f_lanes(eps, re);
+            let k: Lanes = std::array::from_fn(|l| 3.0 * PI * mu * d[l] * eps[l] * f[l]);
+            (k, v, eps, re, f, d)
+        };
+        let active = |i0: usize, m: usize| {
+            let i = at(i0, m);
+            std::array::from_fn::<bool, LANES, _>(|l| p.active[i(l)])
         };
         let sink = |s: usize| SinkSpec {
             d_ab: gas.species[s].d_ab,
@@ -653,33 +684,62 @@ impl Coupling {
         let dg = &mut self.diag;
         let drag_out = self
             .k_drag
-            .par_iter_mut()
-            .zip(self.v_dep.par_iter_mut())
-            .zip(dg.eps.par_iter_mut().zip(dg.re.par_iter_mut()))
-            .zip(dg.f.par_iter_mut().zip(dg.id.par_iter_mut()));
+            .par_chunks_mut(LANES)
+            .zip(self.v_dep.par_chunks_mut(LANES))
+            .zip(dg.eps.par_chunks_mut(LANES).zip(dg.re.par_chunks_mut(LANES)))
+            .zip(dg.f.par_chunks_mut(LANES).zip(dg.id.par_chunks_mut(LANES)));
+        // The batch's drag outputs, the first `m` lanes.
+        // k_drag, v_dep and the diagnostics eps, re, F, id of a batch.
+        type DragChunks<'a> = (
+            &'a mut [f64],
+            &'a mut [Vec3],
+            &'a mut [f64],
+            &'a mut [f64],
+            &'a mut [f64],
+            &'a mut [u64],
+        );
+        let put = |i0: usize, (kc, vc, ec, rc, fc, ic): DragChunks| {
+            let m = kc.len();
+            let (k, v, eps, re, f, d) = batch(i0, m);
+            for l in 0..m {
+                (kc[l], vc[l], ec[l], rc[l], fc[l]) = (k[l], v[l], eps[l], re[l], f[l]);
+                ic[l] = p.id[i0 + l];
+            }
+            (eps, re, d)
+        };
         match (first, self.alpha.first_mut(), dg.sh.first_mut(), dg.k_mt.first_mut()) {
             (Some(sp), Some(al), Some(sh), Some(km)) => drag_out
-                .zip(al.par_iter_mut().zip(sh.par_iter_mut().zip(km.par_iter_mut())))
+                .zip(al.par_chunks_mut(LANES).zip(sh.par_chunks_mut(LANES).zip(km.par_chunks_mut(LANES))))
                 .enumerate()
-                .for_each(|(i, ((((k, vd), (ep, re)), (fo, id)), (al, (sh, km))))| {
-                    (*k, *vd, *ep, *re, *fo) = drag_one(i);
-                    *id = p.id[i];
-                    (*al, *sh, *km) = sp.sink(&mt, rho, 2.0 * p.radius[i], p.active[i], *ep, *re);
+                .for_each(|(c, ((((kc, vc), (ec, rc)), (fc, ic)), (al, (sh, km))))| {
+                    let i0 = c * LANES;
+                    let m = kc.len();
+                    let (eps, re, d) = put(i0, (kc, vc, ec, rc, fc, ic));
+                    let [a, s, k] = sp.sink(&mt, rho, d, active(i0, m), eps, re);
+                    for l in 0..m {
+                        (al[l], sh[l], km[l]) = (a[l], s[l], k[l]);
+                    }
                 }),
-            _ => drag_out.enumerate().for_each(|(i, (((k, vd), (ep, re)), (fo, id)))| {
-                (*k, *vd, *ep, *re, *fo) = drag_one(i);
-                *id = p.id[i];
+            _ => drag_out.enumerate().for_each(|(c, (((kc, vc), (ec, rc)), (fc, ic)))| {
+                put(c * LANES, (kc, vc, ec, rc, fc, ic));
             }),
         }
         for s in 1..gas.species.len() {
             let sp = sink(s);
             let (eps, re) = (&self.diag.eps, &self.diag.re);
             self.alpha[s]
-                .par_iter_mut()
-                .zip(self.diag.sh[s].par_iter_mut().zip(self.diag.k_mt[s].par_iter_mut()))
+                .par_chunks_mut(LANES)
+                .zip(self.diag.sh[s].par_chunks_mut(LANES).zip(self.diag.k_mt[s].par_chunks_mut(LANES)))
                 .enumerate()
-                .for_each(|(i, (al, (sh, km)))| {
-                    (*al, *sh, *km) = sp.sink(&mt, rho, 2.0 * p.radius[i], p.active[i], eps[i], re[i]);
+                .for_each(|(c, (al, (sh, km)))| {
+                    let (i0, m) = (c * LANES, al.len());
+                    let i = at(i0, m);
+                    let lanes = |v: &[f64]| std::array::from_fn::<f64, LANES, _>(|l| v[i(l)]);
+                    let d = lanes(&p.radius).map(|r| 2.0 * r);
+                    let [a, s, k] = sp.sink(&mt, rho, d, active(i0, m), lanes(eps), lanes(re));
+                    for l in 0..m {
+                        (al[l], sh[l], km[l]) = (a[l], s[l], k[l]);
+                    }
                 });
         }
     }
@@ -729,12 +789,11 @@ impl Coupling {
             arrays.push(kc.as_mut_slice());
             arrays.push(fc.as_mut_slice());
         }
+        // (The other species' sink coefficients and every explicit sink
+        // rate stay at the zero set by `Coupling::new`.)
         for (s, sp) in gas.species.iter_mut().enumerate() {
-            sp.sink_rate.iter_mut().for_each(|v| *v = 0.0);
             if self.params.k_r[s] != 0.0 {
                 arrays.push(sp.sink_coef.as_mut_slice());
-            } else {
-                sp.sink_coef.iter_mut().for_each(|v| *v = 0.0);
             }
         }
         let (ws, kd, vd, alpha) = (&self.weights, &self.k_drag, &self.v_dep, &self.alpha);

@@ -14,7 +14,8 @@
 //! `Re <= 1000`; the `phi -> 0` limit is an isolated sphere. The last term
 //! vanishes as `Re -> 0` and is skipped at `Re = 0`. Dimensionless.
 
-use super::{DragInput, DragLaw};
+use super::{DragInput, DragLaw, LANES};
+use crate::closures::math::{exp_n, ln_n};
 
 /// The Beetstra et al. (2007) drag law.
 #[derive(Debug, Clone, Copy, Default)]
@@ -23,23 +24,41 @@ pub struct Beetstra2007;
 impl DragLaw for Beetstra2007 {
     #[inline]
     fn f(&self, i: DragInput) -> f64 {
-        let eps = i.eps;
-        let phi = (1.0 - eps).max(0.0);
-        let e2 = eps * eps;
-        let f0 = 10.0 * phi / e2 + e2 * (1.0 + 1.5 * phi.sqrt());
-        if i.re <= 0.0 {
-            return f0;
-        }
-        let re = i.re;
-        // The three powers from one logarithm: Re^-0.343 and
-        // 10^(3 phi) Re^(-(1 + 4 phi)/2) = exp(3 phi ln 10 - (1 + 4 phi)/2 ln Re)
-        // (one ln and two exp cost half of three powf; the same value to
-        // round-off).
-        let ln_re = re.ln();
-        let num = 0.413 * re / (24.0 * e2) * (1.0 / eps + 3.0 * phi * eps + 8.4 * (-0.343 * ln_re).exp());
-        let den = 1.0 + (3.0 * phi * std::f64::consts::LN_10 - 0.5 * (1.0 + 4.0 * phi) * ln_re).exp();
-        f0 + num / den
+        f_n([i.eps], [i.re])[0]
     }
+    #[inline(always)]
+    fn f_lanes(&self, eps: [f64; LANES], re: [f64; LANES]) -> [f64; LANES] {
+        f_n(eps, re)
+    }
+}
+
+/// `F` lane by lane, the powers of `Re` through one `ln Re` and two `exp`
+/// ([`crate::closures::math`]: vector code, the same on every machine).
+#[inline(always)]
+fn f_n<const N: usize>(eps: [f64; N], re: [f64; N]) -> [f64; N] {
+    let ln_re = ln_n(re);
+    let mut a = [0.0; N];
+    let mut b = [0.0; N];
+    for l in 0..N {
+        let phi = (1.0 - eps[l]).max(0.0);
+        a[l] = -0.343 * ln_re[l];
+        b[l] = 3.0 * phi * std::f64::consts::LN_10 - 0.5 * (1.0 + 4.0 * phi) * ln_re[l];
+    }
+    let (ea, eb) = (exp_n(a), exp_n(b));
+    std::array::from_fn(|l| {
+        let e = eps[l];
+        let phi = (1.0 - e).max(0.0);
+        let e2 = e * e;
+        let f0 = 10.0 * phi / e2 + e2 * (1.0 + 1.5 * phi.sqrt());
+        let num = 0.413 * re[l] / (24.0 * e2) * (1.0 / e + 3.0 * phi * e + 8.4 * ea[l]);
+        let den = 1.0 + eb[l];
+        // Re <= 0: the creeping-flow value (the lane's powers are not used).
+        if re[l] <= 0.0 {
+            f0
+        } else {
+            f0 + num / den
+        }
+    })
 }
 
 #[cfg(test)]

@@ -48,7 +48,22 @@ pub struct DragInput {
 pub trait DragLaw: Copy + Send + Sync {
     /// Dimensionless drag `F`.
     fn f(&self, i: DragInput) -> f64;
+
+    /// `F` of [`LANES`] particles (`eps[l]`, `re[l]`) at once, lane `l`
+    /// bit for bit `f` of that lane: the coupling's closures take particles
+    /// four at a time. A law whose `f` calls libm keeps this default (`f`
+    /// lane by lane); one written on [`crate::closures::math`] overrides it
+    /// with vector code.
+    #[inline(always)]
+    fn f_lanes(&self, eps: [f64; LANES], re: [f64; LANES]) -> [f64; LANES] {
+        std::array::from_fn(|l| self.f(DragInput { eps: eps[l], re: re[l] }))
+    }
 }
+
+/// Particles per call of [`DragLaw::f_lanes`] and
+/// [`crate::closures::mass_transfer::MassTransferLaw::sh_lanes`]: the `f64`
+/// lanes of an AVX2 register.
+pub const LANES: usize = 4;
 
 /// The drag laws a case can name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]

@@ -9,7 +9,8 @@
 //! section 4) and `Sc = mu / (rho D_AB)`. Validity: `0.35 <= eps <= 1`,
 //! `Re` up to 1e5. At `eps = 1`, `Re = 0`: `Sh = 2`. Dimensionless.
 
-use super::{MassTransferInput, MassTransferLaw};
+use super::{MassTransferInput, MassTransferLaw, LANES};
+use crate::closures::math::{exp_n, ln_n};
 
 /// The Gunn (1978) correlation.
 #[derive(Debug, Clone, Copy, Default)]
@@ -18,14 +19,26 @@ pub struct Gunn1978;
 impl MassTransferLaw for Gunn1978 {
     #[inline]
     fn sh(&self, i: MassTransferInput) -> f64 {
-        let e = i.eps;
-        let re = i.re.max(0.0);
-        let sc3 = i.sc_cbrt;
-        // Re^0.7 = Re^0.2 Re^0.5: one powf and a square root.
-        let re02 = re.powf(0.2);
-        let re07 = re02 * re.sqrt();
-        (7.0 - 10.0 * e + 5.0 * e * e) * (1.0 + 0.7 * re02 * sc3) + (1.33 - 2.4 * e + 1.2 * e * e) * re07 * sc3
+        sh_n([i.eps], [i.re], i.sc_cbrt)[0]
     }
+    #[inline(always)]
+    fn sh_lanes(&self, eps: [f64; LANES], re: [f64; LANES], sc_cbrt: f64) -> [f64; LANES] {
+        sh_n(eps, re, sc_cbrt)
+    }
+}
+
+/// `Sh` lane by lane: `Re^0.2 = exp(0.2 ln Re)` ([`crate::closures::math`],
+/// zero at `Re = 0`) and `Re^0.7 = Re^0.2 sqrt(Re)`.
+#[inline(always)]
+fn sh_n<const N: usize>(eps: [f64; N], re: [f64; N], sc3: f64) -> [f64; N] {
+    let re = re.map(|r| r.max(0.0));
+    let ln_re = ln_n(re);
+    let re02 = exp_n(ln_re.map(|v| 0.2 * v));
+    std::array::from_fn(|l| {
+        let e = eps[l];
+        let re07 = re02[l] * re[l].sqrt();
+        (7.0 - 10.0 * e + 5.0 * e * e) * (1.0 + 0.7 * re02[l] * sc3) + (1.33 - 2.4 * e + 1.2 * e * e) * re07 * sc3
+    })
 }
 
 #[cfg(test)]

@@ -18,6 +18,8 @@ pub use froessling1938::Froessling1938;
 pub use gunn1978::Gunn1978;
 pub use ranz_marshall1952::RanzMarshall1952;
 
+pub use crate::closures::drag::LANES;
+
 /// What a Sherwood correlation needs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MassTransferInput {
@@ -35,6 +37,19 @@ pub struct MassTransferInput {
 pub trait MassTransferLaw: Copy + Send + Sync {
     /// `Sh = k_mt d / D_AB`, dimensionless.
     fn sh(&self, i: MassTransferInput) -> f64;
+
+    /// `Sh` of [`LANES`] particles at once (one `Sc^(1/3)`), lane `l` bit
+    /// for bit `sh` of that lane, as [`crate::closures::drag::DragLaw::f_lanes`].
+    #[inline(always)]
+    fn sh_lanes(&self, eps: [f64; LANES], re: [f64; LANES], sc_cbrt: f64) -> [f64; LANES] {
+        std::array::from_fn(|l| {
+            self.sh(MassTransferInput {
+                eps: eps[l],
+                re: re[l],
+                sc_cbrt,
+            })
+        })
+    }
 }
 
 /// The mass-transfer laws a case can name.
