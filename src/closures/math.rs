@@ -24,7 +24,7 @@
 //! `r = x - k ln 2` with `ln 2` split in a high part whose products with `k`
 //! are exact and a low part (Cody and Waite's reduction), so
 //! `|r| <= ln 2 / 2`; `e^r` by its Taylor series to `r^13 / 13!`
-//! (truncation below `5e-18` relative there), in Horner form; the result
+//! (truncation below `5e-18` relative there), in Estrin's form; the result
 //! scaled by `2^k` built in the exponent bits (in two halves, so that
 //! subnormal results come out too).
 //!
@@ -51,10 +51,24 @@ const EXP_MAX: f64 = 709.782712893384;
 /// Below this `exp(x)` rounds to zero.
 const EXP_MIN: f64 = -745.1332191019412;
 
-/// `c[0] z^(K-1) + ... + c[K-1]` by Horner's rule, highest degree first.
+/// `c[0] + c[1] z + ... + c[K-1] z^(K-1)` by Estrin's scheme: pairs
+/// `c[2i] + c[2i+1] z`, then pairs of those with `z^2`, and so on. (Choice:
+/// Horner's rule is one chain of `K - 1` dependent multiply-adds, which
+/// made the closures wait on their latency: about 100 cycles per `exp`;
+/// Estrin's depth is `log2 K` levels.)
 #[inline(always)]
-fn horner<const K: usize>(z: f64, c: [f64; K]) -> f64 {
-    c[1..].iter().fold(c[0], |p, &ck| p * z + ck)
+fn estrin<const K: usize>(z: f64, c: [f64; K]) -> f64 {
+    let mut v = c;
+    let (mut n, mut p) = (K, z);
+    while n > 1 {
+        let m = n.div_ceil(2);
+        for i in 0..m {
+            v[i] = if 2 * i + 1 < n { v[2 * i] + v[2 * i + 1] * p } else { v[2 * i] };
+        }
+        n = m;
+        p *= p;
+    }
+    v[0]
 }
 
 /// `e^x` of each lane.
@@ -69,22 +83,22 @@ pub fn exp_n<const N: usize>(x: [f64; N]) -> [f64; N] {
         let k = t - ROUND;
         let ki = (t.to_bits() as i64).wrapping_sub(ROUND.to_bits() as i64);
         let r = (xc - k * LN2_HI) - k * LN2_LO;
-        // Taylor coefficients 1/n!, n = 13 down to 2.
-        let p = horner(
+        // Taylor coefficients 1/n!, n = 2 to 13.
+        let p = estrin(
             r,
             [
-                1.0 / 6227020800.0,
-                1.0 / 479001600.0,
-                1.0 / 39916800.0,
-                1.0 / 3628800.0,
-                1.0 / 362880.0,
-                1.0 / 40320.0,
-                1.0 / 5040.0,
-                1.0 / 720.0,
-                1.0 / 120.0,
-                1.0 / 24.0,
-                1.0 / 6.0,
                 0.5,
+                1.0 / 6.0,
+                1.0 / 24.0,
+                1.0 / 120.0,
+                1.0 / 720.0,
+                1.0 / 5040.0,
+                1.0 / 40320.0,
+                1.0 / 362880.0,
+                1.0 / 3628800.0,
+                1.0 / 39916800.0,
+                1.0 / 479001600.0,
+                1.0 / 6227020800.0,
             ],
         );
         // 1 + r + r^2 p, the small terms summed first.
@@ -131,20 +145,20 @@ pub fn ln_n<const N: usize>(x: [f64; N]) -> [f64; N] {
         let f = m - 1.0;
         let s = f / (2.0 + f);
         let z = s * s;
-        // R(z) = sum 2 z^k / (2k + 1), k = 10 down to 1.
-        let r = z * horner(
+        // R(z) = sum 2 z^k / (2k + 1), k = 1 to 10.
+        let r = z * estrin(
             z,
             [
-                2.0 / 21.0,
-                2.0 / 19.0,
-                2.0 / 17.0,
-                2.0 / 15.0,
-                2.0 / 13.0,
-                2.0 / 11.0,
-                2.0 / 9.0,
-                2.0 / 7.0,
-                2.0 / 5.0,
                 2.0 / 3.0,
+                2.0 / 5.0,
+                2.0 / 7.0,
+                2.0 / 9.0,
+                2.0 / 11.0,
+                2.0 / 13.0,
+                2.0 / 15.0,
+                2.0 / 17.0,
+                2.0 / 19.0,
+                2.0 / 21.0,
             ],
         );
         let hf = 0.5 * f * f;
