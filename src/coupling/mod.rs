@@ -96,6 +96,8 @@
 //!   steady slip the two agree, in a transient they differ by up to the
 //!   slip's change times `m_p` (stability/drag measures the momentum drift).
 
+#[cfg(feature = "closures_ab")]
+pub mod closures_ab;
 pub mod kernel;
 pub mod scatter;
 
@@ -623,6 +625,10 @@ impl Coupling {
 
     /// [`Coupling::closures`] with the case's mass-transfer law.
     fn closures_with<L: DragLaw>(&mut self, law: L, gas: &Gas, dem: &Dem) {
+        #[cfg(feature = "closures_ab")]
+        if closures_ab::LIBM.load(std::sync::atomic::Ordering::Relaxed) {
+            return self.closures_libm(gas, dem);
+        }
         match self.params.mass_transfer {
             MassTransferModel::Gunn1978 => self.closures(law, mass_transfer::Gunn1978, gas, dem),
             MassTransferModel::Froessling1938 => self.closures(law, mass_transfer::Froessling1938, gas, dem),
