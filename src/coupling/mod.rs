@@ -694,7 +694,6 @@ impl Coupling {
             .zip(self.v_dep.par_chunks_mut(LANES))
             .zip(dg.eps.par_chunks_mut(LANES).zip(dg.re.par_chunks_mut(LANES)))
             .zip(dg.f.par_chunks_mut(LANES).zip(dg.id.par_chunks_mut(LANES)));
-        // The batch's drag outputs, the first `m` lanes.
         // k_drag, v_dep and the diagnostics eps, re, F, id of a batch.
         type DragChunks<'a> = (
             &'a mut [f64],
@@ -704,6 +703,7 @@ impl Coupling {
             &'a mut [f64],
             &'a mut [u64],
         );
+        // The batch's drag outputs, the first `m` lanes.
         let put = |i0: usize, (kc, vc, ec, rc, fc, ic): DragChunks| {
             let m = kc.len();
             let (k, v, eps, re, f, d) = batch(i0, m);

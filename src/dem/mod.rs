@@ -483,13 +483,13 @@ impl Dem {
         self.wall_springs.stash(&self.particles);
         self.particles.permute(&order);
         if !self.external_force.is_empty() {
-            permute_in_place(&mut self.external_force, 1, &order);
+            permute_in_place(&mut self.external_force, &order);
         }
         if !self.implicit_drag.is_empty() {
-            permute_in_place(&mut self.implicit_drag, 1, &order);
+            permute_in_place(&mut self.implicit_drag, &order);
         }
         if !self.fluid_samples.is_empty() {
-            permute_in_place(&mut self.fluid_samples, 1, &order);
+            permute_in_place(&mut self.fluid_samples, &order);
         }
         self.list.stale = true;
     }

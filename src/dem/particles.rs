@@ -162,7 +162,7 @@ impl Particles {
 
     /// Reorder all arrays by `order` (new index k holds old particle `order[k]`).
     pub fn permute(&mut self, order: &[usize]) {
-        each_array!(self, |a| permute_in_place(a, 1, order));
+        each_array!(self, |a| permute_in_place(a, order));
     }
 
     /// Total kinetic energy, translational plus rotational, J. Summed in
@@ -189,31 +189,29 @@ impl Particles {
     }
 }
 
-/// Reorder `v`, blocks of `stride` elements, in place so that block `k`
-/// becomes old block `order[k]` (`order` a permutation), by following the
-/// permutation's cycles: no second copy of `v` (the particle arrays are 160
-/// bytes per particle, 12.8 MB at 80,000). Every per-particle array of a
-/// re-sort goes through here.
-pub fn permute_in_place<T: Copy>(v: &mut [T], stride: usize, order: &[usize]) {
-    assert_eq!(v.len(), stride * order.len(), "permute_in_place: length");
+/// Reorder `v` in place so that element `k` becomes old element
+/// `order[k]` (`order` a permutation), by following the permutation's
+/// cycles: no second copy of `v` (the particle arrays are 160 bytes per
+/// particle, 12.8 MB at 80,000). Every per-particle array of a re-sort goes
+/// through here.
+pub fn permute_in_place<T: Copy>(v: &mut [T], order: &[usize]) {
+    assert_eq!(v.len(), order.len(), "permute_in_place: length");
     let mut done = vec![false; order.len()];
-    let mut tmp: Vec<T> = Vec::with_capacity(stride);
     for start in 0..order.len() {
         if done[start] || order[start] == start {
             done[start] = true;
             continue;
         }
-        tmp.clear();
-        tmp.extend_from_slice(&v[start * stride..(start + 1) * stride]);
+        let tmp = v[start];
         let mut j = start;
         loop {
             done[j] = true;
             let next = order[j];
             if next == start {
-                v[j * stride..(j + 1) * stride].copy_from_slice(&tmp);
+                v[j] = tmp;
                 break;
             }
-            v.copy_within(next * stride..(next + 1) * stride, j * stride);
+            v[j] = v[next];
             j = next;
         }
     }
@@ -226,21 +224,17 @@ mod permute_tests {
     /// The in-place reorder gives what a copy in the new order gives, for
     /// a permutation with fixed points, short and long cycles.
     #[test]
-    fn blocks_permuted_in_place_match_a_copy() {
+    fn permuted_in_place_matches_a_copy() {
         let n = 50;
-        let stride = 3;
         // A permutation: i -> (7 i + 3) mod 50 (7 and 50 coprime), with two
         // entries swapped back to make fixed points.
         let mut order: Vec<usize> = (0..n).map(|i| (7 * i + 3) % n).collect();
         let (a, b) = (order.iter().position(|&o| o == 10).unwrap(), 10);
         order.swap(a, b);
-        let v: Vec<u32> = (0..(n * stride) as u32).collect();
-        let mut copy = Vec::with_capacity(v.len());
-        for &i in &order {
-            copy.extend_from_slice(&v[i * stride..(i + 1) * stride]);
-        }
+        let v: Vec<u32> = (0..n as u32).collect();
+        let copy: Vec<u32> = order.iter().map(|&i| v[i]).collect();
         let mut w = v.clone();
-        permute_in_place(&mut w, stride, &order);
+        permute_in_place(&mut w, &order);
         assert_eq!(w, copy);
         assert_ne!(w, v);
     }

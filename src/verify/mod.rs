@@ -292,7 +292,6 @@ pub(crate) fn particle_list(xs: &[[f64; 3]], vs: Option<&[[f64; 3]]>, d: f64, fr
     s
 }
 
-/// An error's text, for `map_err` in the checks.
 /// Voidage of a settled bed's interior: the slab of cross-section `area`
 /// (m^2) from two diameters `d` (m) above the floor (z = 0) to two below
 /// the bed height `h_bed` (m), with each sphere's volume inside the slab
@@ -364,6 +363,7 @@ pub(crate) fn bed_pressure_drop(gas: &crate::gas::Gas) -> f64 {
     plane_mean_pressure(gas, 0) + gas.params.rho * gas.params.gravity[2] * (lz - 0.5 * g.h[2])
 }
 
+/// An error's text, for `map_err` in the checks.
 pub(crate) fn e2s<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
