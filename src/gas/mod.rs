@@ -541,6 +541,32 @@ pub fn unknown_box(g: &Grid, periodic: [bool; 3], d: usize) -> IndexBox {
     b
 }
 
+/// The `n` entries of `a` from `o` on.
+#[inline(always)]
+pub(super) fn sub(n: usize, a: &[f64], o: usize) -> &[f64] {
+    &a[o..o + n]
+}
+
+/// The entries `qa..qb` of a row of `n` starting at index `ijk` whose index
+/// `ie` along `e` lies in `lo ..= hi` (all of them on a periodic axis):
+/// along x a middle part of the row, across it all or none (`(0, 0)`).
+#[inline(always)]
+pub(super) fn plain_range(n: usize, e: usize, ijk: [isize; 3], periodic: bool, lo: isize, hi: isize) -> (usize, usize) {
+    if periodic {
+        return (0, n);
+    }
+    let ie = ijk[e];
+    if e == 0 {
+        let qa = (lo - ie).clamp(0, n as isize);
+        let qb = (hi + 1 - ie).clamp(qa, n as isize);
+        (qa as usize, qb as usize)
+    } else if (lo..=hi).contains(&ie) {
+        (0, n)
+    } else {
+        (0, 0)
+    }
+}
+
 /// True if index `i` along direction `e` is inside the domain for a field
 /// centred on cells (`face = false`) or on `e`-faces (`face = true`).
 #[inline]
@@ -788,6 +814,18 @@ impl VelocityBc {
             }
             g.sync_periodic(ud, self.periodic);
             for r in &self.copies[d] {
+                if r.ds == 1 && r.ss == 1 && (r.dst + r.len <= r.src || r.src + r.len <= r.dst) {
+                    // A run along x between disjoint rows (most of them):
+                    // the same copies as slices.
+                    let (lo, hi) = ud.split_at_mut(r.dst.max(r.src));
+                    let (dst, src) = if r.dst < r.src {
+                        (&mut lo[r.dst..r.dst + r.len], &hi[..r.len])
+                    } else {
+                        (&mut hi[..r.len], &lo[r.src..r.src + r.len])
+                    };
+                    dst.iter_mut().zip(src).for_each(|(x, y)| *x = r.sign * *y);
+                    continue;
+                }
                 for t in 0..r.len as isize {
                     let (dst, src) = ((r.dst as isize + t * r.ds) as usize, (r.src as isize + t * r.ss) as usize);
                     ud[dst] = r.sign * ud[src];

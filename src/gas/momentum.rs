@@ -9,7 +9,7 @@
 //! fluxes `rho eps_f u` (at time n) that meet there, so the momentum control
 //! volume sees the mean of the continuity of its two cells.
 
-use super::{convection::face_value, inside, unknown_box, GasParams, TangentialSigns};
+use super::{convection::face_value, inside, plain_range, sub, unknown_box, GasParams, TangentialSigns};
 use crate::grid::{Boundaries, Field, Grid, Side};
 use crate::linsolve::Stencil7;
 
@@ -170,12 +170,6 @@ pub(super) fn boundary_force(ctx: &Ctx, d: usize, ustar: &Field) -> f64 {
     force
 }
 
-/// The `n` entries of `a` from `o` on.
-#[inline(always)]
-fn sub(n: usize, a: &[f64], o: usize) -> &[f64] {
-    &a[o..o + n]
-}
-
 /// Assemble the system of component `d` into `op` and `rhs`; `corr` is
 /// scratch for the deferred-correction fluxes.
 pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, corr: &mut Field, cvf: &mut Field) {
@@ -222,85 +216,257 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
         let se = g.stride(e);
         let he = g.h[e];
         let is_d = e == d;
+        let ne = g.n[e] as isize;
         // Deferred-correction fluxes on the high CV faces of f - se .. f.
+        // Volumes whose upwind stencil lies inside the domain for either
+        // sign of the flux (indices ie - 1 to ie + 2 along e) run as one
+        // loop over the row, without boundary tests ([`deferred_rows`]);
+        // the others through [`deferred`]. The same expressions either way.
         let mut cb = bx;
         cb.lo[e] -= 1;
+        let lim = ne + is_d as isize;
+        let (fa, fb, sa, sb) = if is_d {
+            (&ctx.flux[d], &ctx.flux[d], 0, sd)
+        } else {
+            (&ctx.flux[e], &ctx.flux[e], se - sd, se)
+        };
         g.par_rows(&cb, par, [&mut cvf[..], &mut corr[..]], |c0, [fv, cr], _: &mut [f64; 0]| {
+            let n = fv.len();
             let [i0, j, k] = g.ijk(c0);
-            for (q, (fq, cq)) in fv.iter_mut().zip(cr.iter_mut()).enumerate() {
+            let (qa, qb) = plain_range(n, e, [i0, j, k], periodic[e], 1, lim - 3);
+            for q in (0..qa).chain(qb..n) {
                 let f = c0 + q;
                 let fl = cv_flux(ctx, d, e, f);
-                *fq = fl;
-                *cq = deferred(ctx, d, e, f, [i0 + q as isize, j, k][e], fl);
+                fv[q] = fl;
+                cr[q] = deferred(ctx, d, e, f, [i0 + q as isize, j, k][e], fl);
             }
+            let (a, m) = (c0 + qa, qb - qa);
+            // (`sa` is `se - sd` or 0: `a + sa` is the face `f - sd + se`.)
+            let rows = DeferredRows {
+                fa: sub(m, fa, a.wrapping_add(sa)),
+                fb: sub(m, fb, a + sb),
+                um: sub(m, ud, a - se),
+                u0: sub(m, ud, a),
+                u1: sub(m, ud, a + se),
+                u2: sub(m, ud, a + 2 * se),
+            };
+            deferred_rows(prm.scheme, prm.rho, &rows, &mut fv[qa..qb], &mut cr[qa..qb]);
         });
-        let ne = g.n[e] as isize;
         let inv_h2 = mu / (he * he);
         let (cvf, corr) = (&cvf[..], &corr[..]);
         let ue = &ctx.u_old[e][..];
+        let kc = MainConst { inv_h2, he, hd, mu };
+        // The unknowns without a boundary neighbour along e (is_d: faces
+        // 2 ..= ne - 2; otherwise cells 1 ..= ne - 2) as one loop per row.
+        let lo_plain = if is_d { 2 } else { 1 };
         g.par_rows(
             &bx,
             par,
             [&mut op.hi[e][..], &mut op.lo[e][..], &mut op.diag[..], &mut rhs[..]],
-            |c0, [ho, lw, dg, rh], _: &mut [f64; 0]| {
-                let n = ho.len();
+            |c0, out, _: &mut [f64; 0]| {
+                let n = out[0].len();
                 let [i0, j, k] = g.ijk(c0);
                 let (cm0, cp0) = (c0 - sd, c0);
-                let (fhr, flr, crh, crl) = (sub(n, cvf, c0), sub(n, cvf, c0 - se), sub(n, corr, c0), sub(n, corr, c0 - se));
-                let (enm, enp) = (sub(n, en, cm0), sub(n, en, cp0));
-                for q in 0..n {
-                    let (i, f) = (i0 + q as isize, c0 + q);
-                    let ie = [i, j, k][e];
-                    let (fh, fl) = (fhr[q], flr[q]);
-                    let (dh, dl) = if is_d {
-                        (inv_h2 * enp[q], inv_h2 * enm[q])
+                let r = MainRows {
+                    fh: sub(n, cvf, c0),
+                    fl: sub(n, cvf, c0 - se),
+                    crh: sub(n, corr, c0),
+                    crl: sub(n, corr, c0 - se),
+                    enm: sub(n, en, cm0),
+                    enp: sub(n, en, cp0),
+                    enm_h: sub(n, en, cm0 + se),
+                    enp_h: sub(n, en, cp0 + se),
+                    enm_l: sub(n, en, cm0 - se),
+                    enp_l: sub(n, en, cp0 - se),
+                    ue_ph: sub(n, ue, cp0 + se),
+                    ue_mh: sub(n, ue, cm0 + se),
+                    ue_p: sub(n, ue, cp0),
+                    ue_m: sub(n, ue, cm0),
+                    ud_h: sub(n, ud, c0 + se),
+                    ud_l: sub(n, ud, c0 - se),
+                };
+                let sign = |q: usize, s: usize| ctx.tsign.get(d, Side::ALL[2 * e + s], [i0 + q as isize, j, k]);
+                // Which boundary neighbours the unknown at ie has (high, low).
+                let ends = |ie: isize| {
+                    if periodic[e] {
+                        (false, false)
+                    } else if is_d {
+                        (ie + 1 == ne, ie - 1 == 0)
                     } else {
-                        let (cm, cp) = (cm0 + q, cp0 + q);
-                        (
-                            inv_h2 * 0.25 * (en[cm] + en[cp] + en[cm + se] + en[cp + se]),
-                            inv_h2 * 0.25 * (en[cm] + en[cp] + en[cm - se] + en[cp - se]),
-                        )
-                    };
-                    let mut hi = (-fh).max(0.0) / he + dh;
-                    let mut lo = fl.max(0.0) / he + dl;
-                    let mut diag = fh.max(0.0) / he + dh + (-fl).max(0.0) / he + dl;
-                    let mut b = -(crh[q] - crl[q]) / he;
-                    if !is_d {
-                        // Transposed stress: d/de (eps mu du_e/dd) on the CV's e-edges.
-                        let (cm, cp) = (cm0 + q, cp0 + q);
-                        let th = mu * 0.25 * (en[cm] + en[cp] + en[cm + se] + en[cp + se]) * (ue[cp + se] - ue[cm + se]) / hd;
-                        let tl = mu * 0.25 * (en[cm] + en[cp] + en[cm - se] + en[cp - se]) * (ue[cp] - ue[cm]) / hd;
-                        b += (th - tl) / he;
+                        (ie + 1 == ne, ie == 0)
                     }
-                    if !periodic[e] {
-                        if is_d {
-                            // Neighbours that are boundary faces: known values.
-                            if ie + 1 == ne {
-                                b += hi * ud[f + se];
-                                hi = 0.0;
-                            }
-                            if ie - 1 == 0 {
-                                b += lo * ud[f - se];
-                                lo = 0.0;
-                            }
-                        } else {
-                            // Neighbours that are ghosts: fold the reflection into the diagonal.
-                            if ie + 1 == ne {
-                                diag -= ctx.tsign.get(d, Side::ALL[2 * e + 1], [i, j, k]) * hi;
-                                hi = 0.0;
-                            }
-                            if ie == 0 {
-                                diag -= ctx.tsign.get(d, Side::ALL[2 * e], [i, j, k]) * lo;
-                                lo = 0.0;
-                            }
-                        }
+                };
+                let mut run = |q0: usize, q1: usize, (hb, lb): (bool, bool)| {
+                    let o = &mut *out;
+                    match (is_d, hb, lb) {
+                        (true, false, false) => main_rows::<true, false, false>(&r, &kc, q0, q1, sign, o),
+                        (true, true, false) => main_rows::<true, true, false>(&r, &kc, q0, q1, sign, o),
+                        (true, false, true) => main_rows::<true, false, true>(&r, &kc, q0, q1, sign, o),
+                        (true, true, true) => main_rows::<true, true, true>(&r, &kc, q0, q1, sign, o),
+                        (false, false, false) => main_rows::<false, false, false>(&r, &kc, q0, q1, sign, o),
+                        (false, true, false) => main_rows::<false, true, false>(&r, &kc, q0, q1, sign, o),
+                        (false, false, true) => main_rows::<false, false, true>(&r, &kc, q0, q1, sign, o),
+                        (false, true, true) => main_rows::<false, true, true>(&r, &kc, q0, q1, sign, o),
                     }
-                    ho[q] = hi;
-                    lw[q] = lo;
-                    dg[q] += diag;
-                    rh[q] += b;
+                };
+                if e == 0 {
+                    let (qa, qb) = plain_range(n, e, [i0, j, k], periodic[e], lo_plain, ne - 2);
+                    for q in (0..qa).chain(qb..n) {
+                        run(q, q + 1, ends(i0 + q as isize));
+                    }
+                    run(qa, qb, (false, false));
+                } else {
+                    run(0, n, ends([i0, j, k][e]));
                 }
             },
         );
+    }
+}
+
+/// Row slices for [`deferred_rows`]: the two cell fluxes whose mean is the
+/// CV-face flux ([`cv_flux`]) and the transported component at faces
+/// `f - se`, `f`, `f + se`, `f + 2 se`.
+struct DeferredRows<'a> {
+    fa: &'a [f64],
+    fb: &'a [f64],
+    um: &'a [f64],
+    u0: &'a [f64],
+    u1: &'a [f64],
+    u2: &'a [f64],
+}
+
+/// [`cv_flux`] and [`deferred`] over a run of volumes whose upwind stencils
+/// are inside for either flux sign: both candidate stencils are read and
+/// one selected, so the loop has no branches left and runs as vector code.
+#[inline(always)]
+fn deferred_rows(scheme: super::convection::Scheme, rho: f64, r: &DeferredRows, fv: &mut [f64], cr: &mut [f64]) {
+    use super::convection::Scheme;
+    match scheme {
+        Scheme::Upwind => deferred_run(rho, r, fv, cr, |u, c, d| face_value(Scheme::Upwind, u, c, d)),
+        Scheme::Barton => deferred_run(rho, r, fv, cr, |u, c, d| face_value(Scheme::Barton, u, c, d)),
+        Scheme::VanLeer => deferred_run(rho, r, fv, cr, |u, c, d| face_value(Scheme::VanLeer, u, c, d)),
+    }
+}
+
+#[inline(always)]
+fn deferred_run(rho: f64, r: &DeferredRows, fv: &mut [f64], cr: &mut [f64], face: impl Fn(f64, f64, f64) -> f64) {
+    let m = fv.len();
+    let (fa, fb, um, u0, u1, u2) = (&r.fa[..m], &r.fb[..m], &r.um[..m], &r.u0[..m], &r.u1[..m], &r.u2[..m]);
+    let cr = &mut cr[..m];
+    for q in 0..m {
+        let fl = rho * 0.5 * (fa[q] + fb[q]);
+        fv[q] = fl;
+        let up = if fl > 0.0 { (um[q], u0[q], u1[q]) } else { (u2[q], u1[q], u0[q]) };
+        cr[q] = fl * (face(up.0, up.1, up.2) - up.1);
+    }
+}
+
+/// Row slices for [`main_rows`], from the row's first unknown face `f`
+/// (its control volume between cells `cm = f - sd` and `cp = f`): the
+/// CV-face fluxes and deferred corrections at the high and low e-faces,
+/// the voidage at `cm`, `cp` and their e-neighbours, the e-component at
+/// the faces of the transposed stress and the component's own values at
+/// `f +/- se` (the known boundary values).
+struct MainRows<'a> {
+    fh: &'a [f64],
+    fl: &'a [f64],
+    crh: &'a [f64],
+    crl: &'a [f64],
+    enm: &'a [f64],
+    enp: &'a [f64],
+    enm_h: &'a [f64],
+    enp_h: &'a [f64],
+    enm_l: &'a [f64],
+    enp_l: &'a [f64],
+    ue_ph: &'a [f64],
+    ue_mh: &'a [f64],
+    ue_p: &'a [f64],
+    ue_m: &'a [f64],
+    ud_h: &'a [f64],
+    ud_l: &'a [f64],
+}
+
+/// `mu / he^2` (Pa s / m^2), `he`, `hd` (m), `mu` (Pa s).
+struct MainConst {
+    inv_h2: f64,
+    he: f64,
+    hd: f64,
+    mu: f64,
+}
+
+/// The e-direction terms of the unknowns `q0..q1` of a row: upwind
+/// convection and diffusion into `hi`, `lo` and the diagonal, the deferred
+/// correction and (across, `!IS_D`) the transposed stress into the
+/// right-hand side; `HB` / `LB`: the high / low neighbour along e is a
+/// boundary (a known face value when `IS_D`, a reflected ghost otherwise,
+/// with the sign `sign(q, 1)` / `sign(q, 0)`). The expressions of the
+/// entry-by-entry form, in the same order.
+#[inline(always)]
+fn main_rows<const IS_D: bool, const HB: bool, const LB: bool>(
+    r: &MainRows,
+    k: &MainConst,
+    q0: usize,
+    q1: usize,
+    sign: impl Fn(usize, usize) -> f64,
+    [ho, lw, dg, rh]: &mut [&mut [f64]; 4],
+) {
+    let MainConst { inv_h2, he, hd, mu } = *k;
+    let rg = q0..q1;
+    let m = q1 - q0;
+    let (fhr, flr, crh, crl) = (&r.fh[rg.clone()], &r.fl[rg.clone()], &r.crh[rg.clone()], &r.crl[rg.clone()]);
+    let (enm, enp, enm_h, enp_h) = (&r.enm[rg.clone()], &r.enp[rg.clone()], &r.enm_h[rg.clone()], &r.enp_h[rg.clone()]);
+    let (enm_l, enp_l, ue_ph, ue_mh) = (
+        &r.enm_l[rg.clone()],
+        &r.enp_l[rg.clone()],
+        &r.ue_ph[rg.clone()],
+        &r.ue_mh[rg.clone()],
+    );
+    let (ue_p, ue_m, ud_h, ud_l) = (&r.ue_p[rg.clone()], &r.ue_m[rg.clone()], &r.ud_h[rg.clone()], &r.ud_l[rg.clone()]);
+    let (ho, lw, dg, rh) = (&mut ho[rg.clone()], &mut lw[rg.clone()], &mut dg[rg.clone()], &mut rh[rg]);
+    for q in 0..m {
+        let (fh, fl) = (fhr[q], flr[q]);
+        // The four cells around each e-edge of the CV (across only).
+        let s_h = enm[q] + enp[q] + enm_h[q] + enp_h[q];
+        let s_l = enm[q] + enp[q] + enm_l[q] + enp_l[q];
+        let (dh, dl) = if IS_D {
+            (inv_h2 * enp[q], inv_h2 * enm[q])
+        } else {
+            (inv_h2 * 0.25 * s_h, inv_h2 * 0.25 * s_l)
+        };
+        let mut hi = (-fh).max(0.0) / he + dh;
+        let mut lo = fl.max(0.0) / he + dl;
+        let mut diag = fh.max(0.0) / he + dh + (-fl).max(0.0) / he + dl;
+        let mut b = -(crh[q] - crl[q]) / he;
+        if !IS_D {
+            // Transposed stress: d/de (eps mu du_e/dd) on the CV's e-edges.
+            let th = mu * 0.25 * s_h * (ue_ph[q] - ue_mh[q]) / hd;
+            let tl = mu * 0.25 * s_l * (ue_p[q] - ue_m[q]) / hd;
+            b += (th - tl) / he;
+        }
+        if IS_D {
+            // Neighbours that are boundary faces: known values.
+            if HB {
+                b += hi * ud_h[q];
+                hi = 0.0;
+            }
+            if LB {
+                b += lo * ud_l[q];
+                lo = 0.0;
+            }
+        } else {
+            // Neighbours that are ghosts: fold the reflection into the diagonal.
+            if HB {
+                diag -= sign(q0 + q, 1) * hi;
+                hi = 0.0;
+            }
+            if LB {
+                diag -= sign(q0 + q, 0) * lo;
+                lo = 0.0;
+            }
+        }
+        ho[q] = hi;
+        lw[q] = lo;
+        dg[q] += diag;
+        rh[q] += b;
     }
 }
