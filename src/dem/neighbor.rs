@@ -129,6 +129,11 @@ struct BuildScratch {
     cell_items: Vec<u32>,
     /// Fill counters of the counting sort into cells.
     fill: Vec<u32>,
+    /// `cell_start` and `cell_items` of the moving particles alone (built
+    /// only when some particles are frozen): the cells a frozen particle
+    /// scans, since it pairs with moving particles only.
+    mov_start: Vec<u32>,
+    mov_items: Vec<u32>,
     /// Fill counters of the counting sort of side b.
     fill_b: Vec<u32>,
     /// The pairs found, per chunk of particles.
@@ -407,10 +412,49 @@ impl PairList {
             sc.cell_items[sc.fill[c as usize] as usize] = i as u32;
             sc.fill[c as usize] += 1;
         }
+        // With frozen particles (a fixed-particle bend: most of the
+        // reduced riser's particles), the moving ones are sorted into the
+        // cells a second time, alone: a frozen particle's scan of them finds
+        // the same partners (frozen pairs are never listed) without visiting
+        // its frozen neighbours. The same pairs in the same order.
+        let frozen = p.inv_mass[..n].iter().filter(|&&m| m == 0.0).count();
+        let split = frozen > 0 && frozen < n;
+        if split {
+            fit(&mut sc.mov_start, grid.count() + 1);
+            sc.mov_start.resize(grid.count() + 1, 0);
+            for (&c, &m) in sc.cell_of.iter().zip(&p.inv_mass[..n]) {
+                if m != 0.0 {
+                    sc.mov_start[c as usize + 1] += 1;
+                }
+            }
+            for c in 0..grid.count() {
+                sc.mov_start[c + 1] += sc.mov_start[c];
+            }
+            fit(&mut sc.mov_items, n - frozen);
+            sc.mov_items.resize(n - frozen, 0);
+            sc.fill.clear();
+            sc.fill.extend_from_slice(&sc.mov_start[..grid.count()]);
+            for (i, (&c, &m)) in sc.cell_of.iter().zip(&p.inv_mass[..n]).enumerate() {
+                if m != 0.0 {
+                    sc.mov_items[sc.fill[c as usize] as usize] = i as u32;
+                    sc.fill[c as usize] += 1;
+                }
+            }
+        }
         let skin = self.skin;
         let (cell_start, cell_items, cell_xyz) = (&sc.cell_start, &sc.cell_items, &sc.cell_xyz);
+        let (mov_start, mov_items) = if split {
+            (&sc.mov_start[..], &sc.mov_items[..])
+        } else {
+            (&sc.cell_start[..], &sc.cell_items[..])
+        };
         let (x, ids, radius, inv_mass) = (&p.x[..n], &p.id[..n], &p.radius[..n], &p.inv_mass[..n]);
         assert!(cell_items.len() == n && cell_start.len() == grid.count() + 1 && cell_xyz.len() == n);
+        assert!(
+            mov_start.len() == grid.count() + 1
+                && mov_start[grid.count()] as usize == mov_items.len()
+                && mov_items.iter().all(|&j| (j as usize) < n)
+        );
         // Pairs in a-major order, partners sorted by id; built in parallel
         // chunks and concatenated in order (deterministic).
         const CHUNK: usize = 512;
@@ -427,6 +471,11 @@ impl PairList {
                     let ri = radius[i];
                     let idi = ids[i];
                     let frozen_i = inv_mass[i] == 0.0;
+                    let (starts, items): (&[u32], &[u32]) = if frozen_i {
+                        (mov_start, mov_items)
+                    } else {
+                        (cell_start, cell_items)
+                    };
                     let [cx, cy, cz] = cell_xyz[i].map(|c| c as usize);
                     // The three cells x-1, x, x+1 of a row are consecutive
                     // in `cell_items`: one range per (y, z) row.
@@ -435,12 +484,13 @@ impl PairList {
                     for z in cz.saturating_sub(1)..(cz + 2).min(dz) {
                         for y in cy.saturating_sub(1)..(cy + 2).min(dy) {
                             let row = (z * dy + y) * dx;
-                            // SAFETY: row + x1 <= dx * dy * dz = cell_start.len() - 1.
-                            let (s0, s1) = unsafe { (at(cell_start, row + x0) as usize, at(cell_start, row + x1) as usize) };
+                            // SAFETY: row + x1 <= dx * dy * dz = starts.len() - 1.
+                            let (s0, s1) = unsafe { (at(starts, row + x0) as usize, at(starts, row + x1) as usize) };
                             for q in s0..s1 {
-                                // SAFETY: cell_start runs up to n = cell_items.len(),
-                                // whose entries are particle indices below n.
-                                let j = unsafe { at(cell_items, q) } as usize;
+                                // SAFETY: starts runs up to items.len() (asserted
+                                // above for both), whose entries are particle
+                                // indices below n.
+                                let j = unsafe { at(items, q) } as usize;
                                 let idj = unsafe { at(ids, j) };
                                 if idj <= idi || (frozen_i && unsafe { at(inv_mass, j) } == 0.0) {
                                     continue;
