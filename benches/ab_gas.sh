@@ -5,6 +5,12 @@
 #
 #   benches/ab_gas.sh BASE_REV            # e.g. benches/ab_gas.sh c705e6c
 #   REPS=5 benches/ab_gas.sh BASE_REV
+#   CASE=riser_small benches/ab_gas.sh BASE_REV
+#
+# CASE=riser_small times the whole run of the built-in default case
+# (cases/riser_small.toml, 0.01 s: 200 gas steps, 2,000 DEM steps, with its
+# analyses and output) instead: the summary's wall seconds, not the gas
+# step alone.
 #
 # Builds BASE_REV (in a temporary git worktree, target/ab-base) and the
 # working tree, then per repetition and thread count runs base then new
@@ -28,12 +34,21 @@ ab_base_worktree "$ROOT" "$WORK" "$BASE"
 (cd "$ROOT" && cargo build --release --bin cfddem -q)
 A="$ROOT/target/ab-base/release/cfddem"
 B="$ROOT/target/release/cfddem"
-sed 's/^duration = .*/duration = 0.005        # s: 100 gas steps/' \
-    "$ROOT/reference/openfoam/bench/empty_riser.toml" > "$WORK/empty_riser.toml"
+CASE=${CASE:-empty_riser}
+case "$CASE" in
+    empty_riser)
+        sed 's/^duration = .*/duration = 0.005        # s: 100 gas steps/' \
+            "$ROOT/reference/openfoam/bench/empty_riser.toml" > "$WORK/case.toml"
+        KEY=seconds_per_gas_step ;;
+    riser_small)
+        sed 's/^duration = .*/duration = 0.01/' "$ROOT/cases/riser_small.toml" > "$WORK/case.toml"
+        KEY=wall_seconds ;;
+    *) echo "CASE must be empty_riser or riser_small" >&2; exit 2 ;;
+esac
 
-step_time() { # binary threads -> seconds per gas step
-    "$1" run "$WORK/empty_riser.toml" --out "$WORK/out" --threads "$2" > /dev/null 2>&1
-    python3 -c "import json; print(json.load(open('$WORK/out/summary.json'))['seconds_per_gas_step'])"
+step_time() { # binary threads -> seconds per gas step (empty_riser) or of the run (riser_small)
+    "$1" run "$WORK/case.toml" --out "$WORK/out" --threads "$2" > /dev/null 2>&1
+    python3 -c "import json; print(json.load(open('$WORK/out/summary.json'))['$KEY'])"
 }
 
 echo "load before: $(cut -d' ' -f1-3 /proc/loadavg) on $(nproc) cores; base $BASE, new = working tree"
@@ -44,10 +59,10 @@ for r in $(seq "$REPS"); do
         b=$(step_time "$B" "$t")
         ratio=$(python3 -c "print(round($a / $b, 3))")
         RATIOS[$t]="${RATIOS[$t]:-} $ratio"
-        echo "rep=$r threads=$t base_s_per_step=$a new_s_per_step=$b ratio=$ratio"
+        echo "rep=$r threads=$t base_s=$a new_s=$b ratio=$ratio ($KEY)"
     done
 done
 for t in 1 2; do
     med=$(python3 -c "import statistics, sys; print(statistics.median(float(x) for x in sys.argv[1:]))" ${RATIOS[$t]})
-    echo "AB case=empty_riser threads=$t speedup=$med"
+    echo "AB case=$CASE threads=$t speedup=$med"
 done

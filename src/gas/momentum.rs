@@ -225,11 +225,9 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
         let mut cb = bx;
         cb.lo[e] -= 1;
         let lim = ne + is_d as isize;
-        let (fa, fb, sa, sb) = if is_d {
-            (&ctx.flux[d], &ctx.flux[d], 0, sd)
-        } else {
-            (&ctx.flux[e], &ctx.flux[e], se - sd, se)
-        };
+        // The two cell fluxes of `cv_flux` at the volume of face `f`:
+        // `flux[d]` at `f` and `f + sd`, or `flux[e]` at `f - sd + se` and `f + se`.
+        let (fl_e, hi_of) = if is_d { (&ctx.flux[d], sd) } else { (&ctx.flux[e], se) };
         g.par_rows(&cb, par, [&mut cvf[..], &mut corr[..]], |c0, [fv, cr], _: &mut [f64; 0]| {
             let n = fv.len();
             let [i0, j, k] = g.ijk(c0);
@@ -241,10 +239,9 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
                 cr[q] = deferred(ctx, d, e, f, [i0 + q as isize, j, k][e], fl);
             }
             let (a, m) = (c0 + qa, qb - qa);
-            // (`sa` is `se - sd` or 0: `a + sa` is the face `f - sd + se`.)
             let rows = DeferredRows {
-                fa: sub(m, fa, a.wrapping_add(sa)),
-                fb: sub(m, fb, a + sb),
+                fa: sub(m, fl_e, if is_d { a } else { a - sd + se }),
+                fb: sub(m, fl_e, a + hi_of),
                 um: sub(m, ud, a - se),
                 u0: sub(m, ud, a),
                 u1: sub(m, ud, a + se),
