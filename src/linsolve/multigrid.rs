@@ -656,6 +656,10 @@ fn restrict(f: &Level, coarsen: [bool; 3], cn: [usize; 3], b: &mut [f64]) {
     let [n0, n1, n2] = f.n;
     let [_, s1, s2] = f.stride;
     let plane = |(kc, bp): (usize, &mut [f64])| {
+        if coarsen == [true, false, true] {
+            restrict_xz_plane(f, kc, cn, bp);
+            return;
+        }
         for jc in 0..cn[1] {
             for ic in 0..cn[0] {
                 let mut s = 0.0;
@@ -675,6 +679,53 @@ fn restrict(f: &Level, coarsen: [bool; 3], cn: [usize; 3], b: &mut [f64]) {
         b.chunks_mut(cplane).enumerate().for_each(plane);
     } else {
         b.par_chunks_mut(cplane).enumerate().for_each(plane);
+    }
+}
+
+/// [`restrict`]'s coarse plane `kc` when x and z are coarsened (lines
+/// along y, the riser's case): a coarse cell's children are fine cells
+/// `2 ic`, `2 ic + 1` of the y-row in planes `2 kc`, `2 kc + 1`, where they
+/// exist. The same sums in the same order as the general loops (plane by
+/// plane, x fastest, from 0.0), without their per-cell range set-up.
+fn restrict_xz_plane(f: &Level, kc: usize, cn: [usize; 3], bp: &mut [f64]) {
+    let [n0, _, n2] = f.n;
+    let [_, s1, s2] = f.stride;
+    let (k0, k1) = (2 * kc, 2 * kc + 1);
+    let pairs = n0 / 2;
+    for jc in 0..cn[1] {
+        let r0 = &f.r[jc * s1 + k0 * s2..][..n0];
+        let out = &mut bp[cn[0] * jc..][..cn[0]];
+        if k1 < n2 {
+            let r1 = &f.r[jc * s1 + k1 * s2..][..n0];
+            for (ic, o) in out[..pairs].iter_mut().enumerate() {
+                let i = 2 * ic;
+                let mut s = 0.0;
+                s += r0[i];
+                s += r0[i + 1];
+                s += r1[i];
+                s += r1[i + 1];
+                *o = s;
+            }
+            if n0 % 2 == 1 {
+                let mut s = 0.0;
+                s += r0[n0 - 1];
+                s += r1[n0 - 1];
+                out[pairs] = s;
+            }
+        } else {
+            for (ic, o) in out[..pairs].iter_mut().enumerate() {
+                let i = 2 * ic;
+                let mut s = 0.0;
+                s += r0[i];
+                s += r0[i + 1];
+                *o = s;
+            }
+            if n0 % 2 == 1 {
+                let mut s = 0.0;
+                s += r0[n0 - 1];
+                out[pairs] = s;
+            }
+        }
     }
 }
 
