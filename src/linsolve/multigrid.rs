@@ -72,6 +72,9 @@ struct Level {
     chi: [Vec<f64>; 3],
     /// Thomas factors along the line direction: `1 / pivot` and `c'`.
     inv: Vec<f64>,
+    /// The diagonal as [`residual_row`] sums it (`cl0 + ch0 + cl1 + ch1 +
+    /// cl2 + ch2`, in that order), formed once per update.
+    rdiag: Vec<f64>,
     cp: Vec<f64>,
     x: Vec<f64>,
     b: Vec<f64>,
@@ -92,6 +95,7 @@ impl Level {
             clo: [z.clone(), z.clone(), z.clone()],
             chi: [z.clone(), z.clone(), z.clone()],
             inv: z.clone(),
+            rdiag: z.clone(),
             cp: z.clone(),
             x: z.clone(),
             b: z.clone(),
@@ -109,8 +113,14 @@ impl Level {
         (0..3).map(|d| self.clo[d][c] + self.chi[d][c]).sum()
     }
 
-    /// Factor the tridiagonal matrices along `line`.
+    /// Factor the tridiagonal matrices along `line`, and form the
+    /// residual's diagonal.
     fn factor(&mut self, line: usize) {
+        let [c0, c1, c2] = &self.clo;
+        let [h0, h1, h2] = &self.chi;
+        for (c, v) in self.rdiag.iter_mut().enumerate() {
+            *v = c0[c] + h0[c] + c1[c] + h1[c] + c2[c] + h2[c];
+        }
         let sl = self.stride[line];
         let nl = self.n[line];
         let (a, b) = crate::grid::others(line);
@@ -257,6 +267,7 @@ impl Level {
         let (x, b) = (&self.x[..], &self.b[..]);
         let cl = [&self.clo[0][..], &self.clo[1][..], &self.clo[2][..]];
         let ch = [&self.chi[0][..], &self.chi[1][..], &self.chi[2][..]];
+        let rdiag = &self.rdiag[..];
         let plane = |(k, rp): (usize, &mut [f64])| {
             for j in 0..n1 {
                 let row = j * s1 + k * s2;
@@ -266,6 +277,7 @@ impl Level {
                     b,
                     cl,
                     ch,
+                    dg: rdiag,
                     row,
                     n0,
                     s1,
@@ -471,6 +483,8 @@ struct RowArgs<'a> {
     b: &'a [f64],
     cl: [&'a [f64]; 3],
     ch: [&'a [f64]; 3],
+    /// [`Level::rdiag`].
+    dg: &'a [f64],
     row: usize,
     n0: usize,
     s1: usize,
@@ -486,6 +500,7 @@ fn residual_row<const JLO: bool, const JHI: bool, const KLO: bool, const KHI: bo
     let (x, b) = (&a.x[r.clone()], &a.b[r.clone()]);
     let (cl0, cl1, cl2) = (&a.cl[0][r.clone()], &a.cl[1][r.clone()], &a.cl[2][r.clone()]);
     let (ch0, ch1, ch2) = (&a.ch[0][r.clone()], &a.ch[1][r.clone()], &a.ch[2][r.clone()]);
+    let dg = &a.dg[r.clone()];
     let nb = |o: isize, on: bool| -> &[f64] {
         if on {
             let s = (a.row as isize + o) as usize;
@@ -501,7 +516,7 @@ fn residual_row<const JLO: bool, const JHI: bool, const KLO: bool, const KHI: bo
     macro_rules! cell {
         ($i:expr, $ilo:expr, $ihi:expr) => {{
             let i = $i;
-            let mut ax = (cl0[i] + ch0[i] + cl1[i] + ch1[i] + cl2[i] + ch2[i]) * x[i];
+            let mut ax = dg[i] * x[i];
             if $ilo {
                 ax -= cl0[i] * x[i - 1];
             }
