@@ -258,6 +258,41 @@ fn fit<T>(v: &mut Vec<T>, n: usize) {
     }
 }
 
+/// Counting sort into cells of the particles `i` with `keep(i)`, particle
+/// `i` in cell `cell_of[i]` of `cells`: `start` gets the `cells + 1`
+/// starts, `items` the particles by cell (ascending index inside a cell);
+/// `fill` is scratch.
+fn sort_into_cells(
+    cell_of: &[u32],
+    keep: impl Fn(usize) -> bool,
+    cells: usize,
+    start: &mut Vec<u32>,
+    items: &mut Vec<u32>,
+    fill: &mut Vec<u32>,
+) {
+    fit(start, cells + 1);
+    start.resize(cells + 1, 0);
+    for (i, &c) in cell_of.iter().enumerate() {
+        if keep(i) {
+            start[c as usize + 1] += 1;
+        }
+    }
+    for c in 0..cells {
+        start[c + 1] += start[c];
+    }
+    let m = start[cells] as usize;
+    fit(items, m);
+    items.resize(m, 0);
+    fit(fill, cells);
+    fill.extend_from_slice(&start[..cells]);
+    for (i, &c) in cell_of.iter().enumerate() {
+        if keep(i) {
+            items[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+    }
+}
+
 /// `starts[i]..starts[i+1]` counts the entries of `owner` equal to `i`
 /// (`n + 1` starts, a prefix sum of the counts).
 fn row_starts(owner: &[u32], n: usize, starts: &mut Vec<u32>) {
@@ -395,23 +430,14 @@ impl PairList {
                 .with_min_len(4096)
                 .map(|c| grid.index(c.map(|c| c as usize)) as u32),
         );
-        fit(&mut sc.cell_start, grid.count() + 1);
-        sc.cell_start.resize(grid.count() + 1, 0);
-        let cell_start = &mut sc.cell_start;
-        for &c in &sc.cell_of {
-            cell_start[c as usize + 1] += 1;
-        }
-        for c in 0..grid.count() {
-            cell_start[c + 1] += cell_start[c];
-        }
-        fit(&mut sc.cell_items, n);
-        sc.cell_items.resize(n, 0);
-        fit(&mut sc.fill, grid.count());
-        sc.fill.extend_from_slice(&cell_start[..grid.count()]);
-        for (i, &c) in sc.cell_of.iter().enumerate() {
-            sc.cell_items[sc.fill[c as usize] as usize] = i as u32;
-            sc.fill[c as usize] += 1;
-        }
+        sort_into_cells(
+            &sc.cell_of,
+            |_| true,
+            grid.count(),
+            &mut sc.cell_start,
+            &mut sc.cell_items,
+            &mut sc.fill,
+        );
         // With frozen particles (a fixed-particle bend: most of the
         // reduced riser's particles), the moving ones are sorted into the
         // cells a second time, alone: a frozen particle's scan of them finds
@@ -420,26 +446,15 @@ impl PairList {
         let frozen = p.inv_mass[..n].iter().filter(|&&m| m == 0.0).count();
         let split = frozen > 0 && frozen < n;
         if split {
-            fit(&mut sc.mov_start, grid.count() + 1);
-            sc.mov_start.resize(grid.count() + 1, 0);
-            for (&c, &m) in sc.cell_of.iter().zip(&p.inv_mass[..n]) {
-                if m != 0.0 {
-                    sc.mov_start[c as usize + 1] += 1;
-                }
-            }
-            for c in 0..grid.count() {
-                sc.mov_start[c + 1] += sc.mov_start[c];
-            }
-            fit(&mut sc.mov_items, n - frozen);
-            sc.mov_items.resize(n - frozen, 0);
-            sc.fill.clear();
-            sc.fill.extend_from_slice(&sc.mov_start[..grid.count()]);
-            for (i, (&c, &m)) in sc.cell_of.iter().zip(&p.inv_mass[..n]).enumerate() {
-                if m != 0.0 {
-                    sc.mov_items[sc.fill[c as usize] as usize] = i as u32;
-                    sc.fill[c as usize] += 1;
-                }
-            }
+            let moving = |i: usize| p.inv_mass[i] != 0.0;
+            sort_into_cells(
+                &sc.cell_of,
+                moving,
+                grid.count(),
+                &mut sc.mov_start,
+                &mut sc.mov_items,
+                &mut sc.fill,
+            );
         }
         let skin = self.skin;
         let (cell_start, cell_items, cell_xyz) = (&sc.cell_start, &sc.cell_items, &sc.cell_xyz);

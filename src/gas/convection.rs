@@ -104,6 +104,31 @@ pub fn face_value(scheme: Scheme, u: f64, c: f64, d: f64) -> f64 {
     }
 }
 
+/// `$body` with `$face` bound to the face value of `$scheme` as a closure
+/// of one scheme per arm ([`face_value`] with the scheme fixed), so that a
+/// loop over faces in `$body` is compiled once per scheme, its scheme
+/// branches folded (the row loops of the momentum and species assembly).
+macro_rules! with_face_value {
+    ($scheme:expr, |$face:ident| $body:expr) => {{
+        use $crate::gas::convection::{face_value, Scheme};
+        match $scheme {
+            Scheme::Upwind => {
+                let $face = |u: f64, c: f64, d: f64| face_value(Scheme::Upwind, u, c, d);
+                $body
+            }
+            Scheme::Barton => {
+                let $face = |u: f64, c: f64, d: f64| face_value(Scheme::Barton, u, c, d);
+                $body
+            }
+            Scheme::VanLeer => {
+                let $face = |u: f64, c: f64, d: f64| face_value(Scheme::VanLeer, u, c, d);
+                $body
+            }
+        }
+    }};
+}
+pub(crate) use with_face_value;
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,7 +9,8 @@
 //! fluxes `rho eps_f u` (at time n) that meet there, so the momentum control
 //! volume sees the mean of the continuity of its two cells.
 
-use super::{convection::face_value, inside, plain_range, sub, unknown_box, GasParams, TangentialSigns};
+use super::convection::{face_value, with_face_value};
+use super::{inside, plain_range, sub, unknown_box, GasParams, TangentialSigns};
 use crate::grid::{Boundaries, Field, Grid, Side};
 use crate::linsolve::Stencil7;
 
@@ -220,7 +221,7 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
         // Deferred-correction fluxes on the high CV faces of f - se .. f.
         // Volumes whose upwind stencil lies inside the domain for either
         // sign of the flux (indices ie - 1 to ie + 2 along e) run as one
-        // loop over the row, without boundary tests ([`deferred_rows`]);
+        // loop over the row, without boundary tests ([`deferred_run`]);
         // the others through [`deferred`]. The same expressions either way.
         let mut cb = bx;
         cb.lo[e] -= 1;
@@ -247,7 +248,8 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
                 u1: sub(m, ud, a + se),
                 u2: sub(m, ud, a + 2 * se),
             };
-            deferred_rows(prm.scheme, prm.rho, &rows, &mut fv[qa..qb], &mut cr[qa..qb]);
+            let (fv, cr) = (&mut fv[qa..qb], &mut cr[qa..qb]);
+            with_face_value!(prm.scheme, |face| deferred_run(prm.rho, &rows, fv, cr, face));
         });
         let inv_h2 = mu / (he * he);
         let (cvf, corr) = (&cvf[..], &corr[..]);
@@ -320,7 +322,7 @@ pub(super) fn assemble(ctx: &Ctx, d: usize, op: &mut Stencil7, rhs: &mut Field, 
     }
 }
 
-/// Row slices for [`deferred_rows`]: the two cell fluxes whose mean is the
+/// Row slices for [`deferred_run`]: the two cell fluxes whose mean is the
 /// CV-face flux ([`cv_flux`]) and the transported component at faces
 /// `f - se`, `f`, `f + se`, `f + 2 se`.
 struct DeferredRows<'a> {
@@ -333,18 +335,9 @@ struct DeferredRows<'a> {
 }
 
 /// [`cv_flux`] and [`deferred`] over a run of volumes whose upwind stencils
-/// are inside for either flux sign: both candidate stencils are read and
-/// one selected, so the loop has no branches left and runs as vector code.
-#[inline(always)]
-fn deferred_rows(scheme: super::convection::Scheme, rho: f64, r: &DeferredRows, fv: &mut [f64], cr: &mut [f64]) {
-    use super::convection::Scheme;
-    match scheme {
-        Scheme::Upwind => deferred_run(rho, r, fv, cr, |u, c, d| face_value(Scheme::Upwind, u, c, d)),
-        Scheme::Barton => deferred_run(rho, r, fv, cr, |u, c, d| face_value(Scheme::Barton, u, c, d)),
-        Scheme::VanLeer => deferred_run(rho, r, fv, cr, |u, c, d| face_value(Scheme::VanLeer, u, c, d)),
-    }
-}
-
+/// are inside for either flux sign (`face`: the scheme's face value, from
+/// [`with_face_value`]): both candidate stencils are read and one
+/// selected, so the loop has no branches left and runs as vector code.
 #[inline(always)]
 fn deferred_run(rho: f64, r: &DeferredRows, fv: &mut [f64], cr: &mut [f64], face: impl Fn(f64, f64, f64) -> f64) {
     let m = fv.len();

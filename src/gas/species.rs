@@ -13,7 +13,8 @@
 //! fronts, and the result is clipped to [0, 1] with the clipped mass
 //! recorded for the budget.
 
-use super::{convection::face_value, dbed_zehner_schluender, inside, plain_range, sub, Gas};
+use super::convection::{face_value, with_face_value};
+use super::{dbed_zehner_schluender, inside, plain_range, sub, Gas};
 use crate::grid::{others, FaceBc, Grid, PatchKind};
 use crate::linsolve::{self, SolverError, SolverInfo};
 
@@ -126,7 +127,8 @@ pub(super) fn solve(gas: &mut Gas, g: &Grid, s: usize) -> Result<SolverInfo, Sol
                 sub(m, w, a),
                 sub(m, w, a + se),
             ];
-            corr_rows(scheme, rho, rows, &mut cr[qa..qb]);
+            let cr = &mut cr[qa..qb];
+            with_face_value!(scheme, |face| corr_run(rho, rows, cr, face));
         });
         let corr = &corr[..];
         g.par_rows(
@@ -234,20 +236,11 @@ pub(super) fn solve(gas: &mut Gas, g: &Grid, s: usize) -> Result<SolverInfo, Sol
 }
 
 /// [`solve`]'s deferred correction over a run of faces whose upwind
-/// stencils are inside for either flux sign. `rows`: the face's velocity
-/// flux `eps_f u` and the mass fraction in the cells `f - 2 se`, `f - se`,
-/// `f`, `f + se`. Both candidate stencils are read and one selected: no
+/// stencils are inside for either flux sign (`face`: the scheme's face
+/// value, from [`with_face_value`]). `rows`: the face's velocity flux
+/// `eps_f u` and the mass fraction in the cells `f - 2 se`, `f - se`, `f`,
+/// `f + se`. Both candidate stencils are read and one selected: no
 /// branches, vector code, the values of the face-by-face form.
-#[inline(always)]
-fn corr_rows(scheme: super::Scheme, rho: f64, rows: [&[f64]; 5], cr: &mut [f64]) {
-    use super::Scheme;
-    match scheme {
-        Scheme::Upwind => corr_run(rho, rows, cr, |u, c, d| face_value(Scheme::Upwind, u, c, d)),
-        Scheme::Barton => corr_run(rho, rows, cr, |u, c, d| face_value(Scheme::Barton, u, c, d)),
-        Scheme::VanLeer => corr_run(rho, rows, cr, |u, c, d| face_value(Scheme::VanLeer, u, c, d)),
-    }
-}
-
 #[inline(always)]
 fn corr_run(rho: f64, [flux, w2, w1, w0, wp]: [&[f64]; 5], cr: &mut [f64], face: impl Fn(f64, f64, f64) -> f64) {
     let m = cr.len();
