@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Bumped whenever the layout changes.
-pub const FORMAT: u32 = 3;
+pub const FORMAT: u32 = 4;
 
 /// The file name inside a run's output folder.
 pub const FILE: &str = "checkpoint.bin";
@@ -121,6 +121,9 @@ pub struct Checkpoint<D = DemState> {
     pub format: u32,
     pub cfddem_version: String,
     pub case_text: String,
+    /// The run's simulated duration, s: the case's, or what `--duration`
+    /// set (kept here, since `case_text` holds the case as written).
+    pub duration: f64,
     pub base_dir: PathBuf,
     pub time: f64,
     pub steps_done: u64,
@@ -198,6 +201,7 @@ impl<'a> Checkpoint<DemStateRef<'a>> {
             format: FORMAT,
             cfddem_version: env!("CARGO_PKG_VERSION").to_string(),
             case_text: sim.case.source.clone(),
+            duration: sim.case.simulation.duration,
             base_dir: sim.case.base_dir.clone(),
             time: sim.time,
             steps_done: sim.steps_done,
@@ -237,17 +241,15 @@ impl Checkpoint {
     }
 
     /// Rebuild the simulation: the case from its text, then the saved state.
-    /// `duration` (s) replaces the case's, to extend a finished run.
+    /// `duration` (s) replaces the run's, to extend a finished run; without
+    /// it the run keeps the duration it had (the case's, or the one
+    /// `cfddem run --duration` gave it).
     pub fn restore(self, duration: Option<f64>) -> Result<(Simulation, Option<crate::output::vtk::Snapshots>), CaseError> {
         let mut case = Case::from_toml(&self.case_text, &self.base_dir)?;
-        if let Some(t) = duration {
-            if !(t.is_finite() && t > 0.0) {
-                return Err(CaseError::new(
-                    "--duration",
-                    format!("must be a positive number of seconds, got {t}"),
-                ));
-            }
-            case.simulation.duration = t;
+        match duration {
+            Some(t) => case.set_duration(t, "--duration")?,
+            None if self.duration != case.simulation.duration => case.set_duration(self.duration, "(checkpoint) duration")?,
+            None => {}
         }
         let mut sim = Simulation::new(case)?;
         let bad = |what: &str| CaseError::new("(checkpoint)", format!("the checkpoint's {what} does not match its case"));

@@ -26,6 +26,10 @@ enum Command {
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Simulated time to run instead of the case's duration, s (a short
+        /// try of a case without editing it).
+        #[arg(long)]
+        duration: Option<f64>,
         /// No progress output.
         #[arg(long)]
         quiet: bool,
@@ -169,9 +173,15 @@ fn main() -> ExitCode {
     tune_malloc();
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { case, out, threads, quiet } => {
+        Command::Run {
+            case,
+            out,
+            threads,
+            duration,
+            quiet,
+        } => {
             set_threads(threads);
-            run(case.as_deref().unwrap_or(DEFAULT_CASE), &out, quiet)
+            run(case.as_deref().unwrap_or(DEFAULT_CASE), &out, duration, quiet)
         }
         Command::Resume {
             dir,
@@ -279,14 +289,22 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(case_arg: &str, out: &Path, quiet: bool) -> ExitCode {
-    let case = match load_case(case_arg) {
+fn run(case_arg: &str, out: &Path, duration: Option<f64>, quiet: bool) -> ExitCode {
+    let mut case = match load_case(case_arg) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("invalid case {case_arg}: {e}");
             return ExitCode::from(2);
         }
     };
+    if let Some(t) = duration {
+        let written = case.simulation.duration;
+        if let Err(e) = case.set_duration(t, "--duration") {
+            eprintln!("invalid case {case_arg}: {e}");
+            return ExitCode::from(2);
+        }
+        eprintln!("running {t} s of simulated time (--duration; the case says {written} s)");
+    }
     let sim = match Simulation::new(case) {
         Ok(s) => s,
         Err(e) => {

@@ -175,6 +175,22 @@ impl Case {
         Case::from_toml(&text, &base)
     }
 
+    /// Replace the simulated duration (s), as `cfddem run --duration` and
+    /// `cfddem resume --duration` do, and check the case again with it; on
+    /// an error (which names `flag`) the case keeps its duration.
+    pub fn set_duration(&mut self, t: f64, flag: &str) -> Result<(), CaseError> {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(CaseError::new(flag, format!("must be a positive number of seconds, got {t}")));
+        }
+        let old = self.simulation.duration;
+        self.simulation.duration = t;
+        if let Err(e) = self.validate() {
+            self.simulation.duration = old;
+            return Err(CaseError::new(flag, format!("{t} s does not fit the case: {e}")));
+        }
+        Ok(())
+    }
+
     /// Range and consistency checks, naming the key.
     pub fn validate(&self) -> Result<(), CaseError> {
         check_range("simulation.duration", self.simulation.duration, 0.0, 1e4, "s")?;
