@@ -988,7 +988,7 @@ struct HoldResult {
 /// weight under the held inflow and the plateau sat 5.2 % below it; on
 /// 1.25 mm cells 2.7 % and 2.5 % (2026-12-15). What the floor keeps is a
 /// discretisation error of the cells next to the inflow
-/// (stability/wp_substeps_stiffness, `floor_share_refinement_ratio`), so the
+/// (stability/wp_substeps_stiffness, `floor_share_refinement_excess_se`), so the
 /// check runs on the finer cells (13 min at 2 threads).
 const MF_NZ: usize = 64;
 

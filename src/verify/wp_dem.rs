@@ -94,11 +94,15 @@
 //! - The finest setting is the stiffest bed (smallest step); adequate is
 //!   within 5 percentage points of its error.
 //! - The floor's share of the weight over the plateau's samples
-//!   (`Dem::wall_impulse`), and the same poured bed at k_n = 1600 N/m and 10
-//!   sub-steps fluidised on z cells half as high: the share must fall at
-//!   least as fast as the cell height (`floor_share_refinement_ratio`), the
-//!   sign that what the floor keeps under a fluidising inflow is a
-//!   discretisation error of the cells next to the inflow.
+//!   (`Dem::wall_impulse`, reported per setting), and under a held inflow of
+//!   1.7 U_mf (batch means over many slugging periods, [`hold_floor`]) on
+//!   the default z cells and on cells half as high (the same poured bed,
+//!   k_n = 1600 N/m, 10 sub-steps): the held share must fall at least as
+//!   fast as the cell height within two standard errors of the ratio
+//!   (`floor_share_refinement_excess_se`) and fall significantly
+//!   (`floor_share_refinement_fall_se`), the sign that what the floor keeps
+//!   under a fluidising inflow is a discretisation error of the cells next
+//!   to the inflow.
 
 use crate::case::Case;
 use crate::closures::contact::{ContactLaw, HertzMindlin, LinearSpringDashpot};
@@ -914,6 +918,58 @@ fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64, nz: usize) -> Res
     })
 }
 
+/// The floor's share of the bed weight under a held fluidising inflow, with
+/// its standard error: from the poured bed (k_n = 1600 N/m, 10 sub-steps)
+/// on `nz` z cells, 0.02 s at rest, the inflow ramped to 1.7 U_mf (Ergun)
+/// at [`fluidise`]'s rate, 0.2 s to settle into the fluidised state, then
+/// batches of 0.1 s (two thirds of the slugging period, about 0.15 s) for
+/// `t_hold` s: the floor's mean force over each batch (the change of the
+/// walls' z impulse; the side walls are frictionless), over the weight.
+/// Returns (mean, standard error of the mean, the batches).
+///
+/// Why held: the fluidised bed slugs, and the floor carries it in bursts;
+/// [`fluidise`]'s plateau window (1.4 to 2.0 U_mf of a rising inflow,
+/// 0.086 s) holds less than one period, so its floor mean depends on where
+/// the window falls in the cycle (single batches of 0.1 s range from 0.9 %
+/// to 5.5 % of the weight in the 800-bead bed).
+fn hold_floor(bed: &Poured, nz: usize, t_hold: f64) -> Result<(f64, f64, Vec<f64>), String> {
+    let (k_n, subs, batch) = (1600.0, 10, 0.1);
+    let dt = bed_t_c(k_n) / 10.0;
+    let dt_gas = subs as f64 * dt;
+    let mut sim = bed_scene(&particle_list(&bed.xs, None, D, false), k_n, dt, subs, nz)?;
+    let steps = |sim: &mut Simulation, n: usize| -> Result<(), String> {
+        for _ in 0..n {
+            sim.step().map_err(e2s)?;
+        }
+        Ok(())
+    };
+    steps(&mut sim, (0.02 / dt_gas).round() as usize)?;
+    let u_hold = 1.7 * bed.u_ergun;
+    let n_ramp = (0.3 * 1.7 / 2.1 / dt_gas).round() as usize;
+    for s in 0..n_ramp {
+        set_inflow(&mut sim, u_hold * (s + 1) as f64 / n_ramp as f64);
+        sim.step().map_err(e2s)?;
+    }
+    steps(&mut sim, (0.2 / dt_gas).round() as usize)?;
+    let n_b = (batch / dt_gas).round() as usize;
+    let n_batches = (t_hold / batch).round() as usize;
+    let mut shares = Vec::with_capacity(n_batches);
+    let mut last = sim.dem.as_ref().unwrap().wall_impulse[2];
+    for _ in 0..n_batches {
+        steps(&mut sim, n_b)?;
+        let now = sim.dem.as_ref().unwrap().wall_impulse[2];
+        shares.push((now - last) / (n_b as f64 * dt_gas) / (BED_L * BED_L) / bed.weight);
+        last = now;
+    }
+    if n_batches < 2 {
+        return Err("fewer than two floor batches".into());
+    }
+    let n = n_batches as f64;
+    let mean = shares.iter().sum::<f64>() / n;
+    let var = shares.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    Ok((mean, (var / n).sqrt(), shares))
+}
+
 /// Relative error allowed of an adequate setting beyond the finest's error.
 const BED_TOL: f64 = 0.05;
 
@@ -941,7 +997,7 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
         "relative error of U_mf against Ergun",
     );
     let mut csv = String::from("setting,U_m_s,dp_Pa\n");
-    let mut floor_csv = String::from("cell_height_z_m,floor_share_of_weight\n");
+    let mut floor_csv = String::from("cell_height_z_m,floor_share_of_weight,standard_error,batches_of_0.1s\n");
     // (line, label, k_n, sub-steps). The stiffness line at a fixed gas step
     // (t_c(400 N/m)/2): sub-steps 5, 10, 20, 40 keep the DEM step at t_c/10
     // as k_n rises by 4. The sub-step line at the riser's k_n = 1600 N/m, DEM
@@ -1022,27 +1078,31 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
     out.measured.push(Measured::value("u_mf_error_spread", mf_spread));
     let pl_max = runs.iter().map(|r| r.5.abs()).fold(0.0, f64::max);
     out.measured.push(Measured::value("plateau_error_max", pl_max));
-    // The floor's share under the fluidising inflow against the gas grid:
-    // the same poured bed at k_n = 1600 N/m and 10 sub-steps, fluidised on
-    // z cells half as high. A discretisation error of the cells next to the
-    // inflow shrinks with them; physics would not.
-    let coarse = done
-        .iter()
-        .find(|d| d.0 == (1600.0, 10))
-        .map(|d| d.1 .1.floor_share)
-        .ok_or("no k_n = 1600, n = 10 run")?;
-    let fine = fluidise(&bed, 1600.0, 10, bed_t_c(1600.0) / 10.0, 2 * BED_NZ)?;
+    // The floor's share under a held fluidising inflow against the gas
+    // grid (the same poured bed, k_n = 1600 N/m, 10 sub-steps; z cells of
+    // 2.5 and 1.25 mm). A discretisation error of the cells next to the
+    // inflow falls with them, at first order as fast as the cell height;
+    // physics (the floor carrying the bed) would not fall at all.
+    let t_hold = if ctx.full { 1.5 } else { 0.8 };
+    let (coarse, coarse_se, cb) = hold_floor(&bed, BED_NZ, t_hold)?;
+    let (fine, fine_se, fb) = hold_floor(&bed, 2 * BED_NZ, t_hold)?;
     let h = BED_LZ / BED_NZ as f64;
+    let ratio = fine / coarse;
+    let ratio_se = ratio * ((coarse_se / coarse).powi(2) + (fine_se / fine).powi(2)).sqrt();
     eprintln!(
-        "floor share at k_n = 1600, n = 10: {coarse:.4e} on {:.2} mm cells, {:.4e} on {:.3} mm (plateau {:+.3e})",
+        "floor share held at 1.7 U_mf ({} batches of 0.1 s): {coarse:.4e} +- {coarse_se:.1e} on {:.2} mm cells, {fine:.4e} +- {fine_se:.1e} on {:.3} mm; ratio {ratio:.3} +- {ratio_se:.3}",
+        cb.len(),
         h * 1e3,
-        fine.floor_share,
-        0.5 * h * 1e3,
-        (fine.plateau - bed.weight) / bed.weight
+        0.5 * h * 1e3
     );
-    let _ = writeln!(floor_csv, "{:.5e},{coarse:.5e}\n{:.5e},{:.5e}", h, 0.5 * h, fine.floor_share);
+    for (hz, m, se, b) in [(h, coarse, coarse_se, &cb), (0.5 * h, fine, fine_se, &fb)] {
+        let batches: Vec<String> = b.iter().map(|v| format!("{v:.5e}")).collect();
+        let _ = writeln!(floor_csv, "{hz:.5e},{m:.5e},{se:.5e},{}", batches.join(" "));
+    }
     out.measured
-        .push(Measured::value("floor_share_refinement_ratio", fine.floor_share / coarse));
+        .push(Measured::value("floor_share_refinement_excess_se", (ratio - 0.5) / ratio_se));
+    out.measured
+        .push(Measured::value("floor_share_refinement_fall_se", (1.0 - ratio) / ratio_se));
     // The softest bed's cost against the finest's: printed, not checked
     // (timings on a shared machine are too noisy for a test).
     if let Some(soft) = runs.iter().find(|r| r.1 == "k_n=400") {
