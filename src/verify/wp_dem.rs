@@ -101,8 +101,8 @@
 //!   fast as the cell height within two standard errors of the ratio
 //!   (`floor_share_refinement_excess_se`) and fall significantly
 //!   (`floor_share_refinement_fall_se`), the sign that what the floor keeps
-//!   under a fluidising inflow is a discretisation error of the cells next
-//!   to the inflow.
+//!   under a fluidising inflow is a discretisation error (where it arises
+//!   is open; see the case's README).
 
 use crate::case::Case;
 use crate::closures::contact::{ContactLaw, HertzMindlin, LinearSpringDashpot};
@@ -1080,9 +1080,9 @@ fn substeps_stiffness(ctx: &CheckContext) -> Result<CheckOutput, String> {
     out.measured.push(Measured::value("plateau_error_max", pl_max));
     // The floor's share under a held fluidising inflow against the gas
     // grid (the same poured bed, k_n = 1600 N/m, 10 sub-steps; z cells of
-    // 2.5 and 1.25 mm). A discretisation error of the cells next to the
-    // inflow falls with them, at first order as fast as the cell height;
-    // physics (the floor carrying the bed) would not fall at all.
+    // 2.5 and 1.25 mm). A discretisation error falls with them, at first
+    // order as fast as the cell height; physics (the floor carrying the
+    // bed) would not fall at all.
     let t_hold = if ctx.full { 1.5 } else { 0.8 };
     let (coarse, coarse_se, cb) = hold_floor(&bed, BED_NZ, t_hold)?;
     let (fine, fine_se, fb) = hold_floor(&bed, 2 * BED_NZ, t_hold)?;
