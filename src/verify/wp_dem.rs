@@ -819,18 +819,32 @@ struct Fluid {
     curve: Vec<(f64, f64)>,
 }
 
+/// The inflow ramp of [`fluidise`] (and [`hold_floor`]'s rate): from 0 to
+/// `RAMP_TOP` U_mf (Ergun) over `RAMP_S` seconds.
+const RAMP_S: f64 = 0.3;
+const RAMP_TOP: f64 = 2.1;
+
+/// The poured bed's scene at stiffness `k_n`, DEM step `dt`, `sub_steps`
+/// per gas step and `nz` gas cells along z, after 0.02 s at rest to
+/// re-settle at that stiffness (the start of [`fluidise`] and
+/// [`hold_floor`]).
+fn rested(bed: &Poured, k_n: f64, dt: f64, sub_steps: usize, nz: usize) -> Result<Simulation, String> {
+    let mut sim = bed_scene(&particle_list(&bed.xs, None, D, false), k_n, dt, sub_steps, nz)?;
+    let dt_gas = dt * sub_steps as f64;
+    for _ in 0..(0.02 / dt_gas).round() as usize {
+        sim.step().map_err(e2s)?;
+    }
+    Ok(sim)
+}
+
 /// From the poured bed, on a gas grid of `nz` cells along z (the pour's is
 /// [`BED_NZ`]): stiffness `k_n`, `sub_steps`, DEM step `dt` (t_c/10); 0.02 s
 /// at rest to re-settle at the new stiffness, then the superficial inflow
 /// rises linearly from 0 to 2.1 U_mf (Ergun) over 0.3 s.
 fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64, nz: usize) -> Result<Fluid, String> {
-    let init = particle_list(&bed.xs, None, D, false);
-    let mut sim = bed_scene(&init, k_n, dt, sub_steps, nz)?;
+    let mut sim = rested(bed, k_n, dt, sub_steps, nz)?;
     let dt_gas = dt * sub_steps as f64;
-    for _ in 0..(0.02 / dt_gas).round() as usize {
-        sim.step().map_err(e2s)?;
-    }
-    let (t_ramp, u_max) = (0.3, 2.1 * bed.u_ergun);
+    let (t_ramp, u_max) = (RAMP_S, RAMP_TOP * bed.u_ergun);
     let n_ramp = (t_ramp / dt_gas).round() as usize;
     let sample = 5e-4;
     let mut next = sample;
@@ -933,26 +947,28 @@ fn fluidise(bed: &Poured, k_n: f64, sub_steps: usize, dt: f64, nz: usize) -> Res
 /// the window falls in the cycle (single batches of 0.1 s range from 0.9 %
 /// to 5.5 % of the weight in the 800-bead bed).
 fn hold_floor(bed: &Poured, nz: usize, t_hold: f64) -> Result<(f64, f64, Vec<f64>), String> {
-    let (k_n, subs, batch) = (1600.0, 10, 0.1);
+    let (k_n, subs, batch, f_hold) = (1600.0, 10, 0.1, 1.7);
+    let n_batches = (t_hold / batch).round() as usize;
+    if n_batches < 2 {
+        return Err(format!("a hold of {t_hold} s gives fewer than two floor batches of {batch} s"));
+    }
     let dt = bed_t_c(k_n) / 10.0;
     let dt_gas = subs as f64 * dt;
-    let mut sim = bed_scene(&particle_list(&bed.xs, None, D, false), k_n, dt, subs, nz)?;
+    let mut sim = rested(bed, k_n, dt, subs, nz)?;
     let steps = |sim: &mut Simulation, n: usize| -> Result<(), String> {
         for _ in 0..n {
             sim.step().map_err(e2s)?;
         }
         Ok(())
     };
-    steps(&mut sim, (0.02 / dt_gas).round() as usize)?;
-    let u_hold = 1.7 * bed.u_ergun;
-    let n_ramp = (0.3 * 1.7 / 2.1 / dt_gas).round() as usize;
+    let u_hold = f_hold * bed.u_ergun;
+    let n_ramp = (RAMP_S * f_hold / RAMP_TOP / dt_gas).round() as usize;
     for s in 0..n_ramp {
         set_inflow(&mut sim, u_hold * (s + 1) as f64 / n_ramp as f64);
         sim.step().map_err(e2s)?;
     }
     steps(&mut sim, (0.2 / dt_gas).round() as usize)?;
     let n_b = (batch / dt_gas).round() as usize;
-    let n_batches = (t_hold / batch).round() as usize;
     let mut shares = Vec::with_capacity(n_batches);
     let mut last = sim.dem.as_ref().unwrap().wall_impulse[2];
     for _ in 0..n_batches {
@@ -960,9 +976,6 @@ fn hold_floor(bed: &Poured, nz: usize, t_hold: f64) -> Result<(f64, f64, Vec<f64
         let now = sim.dem.as_ref().unwrap().wall_impulse[2];
         shares.push((now - last) / (n_b as f64 * dt_gas) / (BED_L * BED_L) / bed.weight);
         last = now;
-    }
-    if n_batches < 2 {
-        return Err("fewer than two floor batches".into());
     }
     let n = n_batches as f64;
     let mean = shares.iter().sum::<f64>() / n;
