@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Bumped whenever the layout changes.
-pub const FORMAT: u32 = 4;
+pub const FORMAT: u32 = 5;
 
 /// The file name inside a run's output folder.
 pub const FILE: &str = "checkpoint.bin";
@@ -88,6 +88,7 @@ pub struct SamplerState {
     pub series: Vec<RiserRow>,
     pub avg: Averages,
     pub clusters: Vec<crate::analysis::clusters::Cluster>,
+    pub nearness: Vec<crate::analysis::clusters::Nearness>,
     pub snapshots: u64,
     pub particles: ParticleSamples,
     pub steps: u64,
@@ -193,6 +194,7 @@ impl<'a> Checkpoint<DemStateRef<'a>> {
             series: s.series.clone(),
             avg: s.avg.clone(),
             clusters: s.clusters.clone(),
+            nearness: s.nearness.clone(),
             snapshots: s.snapshots,
             particles: s.particles.clone(),
             steps: s.steps,
@@ -334,6 +336,7 @@ impl Checkpoint {
                 a.series = s.series;
                 a.avg = s.avg;
                 a.clusters = s.clusters;
+                a.nearness = s.nearness;
                 a.snapshots = s.snapshots;
                 a.particles = s.particles;
                 a.steps = s.steps;

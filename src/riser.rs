@@ -5,7 +5,9 @@
 //! Files: `analysis.json` (every headline number with its uncertainty, the
 //! steadiness verdicts and the warnings), `series.csv` (every gas step),
 //! `profiles.csv` (axial profiles of the time averages), `local_k_ov.csv`,
-//! `clusters.csv` (one row per cluster and snapshot), `gamma_pdf.csv`,
+//! `clusters.csv` (one row per cluster and snapshot), `cluster_nearness.csv`
+//! (per snapshot: the largest projected `phi`, the largest region above the
+//! edge threshold, the cells above each threshold), `gamma_pdf.csv`,
 //! `gamma_vs_deq.csv`, `re_pdf.csv`, `kmt_pdf.csv`, `kmt_map.csv`,
 //! `tracer.csv`, a chart `*.svg` beside each, and for ParaView
 //! `averages.vti` (time-averaged phi, w, gas and solids velocity per cell)
@@ -26,7 +28,7 @@
 //!   the same mean of the undispersed local values, so the ratio isolates the
 //!   correction from the difference between local and fitted values.
 
-use crate::analysis::clusters::{self, Cluster};
+use crate::analysis::clusters::{self, Cluster, Nearness};
 use crate::analysis::plugflow::{self, PlugFlowFit, Resistances};
 use crate::analysis::rtd::{self, Rtd};
 use crate::analysis::stats::{self, Histogram, MeanSe, Steadiness};
@@ -92,6 +94,40 @@ pub struct ClusterReport {
     pub gamma_vs_deq: Vec<(f64, MeanSe)>,
     /// Mean projected area, m^2.
     pub mean_area: f64,
+    /// How near the snapshots came to the thresholds (what a run with no
+    /// clusters has to show): see [`Nearness`].
+    pub nearness: NearnessReport,
+}
+
+/// How near the snapshots came to holding clusters, over all of them.
+#[derive(Debug, Clone, Serialize)]
+pub struct NearnessReport {
+    /// The largest projected `phi` of any snapshot.
+    pub max_phi: f64,
+    /// The per-snapshot largest projected `phi`: mean and standard error
+    /// (batch means over [`BATCHES`]).
+    pub snapshot_max_phi: MeanSe,
+    /// The largest area (m^2) of a region above `phi_edge` in any snapshot.
+    pub largest_edge_area: f64,
+    /// The fraction of projected cells (all snapshots) above `phi_edge` and
+    /// above `phi_core`.
+    pub frac_above_edge: f64,
+    pub frac_above_core: f64,
+}
+
+fn nearness_report(rows: &[Nearness]) -> NearnessReport {
+    let maxes: Vec<f64> = rows.iter().map(|r| r.max_phi).collect();
+    let (edge, core, cells) = rows.iter().fold((0u64, 0u64, 0u64), |(e, c, n), r| {
+        (e + r.cells_above_edge, c + r.cells_above_core, n + r.cells)
+    });
+    let frac = |x: u64| if cells > 0 { x as f64 / cells as f64 } else { f64::NAN };
+    NearnessReport {
+        max_phi: maxes.iter().copied().fold(f64::NAN, f64::max),
+        snapshot_max_phi: stats::batch_means(&maxes, BATCHES),
+        largest_edge_area: rows.iter().map(|r| r.largest_edge_area).fold(f64::NAN, f64::max),
+        frac_above_edge: frac(edge),
+        frac_above_core: frac(core),
+    }
 }
 
 /// Particle-level statistics.
@@ -379,6 +415,7 @@ pub fn analyse(s: &Sampler, solids: Option<SolidsBudget>) -> RiserReport {
         } else {
             cl.iter().map(|c| c.area).sum::<f64>() / cl.len() as f64
         },
+        nearness: nearness_report(&s.nearness),
     };
     let ps = &s.particles;
     let col = |v: &[[f64; 3]], q: usize| -> MeanSe {
@@ -455,6 +492,7 @@ pub fn write(dir: &Path, s: &Sampler, r: &RiserReport) -> std::io::Result<()> {
     write_csv(&dir.join("profiles.csv"), &r.profiles)?;
     write_atomic(&dir.join("local_k_ov.csv"), plugflow::local_k_ov_csv(&r.local_k_ov).as_bytes())?;
     write_atomic(&dir.join("clusters.csv"), clusters::clusters_csv(&s.clusters).as_bytes())?;
+    write_atomic(&dir.join("cluster_nearness.csv"), clusters::nearness_csv(&s.nearness).as_bytes())?;
     let mut tr = String::from("t_from_pulse_s,tracer_out\n");
     for (t, c) in &r.tracer {
         tr.push_str(&format!("{t:e},{c:e}\n"));
@@ -656,6 +694,16 @@ pub fn headline(r: &RiserReport) -> String {
         r.clusters.clusters,
         r.clusters.per_snapshot,
         ms(&r.clusters.gamma, "")
+    );
+    let n = &r.clusters.nearness;
+    s += &format!(
+        "  projected phi        max {:.3} (per snapshot {:.3} ± {:.1e}); largest region above the edge {:.1} mm2; cells above edge / core {:.2e} / {:.2e}\n",
+        n.max_phi,
+        n.snapshot_max_phi.mean,
+        n.snapshot_max_phi.se,
+        1e6 * n.largest_edge_area,
+        n.frac_above_edge,
+        n.frac_above_core
     );
     s += &format!(
         "  k_mt dense / dilute  {} / {}\n",

@@ -26,7 +26,7 @@
 //!   of each snapshot is one sample), since particles of one snapshot are
 //!   correlated.
 
-use crate::analysis::clusters::{self, Cluster, ClusterParams};
+use crate::analysis::clusters::{self, Cluster, ClusterParams, Nearness};
 use crate::analysis::particles::CellMeanMap;
 use crate::analysis::stats::Histogram;
 use crate::case::{AnalysisSection, Case};
@@ -123,6 +123,9 @@ pub struct Sampler {
     pub series: Vec<RiserRow>,
     pub avg: Averages,
     pub clusters: Vec<Cluster>,
+    /// Per snapshot: how near it came to a cluster (reported with the
+    /// clusters, and what a run without any shows).
+    pub nearness: Vec<Nearness>,
     pub snapshots: u64,
     pub particles: ParticleSamples,
     /// The tracer pulse on the inflow (start, width), s, if the case has one.
@@ -206,6 +209,7 @@ impl Sampler {
                 cup_den: z(),
             },
             clusters: Vec::new(),
+            nearness: Vec::new(),
             snapshots: 0,
             particles: ParticleSamples {
                 re_all: hist_re(),
@@ -376,6 +380,7 @@ impl Sampler {
             min_area: cs.min_area,
         };
         self.clusters.extend(clusters::detect(&proj, &params, gas.time));
+        self.nearness.push(clusters::nearness(&proj, &params, gas.time));
         // Particle statistics from the coupling's diagnostics of this step.
         let (Some(d), Some(cp), Some(s)) = (dem, coupling, self.reactant) else {
             return;

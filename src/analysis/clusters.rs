@@ -288,6 +288,54 @@ pub fn detect(p: &Projected, params: &ClusterParams, time: f64) -> Vec<Cluster> 
         .collect()
 }
 
+/// How near one projected snapshot came to holding a cluster, whether or
+/// not it held one: what a run with no clusters reports, so that a user can
+/// see how far its flow lies from the thresholds (case settings).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Nearness {
+    /// Snapshot time, s.
+    pub time: f64,
+    /// The largest projected `phi` of the snapshot.
+    pub max_phi: f64,
+    /// The largest projected area (m^2) of a 4-connected region with
+    /// `phi > phi_edge`, core or not (0 if no cell exceeds `phi_edge`).
+    pub largest_edge_area: f64,
+    /// Projected cells with `phi > phi_edge`.
+    pub cells_above_edge: u64,
+    /// Projected cells with `phi > phi_core`.
+    pub cells_above_core: u64,
+    /// Projected cells examined.
+    pub cells: u64,
+}
+
+/// [`Nearness`] of one projected snapshot at `time` (s) for the thresholds
+/// of `params` (its `min_area` is not used).
+pub fn nearness(p: &Projected, params: &ClusterParams, time: f64) -> Nearness {
+    let largest = regions(p, params.phi_edge).iter().map(Vec::len).max().unwrap_or(0);
+    let count = |t: f64| p.phi.iter().filter(|&&x| x > t).count() as u64;
+    Nearness {
+        time,
+        max_phi: p.phi.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        largest_edge_area: largest as f64 * p.dx * p.dz,
+        cells_above_edge: count(params.phi_edge),
+        cells_above_core: count(params.phi_core),
+        cells: p.phi.len() as u64,
+    }
+}
+
+/// Per-snapshot [`Nearness`] as CSV, header
+/// `time,max_phi,largest_edge_area_m2,cells_above_edge,cells_above_core,cells`.
+pub fn nearness_csv(rows: &[Nearness]) -> String {
+    let mut s = String::from("time,max_phi,largest_edge_area_m2,cells_above_edge,cells_above_core,cells\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},{},{},{},{}\n",
+            r.time, r.max_phi, r.largest_edge_area, r.cells_above_edge, r.cells_above_core, r.cells
+        ));
+    }
+    s
+}
+
 /// The cluster table as CSV, one row per cluster, header
 /// `time,area_m2,d_eq_m,x_m,z_m,mean_phi,mean_vz_m_s,w_cl,w_bulk,gamma_cl,cells`;
 /// `cells` is the projected indices joined by `;`.
@@ -375,6 +423,31 @@ mod tests {
         let mut v: Vec<usize> = (k0..k1).flat_map(|k| (i0..i1).map(move |i| i + nx * k)).collect();
         v.sort_unstable();
         v
+    }
+
+    #[test]
+    fn nearness_reports_a_region_too_small_to_count() {
+        // Two dense regions, neither a cluster: a 3 x 2 patch above the edge
+        // with no core, and a single core cell (area 1 mm^2 < 60 mm^2).
+        let mut p = background(20, 20);
+        for c in rect(20, 2, 5, 3, 5) {
+            p.phi[c] = 0.25;
+        }
+        set(&mut p, 10, 10, 0.45, 0.5);
+        let params = ClusterParams::default();
+        assert!(detect(&p, &params, 0.0).is_empty());
+        let n = nearness(&p, &params, 1.5);
+        assert_eq!(n.time, 1.5);
+        assert_eq!(n.max_phi, 0.45);
+        assert!((n.largest_edge_area - 6e-6).abs() < 1e-18, "{}", n.largest_edge_area);
+        assert_eq!((n.cells_above_edge, n.cells_above_core, n.cells), (7, 1, 400));
+        let csv = nearness_csv(&[n]);
+        assert_eq!(csv.lines().count(), 2);
+        assert!(csv.lines().nth(1).unwrap().starts_with("1.5,0.45,"), "{csv}");
+        // A field below the edge everywhere: no region, area 0.
+        let q = background(4, 4);
+        let m = nearness(&q, &params, 0.0);
+        assert_eq!((m.max_phi, m.largest_edge_area, m.cells_above_edge), (0.01, 0.0, 0));
     }
 
     #[test]
