@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Bumped whenever the layout changes.
-pub const FORMAT: u32 = 5;
+pub const FORMAT: u32 = 6;
 
 /// The file name inside a run's output folder.
 pub const FILE: &str = "checkpoint.bin";
@@ -40,8 +40,8 @@ pub const FILE: &str = "checkpoint.bin";
 pub struct DemState {
     pub particles: Particles,
     /// The wall springs in use by (particle id, wall index), sorted.
-    pub wall_springs: Vec<(u64, u32, Vec3)>,
-    pub springs: Vec<((u64, u64), Vec3)>,
+    pub wall_springs: Vec<(u64, u32, crate::dem::contacts::History)>,
+    pub springs: Vec<((u64, u64), crate::dem::contacts::History)>,
     pub time: f64,
     pub steps: u64,
     pub particle_steps: u64,
@@ -101,7 +101,7 @@ pub struct SamplerState {
 #[derive(Debug, Serialize)]
 pub struct DemStateRef<'a> {
     pub particles: &'a Particles,
-    pub wall_springs: Vec<(u64, u32, Vec3)>,
+    pub wall_springs: Vec<(u64, u32, crate::dem::contacts::History)>,
     pub springs: crate::dem::neighbor::SpringsById<'a>,
     pub time: f64,
     pub steps: u64,

@@ -66,13 +66,19 @@ pub fn discrete_restitution(two_zeta: f64, x: f64, phase: f64) -> f64 {
     // Overlap (negative: gap), its rate, and the force on the overlap.
     let (mut psi, mut v, mut f) = (-dt * (1.0 + phase), 1.0f64, 0.0f64);
     let mut touched = false;
+    // The contact's window state, as the kernels keep it.
+    let mut band = 0.0;
     // Far more steps than any contact accepted by the guards lasts.
     for _ in 0..1_000_000 {
         let vh = v + h * f;
         psi += dt * vh;
         let u = vh + h * f;
-        f = match super::contacts::window(psi, u, dt, true) {
-            Some((frac, delta)) => frac * (-delta - two_zeta * u),
+        f = match super::contacts::window(psi, u, dt, true, &mut band) {
+            Some(w) => {
+                // The dashpot with its own fraction, as in the kernels.
+                let eta = if w.damp == w.frac { two_zeta } else { w.damp / w.frac * two_zeta };
+                w.frac * (-w.delta - eta * u)
+            }
             None => 0.0,
         };
         v = vh + h * f;

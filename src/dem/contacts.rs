@@ -19,6 +19,13 @@
 //! contact starts relative to the step grid. Pairs that are a little apart
 //! at `t_k` (`psi < 0 < hi`) already feel the part of the contact that falls
 //! in their window.
+//!
+//! A stay in the partial band that begins from full contact (a contact
+//! opening) keeps the half-width of its first band step for the spring until
+//! it leaves the band, and the dashpot keeps the fraction of each step's own
+//! rate ([`window`] says why): the spring force of a contact that opens
+//! partly and closes again is then conservative. The state lives in the
+//! contact's [`History`] beside its tangential spring.
 
 use super::integrate::kick_one;
 use super::neighbor::{PairList, PairOut};
@@ -46,26 +53,109 @@ pub struct ContactStats {
 /// Particles per chunk of the per-particle pass.
 const PARTICLE_CHUNK: usize = 2048;
 
-/// Fraction of the impulse window in contact and the overlap to evaluate the
-/// law at, for signed overlap `psi` (m) and approach rate `u` (m/s); `None`
-/// when out of contact. Without the window: in contact iff `psi > 0`.
+/// What a contact keeps from one step to the next: its tangential spring
+/// and the impulse window's state (module docs). The default (all zero) is
+/// a pair or wall not in contact.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct History {
+    /// Tangential spring, m.
+    pub spring: Vec3,
+    /// The window's band state: [`BAND_FULL`] after a step in full contact,
+    /// the frozen half-width (m, > 0) of a stay in the partial band that
+    /// began from full contact, 0 otherwise.
+    pub band: f64,
+}
+
+impl History {
+    /// Whether the contact holds anything to carry to the next step.
+    #[inline]
+    pub fn in_use(&self) -> bool {
+        *self != History::default()
+    }
+}
+
+/// [`History::band`] after a step in full contact.
+pub const BAND_FULL: f64 = -1.0;
+
+/// What the impulse window makes of one contact this step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    /// Fraction of the window in contact for the spring (and the tangential
+    /// force): from the frozen half-width in a frozen stay.
+    pub frac: f64,
+    /// Overlap to evaluate the law at, m.
+    pub delta: f64,
+    /// Fraction of the window in contact for the normal dashpot: from this
+    /// step's rate always.
+    pub damp: f64,
+}
+
+/// The impulse window of a contact with signed overlap `psi` (m) and
+/// approach rate `u` (m/s), updating its band state `band`
+/// ([`History::band`]); `None` when out of contact. Without the window: in
+/// contact iff `psi > 0`, and `band` is left alone.
 /// The kernels pass `windowed && partial`: without the partial-contact
 /// branch (the diagnostic [`crate::dem::Dem::partial_window`]) the window's
 /// other two branches agree with this test, so the contact is the unwindowed
 /// one.
+///
+/// A stay in the partial band (`|psi| < |u| dt/2`) that begins from full
+/// contact keeps the half-width of its first band step for its spring until
+/// it leaves the band: the spring force of the stay is then a function of
+/// the overlap alone, so a contact that opens partly and closes again does
+/// no net work. With the half-width of each step's own rate (the window
+/// until 2026-12-21) such contacts pumped energy into an oscillating
+/// packing and the step limit fell to 0.331 t_c against the theory's 0.457
+/// (`verification/stability/dem_step`). The dashpot takes energy out
+/// whatever its fraction, so it keeps the fraction of this step's rate,
+/// which is what keeps damped exits exact: freezing it too widened the
+/// restitution's spread over start phases at t_c/10 for e_n = 0.5 from
+/// 0.22 % to 0.78 % (`window_variants.py` there).
 #[inline(always)]
-pub fn window(psi: f64, u: f64, dt: f64, windowed: bool) -> Option<(f64, f64)> {
+pub fn window(psi: f64, u: f64, dt: f64, windowed: bool, band: &mut f64) -> Option<Window> {
     if !windowed {
-        return if psi > 0.0 { Some((1.0, psi)) } else { None };
+        return if psi > 0.0 {
+            Some(Window {
+                frac: 1.0,
+                delta: psi,
+                damp: 1.0,
+            })
+        } else {
+            None
+        };
     }
-    let half = 0.5 * u.abs() * dt;
+    let own = 0.5 * u.abs() * dt;
+    let frozen = *band > 0.0;
+    let half = if frozen { *band } else { own };
     let hi = psi + half;
     if hi <= 0.0 {
+        *band = 0.0;
         None
     } else if psi - half >= 0.0 {
-        Some((1.0, psi))
+        *band = BAND_FULL;
+        Some(Window {
+            frac: 1.0,
+            delta: psi,
+            damp: 1.0,
+        })
     } else {
-        Some((hi / (2.0 * half), 0.5 * hi))
+        let frac = hi / (2.0 * half);
+        let damp = if !frozen {
+            frac
+        } else if psi + own <= 0.0 {
+            0.0
+        } else if psi - own >= 0.0 {
+            1.0
+        } else {
+            (psi + own) / (2.0 * own)
+        };
+        // Freeze a stay begun from full contact (or keep it frozen).
+        *band = if *band != 0.0 { half } else { 0.0 };
+        Some(Window {
+            frac,
+            delta: 0.5 * hi,
+            damp,
+        })
     }
 }
 
@@ -173,10 +263,10 @@ impl SharedOut {
 /// # Safety
 /// As [`SharedOut::write`] for `slot`.
 #[inline(always)]
-unsafe fn end_contact(touching: &mut u8, spring: &mut Vec3, out: SharedOut, slot: u32) {
+unsafe fn end_contact(touching: &mut u8, hist: &mut History, out: SharedOut, slot: u32) {
     if *touching != 0 {
         *touching = 0;
-        *spring = Vec3::zeros();
+        *hist = History::default();
         out.write(slot, PairOut::default());
     }
 }
@@ -308,7 +398,7 @@ pub fn pair_forces<L: ContactLaw>(
                         let (vpb, wpb) = unsafe { vel.at(ib) };
                         let v_ab = vpa - vpb + ((ra - h) * wpa + (rb - h) * wpb).cross(nrm);
                         let u = v_ab.dot(nrm);
-                        let Some((frac, delta)) = window(psi, u, dt, windowed && partial) else {
+                        let Some(Window { frac, delta, damp }) = window(psi, u, dt, windowed && partial, &mut hist[k].band) else {
                             // SAFETY: see `SharedOut::write`.
                             unsafe { end_contact(&mut touching[k], &mut hist[k], out, at(b_slot, k0 + k)) };
                             continue;
@@ -318,10 +408,13 @@ pub fn pair_forces<L: ContactLaw>(
                         let co = law.coefficients(delta, ra * rb / sum, 1.0 / (ima + imb));
                         let v_n = nrm * u;
                         let v_t = v_ab - v_n;
-                        let f_n = -co.k_n * delta * nrm - co.eta_n * v_n;
-                        let mut spring = V3::from(&hist[k]);
+                        // The dashpot over `frac` so that `frac * f_n` takes it
+                        // with its own fraction (1 but in a frozen stay).
+                        let eta = if damp == frac { co.eta_n } else { damp / frac * co.eta_n };
+                        let f_n = -co.k_n * delta * nrm - eta * v_n;
+                        let mut spring = V3::from(&hist[k].spring);
                         let f_t = tangential_v3(co.k_t, co.eta_t, mu, f_n.norm2(), nrm, v_t, dt * frac, rule, &mut spring);
-                        hist[k] = spring.into();
+                        hist[k].spring = spring.into();
                         let force = frac * (f_n + f_t);
                         let arm = frac * nrm.cross(f_t);
                         f_a += force;
@@ -475,7 +568,7 @@ pub fn particle_forces<L: ContactLaw>(
                             let psi = r - (xi - V3::from(&wall.point)).dot(V3::from(&wall.normal));
                             // Beyond what the impulse window can reach: no contact.
                             if psi < -wall_reach {
-                                *h = Vec3::zeros();
+                                *h = History::default();
                                 continue;
                             }
                             let n = -V3::from(&wall.normal);
@@ -483,21 +576,23 @@ pub fn particle_forces<L: ContactLaw>(
                             let v_ab = vpi + (arm * wpi).cross(n);
                             let u = v_ab.dot(n);
                             let contact = if wall.covers(&x[i]) {
-                                window(psi, u, dt, windowed && partial)
+                                window(psi, u, dt, windowed && partial, &mut h.band)
                             } else {
                                 None
                             };
-                            let Some((frac, delta)) = contact else {
-                                *h = Vec3::zeros();
+                            let Some(Window { frac, delta, damp }) = contact else {
+                                *h = History::default();
                                 continue;
                             };
                             let co = law.coefficients(delta, r, 1.0 / inv_mass[i]);
                             let v_n = n * u;
                             let v_t = v_ab - v_n;
-                            let f_n = -co.k_n * delta * n - co.eta_n * v_n;
-                            let mut spring = V3::from(&*h);
+                            // As in the pair pass: the dashpot with its own fraction.
+                            let eta = if damp == frac { co.eta_n } else { damp / frac * co.eta_n };
+                            let f_n = -co.k_n * delta * n - eta * v_n;
+                            let mut spring = V3::from(&h.spring);
                             let f_t = tangential_v3(co.k_t, co.eta_t, mu, f_n.norm2(), n, v_t, dt * frac, rule, &mut spring);
-                            *h = spring.into();
+                            h.spring = spring.into();
                             let fw = frac * (f_n + f_t);
                             f += fw;
                             t += frac * arm * n.cross(f_t);
@@ -522,4 +617,70 @@ pub fn particle_forces<L: ContactLaw>(
             })
             .collect();
     merge_stats(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn window_freezes_the_springs_half_width_in_a_stay_begun_from_full_contact() {
+        let dt = 1e-5;
+        // A stay entered from outside is not frozen: each step its own rate.
+        let mut band = 0.0;
+        let w = window(-0.2e-5, 1.0, dt, true, &mut band).unwrap();
+        assert_eq!(band, 0.0);
+        assert!(
+            (w.frac - 0.3).abs() < 1e-12 && (w.delta - 0.15e-5).abs() < 1e-18 && w.damp == w.frac,
+            "{w:?}"
+        );
+        // Full contact, then the band: the first band step's half-width
+        // (0.5e-5 at 1 m/s) is kept for the spring of the next, whatever
+        // its rate; the dashpot takes the fraction of the step's own rate.
+        assert_eq!(
+            window(1e-5, 1.0, dt, true, &mut band),
+            Some(Window {
+                frac: 1.0,
+                delta: 1e-5,
+                damp: 1.0
+            })
+        );
+        assert_eq!(band, BAND_FULL);
+        let first = window(0.2e-5, -1.0, dt, true, &mut band).unwrap();
+        assert_eq!(band, 0.5e-5);
+        assert!((first.frac - 0.7).abs() < 1e-12 && first.damp == first.frac, "{first:?}");
+        let second = window(-0.1e-5, -0.5, dt, true, &mut band).unwrap();
+        assert_eq!(band, 0.5e-5);
+        assert!((second.frac - 0.4).abs() < 1e-12, "{second:?}");
+        assert!((second.delta - 0.2e-5).abs() < 1e-18, "{second:?}");
+        // Own half-width 0.25e-5: (psi + 0.25e-5) / 0.5e-5.
+        assert!((second.damp - 0.3).abs() < 1e-12, "{second:?}");
+        // The same overlap at another rate: the same spring (conservative).
+        let mut b2 = 0.5e-5;
+        let other = window(-0.1e-5, -2.0, dt, true, &mut b2).unwrap();
+        assert_eq!((other.frac, other.delta), (second.frac, second.delta));
+        // Leaving the band resets the state.
+        assert_eq!(window(-0.6e-5, -0.5, dt, true, &mut band), None);
+        assert_eq!(band, 0.0);
+        // Without the window the state is left alone.
+        let mut b3 = 0.5e-5;
+        assert_eq!(
+            window(1e-6, 1.0, dt, false, &mut b3),
+            Some(Window {
+                frac: 1.0,
+                delta: 1e-6,
+                damp: 1.0
+            })
+        );
+        assert_eq!(window(-1e-6, 1.0, dt, false, &mut b3), None);
+        assert_eq!(b3, 0.5e-5);
+        assert!(
+            History {
+                spring: Vec3::zeros(),
+                band: BAND_FULL
+            }
+            .in_use()
+                && !History::default().in_use()
+        );
+    }
 }

@@ -28,7 +28,7 @@
 //!   ([`super::wall_springs`]), so the wall kernel tests one or two walls
 //!   instead of all.
 
-use super::contacts::at;
+use super::contacts::{at, History};
 use super::particles::Particles;
 use crate::closures::contact::{Vec3, V3};
 use rayon::prelude::*;
@@ -54,7 +54,7 @@ impl Hasher for PairHasher {
     }
 }
 
-type PairMap = HashMap<(u64, u64), Vec3, BuildHasherDefault<PairHasher>>;
+type PairMap = HashMap<(u64, u64), History, BuildHasherDefault<PairHasher>>;
 
 /// What one pair's contact does to its side b in the current step (side a
 /// sums its own in the pair pass); zero when the pair is not in contact.
@@ -75,8 +75,9 @@ pub struct PairList {
     pub(crate) a: Vec<u32>,
     /// Storage index of side b.
     pub(crate) b: Vec<u32>,
-    /// Tangential spring of the pair, m (zero when not in contact).
-    pub hist: Vec<Vec3>,
+    /// The pair's contact history: its tangential spring and window state
+    /// (all zero when not in contact).
+    pub hist: Vec<History>,
     /// What each pair's contact does to side b this step, at the pair's
     /// `b_slot` (zero where `touching` is not set).
     pub out: Vec<PairOut>,
@@ -143,11 +144,11 @@ struct BuildScratch {
 }
 
 /// The springs in use by id pair, sorted (see [`PairList::springs_by_id`]);
-/// serialises as a `Vec<((u64, u64), Vec3)>` does.
+/// serialises as a `Vec<((u64, u64), History)>` does.
 #[derive(Debug)]
 pub enum SpringsById<'s> {
     /// Taken from the stash by id (a removal or re-sort since the build).
-    Stashed(Vec<((u64, u64), Vec3)>),
+    Stashed(Vec<((u64, u64), History)>),
     /// Read from the list in the order of `order` (pair indices).
     List {
         list: &'s PairList,
@@ -339,7 +340,7 @@ impl PairList {
     /// list must still match `p`).
     fn history_by_ids(&self, p: &Particles) -> PairMap {
         // Sized up front: growing by rehashing held two tables at once.
-        let used = self.hist.iter().filter(|h| **h != Vec3::zeros()).count();
+        let used = self.hist.iter().filter(|h| h.in_use()).count();
         let mut carry = PairMap::with_capacity_and_hasher(used, Default::default());
         carry.extend(self.springs_in_list(p));
         carry
@@ -347,15 +348,15 @@ impl PairList {
 
     /// The list's springs in use with their pairs' ids, in list order (the
     /// storage indices of the list must still match `p`).
-    fn springs_in_list<'s>(&'s self, p: &'s Particles) -> impl Iterator<Item = ((u64, u64), Vec3)> + 's {
+    fn springs_in_list<'s>(&'s self, p: &'s Particles) -> impl Iterator<Item = ((u64, u64), History)> + 's {
         (0..self.a.len())
-            .filter(|&k| self.hist[k] != Vec3::zeros())
+            .filter(|&k| self.hist[k].in_use())
             .map(|k| self.spring_entry(p, k))
     }
 
     /// Pair `k`'s ids and spring.
     #[inline]
-    fn spring_entry(&self, p: &Particles, k: usize) -> ((u64, u64), Vec3) {
+    fn spring_entry(&self, p: &Particles, k: usize) -> ((u64, u64), History) {
         ((p.id[self.a[k] as usize], p.id[self.b[k] as usize]), self.hist[k])
     }
 
@@ -366,14 +367,12 @@ impl PairList {
     pub fn springs_by_id<'s>(&'s self, p: &'s Particles) -> SpringsById<'s> {
         match &self.carry {
             Some(c) => {
-                let mut v: Vec<((u64, u64), Vec3)> = c.iter().map(|(k, h)| (*k, *h)).collect();
+                let mut v: Vec<((u64, u64), History)> = c.iter().map(|(k, h)| (*k, *h)).collect();
                 v.sort_unstable_by_key(|e| e.0);
                 SpringsById::Stashed(v)
             }
             None => {
-                let mut order: Vec<u32> = (0..self.a.len() as u32)
-                    .filter(|&k| self.hist[k as usize] != Vec3::zeros())
-                    .collect();
+                let mut order: Vec<u32> = (0..self.a.len() as u32).filter(|&k| self.hist[k as usize].in_use()).collect();
                 order.sort_unstable_by_key(|&k| self.spring_entry(p, k as usize).0);
                 SpringsById::List { list: self, p, order }
             }
@@ -381,7 +380,7 @@ impl PairList {
     }
 
     /// Hand springs by id pair to the next build (a resumed checkpoint).
-    pub fn restore_springs(&mut self, springs: &[((u64, u64), Vec3)]) {
+    pub fn restore_springs(&mut self, springs: &[((u64, u64), History)]) {
         self.carry = Some(springs.iter().copied().collect());
         self.stale_indices = true;
         self.stale = true;
@@ -529,7 +528,7 @@ impl PairList {
         match &carry {
             Some(map) => {
                 for &(a, b) in chunks.iter().flatten() {
-                    hist.push(map.get(&(ids[a as usize], ids[b as usize])).copied().unwrap_or_else(Vec3::zeros));
+                    hist.push(map.get(&(ids[a as usize], ids[b as usize])).copied().unwrap_or_default());
                 }
             }
             None => {
@@ -545,7 +544,7 @@ impl PairList {
                         hist.push(oh[k]);
                         k += 1;
                     } else {
-                        hist.push(Vec3::zeros());
+                        hist.push(History::default());
                     }
                 }
             }
@@ -561,7 +560,7 @@ impl PairList {
             self.b.push(b);
         }
         fit(&mut self.touching, npairs);
-        self.touching.extend(self.hist.iter().map(|h| (*h != Vec3::zeros()) as u8));
+        self.touching.extend(self.hist.iter().map(|h| h.in_use() as u8));
         // `out` is zero where `touching` is not set; the pair pass writes the
         // others before the gather reads them.
         self.out = vec![PairOut::default(); npairs];

@@ -24,9 +24,9 @@
 //! the springs in use are stashed by (particle id, wall) and picked up by the
 //! next layout, as the pair list does with its springs.
 
+use super::contacts::History;
 use super::particles::Particles;
 use super::walls::Wall;
-use crate::closures::contact::Vec3;
 use rayon::prelude::*;
 
 /// Particles per parallel chunk of a layout.
@@ -41,7 +41,7 @@ pub struct WallSprings {
     /// Per slot, the index of its wall.
     wall: Vec<u32>,
     /// Per slot, the tangential spring, m (zero when not in contact).
-    spring: Vec<Vec3>,
+    spring: Vec<History>,
     /// How far past a particle's surface (m) the wall kernel may look
     /// before the layout must be remade.
     reach: f64,
@@ -50,7 +50,7 @@ pub struct WallSprings {
     carry: Option<Stash>,
     /// The next layout's arrays and the walls' bit masks per particle,
     /// kept from layout to layout.
-    next: (Vec<u32>, Vec<u32>, Vec<Vec3>, Vec<u64>),
+    next: (Vec<u32>, Vec<u32>, Vec<History>, Vec<u64>),
 }
 
 /// Springs by (particle id, wall), sorted by both, as three arrays (so that
@@ -59,11 +59,11 @@ pub struct WallSprings {
 struct Stash {
     ids: Vec<u64>,
     walls: Vec<u32>,
-    springs: Vec<Vec3>,
+    springs: Vec<History>,
 }
 
 impl Stash {
-    fn of(mut v: Vec<(u64, u32, Vec3)>) -> Stash {
+    fn of(mut v: Vec<(u64, u32, History)>) -> Stash {
         v.sort_unstable_by_key(|e| (e.0, e.1));
         Stash {
             ids: v.iter().map(|e| e.0).collect(),
@@ -73,7 +73,7 @@ impl Stash {
     }
 
     /// The walls and springs of the particle with this id.
-    fn of_id(&self, id: u64) -> (&[u32], &[Vec3]) {
+    fn of_id(&self, id: u64) -> (&[u32], &[History]) {
         let lo = self.ids.partition_point(|&x| x < id);
         let hi = lo + self.ids[lo..].partition_point(|&x| x == id);
         (&self.walls[lo..hi], &self.springs[lo..hi])
@@ -94,7 +94,7 @@ impl WallSprings {
 
     /// The slot layout and the springs cut into one mutable slice per chunk
     /// of `chunk` particles (the wall kernel's parallel chunks).
-    pub fn chunks_mut(&mut self, chunk: usize) -> (&[u32], &[u32], Vec<&mut [Vec3]>) {
+    pub fn chunks_mut(&mut self, chunk: usize) -> (&[u32], &[u32], Vec<&mut [History]>) {
         let out = split_by_particles(&mut self.spring, &self.start, chunk);
         (&self.start, &self.wall, out)
     }
@@ -141,7 +141,7 @@ impl WallSprings {
     /// prefix sum) the slots.
     fn layout_from<'o, O>(&mut self, p: &Particles, walls: &[Wall], cut: f64, old: O)
     where
-        O: Fn(usize) -> (&'o [u32], &'o [Vec3]) + Sync,
+        O: Fn(usize) -> (&'o [u32], &'o [History]) + Sync,
     {
         let n = p.len();
         let words = walls.len().div_ceil(64).max(1);
@@ -170,7 +170,7 @@ impl WallSprings {
                     }
                     let (ow, oh) = old(i);
                     for (&w, h) in ow.iter().zip(oh) {
-                        if *h != Vec3::zeros() {
+                        if h.in_use() {
                             m[w as usize / 64] |= 1 << (w % 64);
                         }
                     }
@@ -195,7 +195,7 @@ impl WallSprings {
         wall.clear();
         wall.resize(slots, 0);
         spring.clear();
-        spring.resize(slots, Vec3::zeros());
+        spring.resize(slots, History::default());
         // One disjoint piece of the slot arrays per chunk of particles.
         let st = &start;
         let pieces = split_by_particles(&mut wall, st, CHUNK)
@@ -219,7 +219,7 @@ impl WallSprings {
                             k += 1;
                         }
                         pw[s] = w;
-                        ph[s] = if k < ow.len() && ow[k] == w { oh[k] } else { Vec3::zeros() };
+                        ph[s] = if k < ow.len() && ow[k] == w { oh[k] } else { History::default() };
                         s += 1;
                     }
                 }
@@ -247,14 +247,14 @@ impl WallSprings {
 
     /// The springs in use by (particle id, wall), sorted: for a checkpoint,
     /// and the stash.
-    pub fn in_use_by_id(&self, p: &Particles) -> Vec<(u64, u32, Vec3)> {
+    pub fn in_use_by_id(&self, p: &Particles) -> Vec<(u64, u32, History)> {
         if let Some(c) = &self.carry {
             return (0..c.ids.len()).map(|k| (c.ids[k], c.walls[k], c.springs[k])).collect();
         }
         let n = self.start.len().saturating_sub(1).min(p.len());
-        let mut v: Vec<(u64, u32, Vec3)> = (0..n)
+        let mut v: Vec<(u64, u32, History)> = (0..n)
             .flat_map(|i| (self.start[i] as usize..self.start[i + 1] as usize).map(move |s| (i, s)))
-            .filter(|&(_, s)| self.spring[s] != Vec3::zeros())
+            .filter(|&(_, s)| self.spring[s].in_use())
             .map(|(i, s)| (p.id[i], self.wall[s], self.spring[s]))
             .collect();
         v.sort_unstable_by_key(|e| (e.0, e.1));
@@ -272,7 +272,7 @@ impl WallSprings {
 
     /// Hand springs by (particle id, wall) to the next layout (a resumed
     /// checkpoint). Walls at or past `walls` are refused.
-    pub fn restore(&mut self, springs: Vec<(u64, u32, Vec3)>, walls: usize) -> Result<(), String> {
+    pub fn restore(&mut self, springs: Vec<(u64, u32, History)>, walls: usize) -> Result<(), String> {
         if let Some(e) = springs.iter().find(|e| e.1 as usize >= walls) {
             return Err(format!("a wall spring of particle {} names wall {} of {walls}", e.0, e.1));
         }

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Why the windowed scheme fails early on the oscillating lattice, and what a
-conservative window costs: a 1-D model of both (issue 7 exploration).
+"""Why the old windowed scheme failed early on the oscillating lattice, and what a
+conservative window costs: a 1-D model of both (issue 7).
 
     python3 verification/stability/dem_step/window_variants.py        # about 1 s
 
@@ -19,10 +19,17 @@ the predicted velocity, kick; `src/dem/contacts.rs`):
 
 Window variants:
 - `none`: no window (the classic contact test, psi > 0).
-- `window`: cfddem's: the half-width |u| dt / 2 from this step's rate.
+- `window`: cfddem's until 2026-12-21: the half-width |u| dt / 2 from
+  this step's rate.
 - `frozen_exit`: as `window`, but a stay in the partial band (|psi| < s)
   that began from full contact keeps the half-width of its first step, so
-  that the force of the stay is a function of the overlap alone.
+  that the force of the stay is a function of the overlap alone; the
+  dashpot's window fraction comes from the same frozen half-width.
+- `frozen_spring`: the spring as in `frozen_exit`, the dashpot's window
+  fraction from this step's rate as in `window`. The dashpot always takes
+  energy out, whatever its fraction, so only the spring needs to be
+  conservative; the dashpot's fraction is what sets the exit's accuracy.
+  cfddem's window since 2026-12-21 (`window` in src/dem/contacts.rs).
 """
 import math
 import random
@@ -39,7 +46,7 @@ def window_force(psi, u, dt, k, state, variant):
         return 0.0, (0.0, 0)
     if psi - s >= 0:
         return k * psi, (0.0, 2)
-    keep = s if (variant == "frozen_exit" and (was == 2 or frozen > 0)) else 0.0
+    keep = s if (variant in ("frozen_exit", "frozen_spring") and (was == 2 or frozen > 0)) else 0.0
     return k * (psi + s) ** 2 / (4 * s), (keep, 1)
 
 
@@ -111,16 +118,18 @@ def restitution(e, dt_over_tc, phase, variant, k=1600.0, m=1e-6):
         vh = v + h * f / m
         psi += dt * vh
         u = vh + h * f / m
-        s = state[0] if state[0] > 0 else 0.5 * abs(u) * dt
+        frozen = state[0] > 0 and variant == "frozen_exit"
+        s = state[0] if frozen else 0.5 * abs(u) * dt
         fs, state = window_force(psi, u, dt, k, state, variant)
-        # Damping scaled by the same window fraction as the spring.
+        # The dashpot's window fraction: from the half-width of this step's
+        # rate (from the frozen one in `frozen_exit`).
         if psi + s <= 0:
             frac = 0.0
         elif psi - s >= 0:
             frac = 1.0
         else:
             frac = (psi + s) / (2 * s)
-        f = -fs - frac * eta * u if frac > 0 else 0.0
+        f = -fs - frac * eta * u if fs > 0 else 0.0
         v = vh + h * f / m
         touched |= f != 0.0
         if touched and f == 0.0 and psi < 0:
@@ -129,10 +138,10 @@ def restitution(e, dt_over_tc, phase, variant, k=1600.0, m=1e-6):
 
 if __name__ == "__main__":
     print("chain of 8, walls overlapped by a quarter: stable dt / t_c")
-    for variant in ["none", "window", "frozen_exit"]:
+    for variant in ["none", "window", "frozen_exit", "frozen_spring"]:
         print(f"  {variant:12s} {chain_limit(variant):.3f}")
     print("lone contact at t_c/10, 64 phases: mean error, spread about the mean")
-    for variant in ["window", "frozen_exit"]:
+    for variant in ["window", "frozen_exit", "frozen_spring"]:
         for e in [0.5, 0.86, 0.96]:
             errs = [(-restitution(e, 0.1, p / 64, variant) - e) / e for p in range(64)]
             mean = sum(errs) / len(errs)
