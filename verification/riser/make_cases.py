@@ -87,6 +87,12 @@ extent = [0.07, 0.006, {H:.4f}]
 rho = 1.2
 mu = 2.0e-5
 dt = 5e-5
+# The pressure solve to a relative residual of 1e-6, not the default 1e-10:
+# 8.0 instead of 12.8 iterations per step, and the reduced riser's holdup,
+# pressure drop, conversion and K_ov agree within 0.2 of their standard
+# errors over 0.7-1.1 s (verification/riser/RESULTS.md; the outlet reactant
+# of verification/stability/wp_pressure_tol moves by 1.3e-4 even at 1e-2).
+pressure_tolerance = 1e-6
 gravity = [0.0, 0.0, -9.81]
 walls = {{ default = "no_slip" }}
 # The turn into the outlet window reaches CFL ~1.5 at the reference gas step;
