@@ -2,8 +2,9 @@
 //! contact history that lives in the list.
 //!
 //! - Pairs `(a, b)` are stored with `id[a] < id[b]`, so a pair has one
-//!   orientation whatever the storage order; each pair carries its tangential
-//!   spring (`hist`).
+//!   orientation whatever the storage order; each pair carries its contact
+//!   history (`hist`: the tangential spring and the impulse window's band
+//!   state, [`super::contacts::History`]); "spring" below means that history.
 //! - The list holds every pair closer than `R_a + R_b + skin`; it is rebuilt
 //!   when a particle has moved more than half the skin since the last build,
 //!   so no contact is missed in between.
@@ -82,7 +83,7 @@ pub struct PairList {
     /// `b_slot` (zero where `touching` is not set).
     pub out: Vec<PairOut>,
     /// 1 where the pair is in contact this step (after the pair pass; after a
-    /// build, where its spring is not zero).
+    /// build, where its history is in use).
     pub touching: Vec<u8>,
     /// Per particle, its row of pairs as side a: `a_start[i]..a_start[i+1]`.
     pub a_start: Vec<u32>,
@@ -363,7 +364,7 @@ impl PairList {
     /// The tangential springs in use, by id pair (sorted), for a checkpoint:
     /// serialised as a sequence of `((id_a, id_b), spring)` straight from
     /// the list, in the order of a sorted index (4 bytes per spring instead
-    /// of a 40-byte copy of each: 8 MB less at 80,000 dense particles).
+    /// of a 48-byte copy of each: about 10 MB less at 80,000 dense particles).
     pub fn springs_by_id<'s>(&'s self, p: &'s Particles) -> SpringsById<'s> {
         match &self.carry {
             Some(c) => {
@@ -392,7 +393,7 @@ impl PairList {
         if self.carry.is_none() && !self.stale_indices {
             // The next build remakes the per-pair arrays: release them as soon
             // as they are not needed, so that the map and they are not all
-            // held at once (18 MB of `out` and 9 MB of springs at 80,000
+            // held at once (18 MB of `out` and 12 MB of springs at 80,000
             // dense particles).
             self.out = Vec::new();
             self.carry = Some(self.history_by_ids(p));
@@ -412,7 +413,7 @@ impl PairList {
         debug_assert!(carry.is_some() || !self.stale_indices);
         // `out` is remade below (its values are this step's): release it
         // now, so that it is not held with the old and the new springs at
-        // once (48 bytes per pair against the springs' 24).
+        // once (48 bytes per pair against the histories' 32).
         self.out = Vec::new();
         let grid = CellGrid::covering(&p.x, 2.0 * p.max_radius() + self.skin);
         // The build's work arrays are kept from build to build (with a

@@ -1,9 +1,11 @@
 //! Tangential springs of particle–wall contacts, kept only for the walls
-//! that can touch each particle before the next neighbour-list build.
+//! that can touch each particle before the next neighbour-list build. Each
+//! "spring" here is the contact's whole [`History`]: the tangential spring
+//! and the impulse window's band state ([`super::contacts::window`]).
 //!
 //! A spring per particle and wall (the first layout) cost 24 bytes per wall
-//! and particle: 144 bytes per particle in a box, 11.5 MB at 80,000
-//! particles, although only the particles next to a wall ever use one. Here
+//! and particle (32 with the band state): 144 bytes per particle in a box,
+//! 11.5 MB at 80,000 particles, although only the particles next to a wall ever use one. Here
 //! each particle has a slot for each wall whose plane is closer to its centre
 //! than `radius + cut` when the layout is made (at each build, `cut` the
 //! skin), the slots of particle `i` at `start[i]..start[i+1]` in increasing
@@ -18,7 +20,8 @@
 //! window reaches farther (fast particles, a small skin), the wall kernel relayouts
 //! the slots at the current positions with a cut that covers twice that
 //! reach ([`WallSprings::ensure_reach`]). A spring in use (a contact at the
-//! last step) keeps its slot at a relayout whatever the cut.
+//! last step: a tangential spring or a band state that is not zero) keeps
+//! its slot at a relayout whatever the cut.
 //!
 //! When the storage order of the particles changes (a removal, a re-sort)
 //! the springs in use are stashed by (particle id, wall) and picked up by the
@@ -40,7 +43,7 @@ pub struct WallSprings {
     start: Vec<u32>,
     /// Per slot, the index of its wall.
     wall: Vec<u32>,
-    /// Per slot, the tangential spring, m (zero when not in contact).
+    /// Per slot, the contact's history (all zero when not in contact).
     spring: Vec<History>,
     /// How far past a particle's surface (m) the wall kernel may look
     /// before the layout must be remade.

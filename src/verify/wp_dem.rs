@@ -95,7 +95,7 @@
 //!   within 5 percentage points of its error.
 //! - The floor's share of the weight over the plateau's samples
 //!   (`Dem::wall_impulse`, reported per setting), and under a held inflow of
-//!   1.7 U_mf (batch means over many slugging periods, [`hold_floor`]) on
+//!   1.7 U_mf (batch means over many slugging periods, `hold_floor`) on
 //!   the default z cells and on cells half as high (the same poured bed,
 //!   k_n = 1600 N/m, 10 sub-steps): the held share must fall at least as
 //!   fast as the cell height within two standard errors of the ratio
