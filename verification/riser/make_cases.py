@@ -93,6 +93,11 @@ dt = 5e-5
 # errors over 0.7-1.1 s (verification/riser/RESULTS.md; the outlet reactant
 # of verification/stability/wp_pressure_tol moves by 1.3e-4 even at 1e-2).
 pressure_tolerance = 1e-6
+# The momentum predictor (BiCGSTAB) to 1e-6, not the default 1e-8: 7.5
+# instead of 10.9 iterations per step, 0.94 of the wall time, and the same
+# statistics within one standard error (RESULTS.md); continuity is the
+# pressure solve's.
+momentum_tolerance = 1e-6
 gravity = [0.0, 0.0, -9.81]
 walls = {{ default = "no_slip" }}
 # The turn into the outlet window reaches CFL ~1.5 at the reference gas step;
