@@ -74,11 +74,7 @@ pub fn discrete_restitution(two_zeta: f64, x: f64, phase: f64) -> f64 {
         psi += dt * vh;
         let u = vh + h * f;
         f = match super::contacts::window(psi, u, dt, true, &mut band) {
-            Some(w) => {
-                // The dashpot with its own fraction, as in the kernels.
-                let eta = if w.damp == w.frac { two_zeta } else { w.damp / w.frac * two_zeta };
-                w.frac * (-w.delta - eta * u)
-            }
+            Some(w) => w.frac * (-w.delta - w.dashpot(two_zeta) * u),
             None => 0.0,
         };
         v = vh + h * f;

@@ -90,6 +90,22 @@ pub struct Window {
     pub damp: f64,
 }
 
+impl Window {
+    /// The normal dashpot coefficient `eta` (kg/s) to put inside the force
+    /// that `frac` scales, so that the dashpot acts with its own fraction
+    /// `damp`: `eta` itself (the same bits) unless a frozen stay made the
+    /// two fractions differ. The pair and wall kernels and the damping
+    /// calibration's replica all take it from here.
+    #[inline(always)]
+    pub fn dashpot(&self, eta: f64) -> f64 {
+        if self.damp == self.frac {
+            eta
+        } else {
+            self.damp / self.frac * eta
+        }
+    }
+}
+
 /// The impulse window of a contact with signed overlap `psi` (m) and
 /// approach rate `u` (m/s), updating its band state `band`
 /// ([`History::band`]); `None` when out of contact. Without the window: in
@@ -398,20 +414,18 @@ pub fn pair_forces<L: ContactLaw>(
                         let (vpb, wpb) = unsafe { vel.at(ib) };
                         let v_ab = vpa - vpb + ((ra - h) * wpa + (rb - h) * wpb).cross(nrm);
                         let u = v_ab.dot(nrm);
-                        let Some(Window { frac, delta, damp }) = window(psi, u, dt, windowed && partial, &mut hist[k].band) else {
+                        let Some(win) = window(psi, u, dt, windowed && partial, &mut hist[k].band) else {
                             // SAFETY: see `SharedOut::write`.
                             unsafe { end_contact(&mut touching[k], &mut hist[k], out, at(b_slot, k0 + k)) };
                             continue;
                         };
+                        let (frac, delta) = (win.frac, win.delta);
                         // SAFETY: as above.
                         let imb = unsafe { at(inv_mass, ib) };
                         let co = law.coefficients(delta, ra * rb / sum, 1.0 / (ima + imb));
                         let v_n = nrm * u;
                         let v_t = v_ab - v_n;
-                        // The dashpot over `frac` so that `frac * f_n` takes it
-                        // with its own fraction (1 but in a frozen stay).
-                        let eta = if damp == frac { co.eta_n } else { damp / frac * co.eta_n };
-                        let f_n = -co.k_n * delta * nrm - eta * v_n;
+                        let f_n = -co.k_n * delta * nrm - win.dashpot(co.eta_n) * v_n;
                         let mut spring = V3::from(&hist[k].spring);
                         let f_t = tangential_v3(co.k_t, co.eta_t, mu, f_n.norm2(), nrm, v_t, dt * frac, rule, &mut spring);
                         hist[k].spring = spring.into();
@@ -580,16 +594,15 @@ pub fn particle_forces<L: ContactLaw>(
                             } else {
                                 None
                             };
-                            let Some(Window { frac, delta, damp }) = contact else {
+                            let Some(win) = contact else {
                                 *h = History::default();
                                 continue;
                             };
+                            let (frac, delta) = (win.frac, win.delta);
                             let co = law.coefficients(delta, r, 1.0 / inv_mass[i]);
                             let v_n = n * u;
                             let v_t = v_ab - v_n;
-                            // As in the pair pass: the dashpot with its own fraction.
-                            let eta = if damp == frac { co.eta_n } else { damp / frac * co.eta_n };
-                            let f_n = -co.k_n * delta * n - eta * v_n;
+                            let f_n = -co.k_n * delta * n - win.dashpot(co.eta_n) * v_n;
                             let mut spring = V3::from(&h.spring);
                             let f_t = tangential_v3(co.k_t, co.eta_t, mu, f_n.norm2(), n, v_t, dt * frac, rule, &mut spring);
                             h.spring = spring.into();

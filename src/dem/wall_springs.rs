@@ -5,7 +5,8 @@
 //!
 //! A spring per particle and wall (the first layout) cost 24 bytes per wall
 //! and particle (32 with the band state): 144 bytes per particle in a box,
-//! 11.5 MB at 80,000 particles, although only the particles next to a wall ever use one. Here
+//! 11.5 MB at 80,000 particles, although only the particles next to a wall
+//! ever use one. Here
 //! each particle has a slot for each wall whose plane is closer to its centre
 //! than `radius + cut` when the layout is made (at each build, `cut` the
 //! skin), the slots of particle `i` at `start[i]..start[i+1]` in increasing
