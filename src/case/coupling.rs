@@ -12,6 +12,7 @@
 //! active_fraction = 1.0                    # fraction of reactive particles, drawn once
 //! budgets = false                          # exchange budgets every step
 //! particle_drag = "explicit"               # "explicit" | "semi_implicit" (see coupling)
+//! self_induced_correction = false          # dilute flows: drag on the undisturbed slip (coupling::self_induced)
 //! [[coupling.reactions]]
 //! species = "reactant"
 //! k_r = 100.0                              # 1/s, per unit particle volume, active particles only
@@ -84,6 +85,11 @@ pub struct CouplingSection {
     /// Particle side of the drag.
     #[serde(default)]
     pub particle_drag: ParticleDragSpec,
+    /// Estimate and remove the particle's self-induced gas velocity from the
+    /// slip its drag sees ([`crate::coupling::self_induced`]): for dilute
+    /// flows and single-sphere drag; off by default.
+    #[serde(default)]
+    pub self_induced_correction: bool,
 }
 
 fn default_half_width() -> f64 {

@@ -100,11 +100,12 @@
 pub mod closures_ab;
 pub mod kernel;
 pub mod scatter;
+pub mod self_induced;
 
 use crate::case::coupling::{MethodSpec, ParticleDragSpec};
 use crate::case::{CaseError, CouplingSection, GasSection};
 use crate::closures::contact::Vec3;
-use crate::closures::drag::{self, DragLaw, DragModel, LANES};
+use crate::closures::drag::{self, DragInput, DragLaw, DragModel, LANES};
 use crate::closures::mass_transfer::{self, MassTransferLaw, MassTransferModel};
 use crate::dem::Dem;
 use crate::gas::Gas;
@@ -112,6 +113,7 @@ use crate::grid::Grid;
 use kernel::{visit_runs, Axis, Gather, Method, PackedGather, Row, WeightTable};
 use rayon::prelude::*;
 use scatter::{Scatter, Slabs};
+use self_induced::SelfInduced;
 use std::f64::consts::PI;
 
 /// Typed coupling parameters.
@@ -130,6 +132,8 @@ pub struct CouplingParams {
     pub budgets: bool,
     /// Particle side of the drag: implicit in the particle velocity.
     pub implicit_particle_drag: bool,
+    /// Drag on the undisturbed slip ([`self_induced`]).
+    pub self_induced_correction: bool,
 }
 
 impl CouplingParams {
@@ -148,6 +152,7 @@ impl CouplingParams {
             k_r: c.k_r(gas),
             budgets: c.budgets,
             implicit_particle_drag: c.particle_drag == ParticleDragSpec::SemiImplicit,
+            self_induced_correction: c.self_induced_correction,
         }
     }
 }
@@ -254,6 +259,11 @@ pub struct Coupling {
     /// The explicit drag's response-time guard (on; stability checks turn
     /// it off to find the limit itself).
     pub response_guard: bool,
+    /// The self-induced velocity correction, when the case asks for it.
+    self_induced: Option<SelfInduced>,
+    /// Per particle: the self-induced fraction `x` of its undisturbed slip
+    /// (see [`self_induced`]; zero without the correction).
+    pub self_induced_x: Vec<f64>,
     /// Per-slab particle lists of the parallel scatter ([`scatter`]).
     slabs: Slabs,
     /// Scratch: the cell-centred pressure gradient of the gas, Pa/m.
@@ -273,6 +283,16 @@ pub struct Coupling {
     /// `coupling.grad_p`, `coupling.gathers`, `coupling.exchange`): the
     /// summary's `coupling_stages`.
     pub timers: crate::timers::StageTimers,
+}
+
+/// The largest `value(i)` over `0..n` (those that are `Some`), and among
+/// equals the first `i`: the same whatever the thread count; `(0, MAX)`
+/// when none exceeds zero.
+fn largest(n: usize, value: impl Fn(usize) -> Option<f64> + Sync) -> (f64, usize) {
+    (0..n).into_par_iter().filter_map(|i| value(i).map(|v| (v, i))).reduce(
+        || (0.0, usize::MAX),
+        |a, b| if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) { b } else { a },
+    )
 }
 
 /// Wrap or clamp nothing: the axes of a grid.
@@ -391,7 +411,33 @@ impl Coupling {
             }
         }
         let method = params.method;
+        let self_induced = if params.self_induced_correction {
+            let hw = match method {
+                Method::Kernel { half_width_diameters } => Some(half_width_diameters),
+                Method::Centroid => None,
+            };
+            let mut si = SelfInduced::new(hw, gas.grid.h, gas.params.mu, gas.params.rho);
+            si.prepare(&dem.particles.radius);
+            for &r in &dem.particles.radius {
+                let x = (0..3).map(|e| si.stokes_ratio(r, e)).fold(0.0, f64::max);
+                if x > self_induced::MAX_RATIO {
+                    return Err(CaseError::new(
+                        "coupling.self_induced_correction",
+                        format!(
+                            "a particle of diameter {:e} m would lose {x:.3} of its Stokes slip to its own disturbance on these cells (above {}): the estimate of a weakly disturbed flow does not hold; widen coupling.kernel_half_width or coarsen the grid",
+                            2.0 * r,
+                            self_induced::MAX_RATIO
+                        ),
+                    ));
+                }
+            }
+            Some(si)
+        } else {
+            None
+        };
         let mut c = Coupling {
+            self_induced,
+            self_induced_x: Vec::new(),
             params,
             axes,
             weights: WeightTable::new(&axes, Self::half_width(method, dem.particles.max_radius())),
@@ -441,6 +487,7 @@ impl Coupling {
         }
         self.weights.resize(n);
         self.k_drag.resize(n, 0.0);
+        self.self_induced_x.resize(n, 0.0);
         self.v_dep.resize(n, Vec3::zeros());
         self.u_p.resize(n, Vec3::zeros());
         self.w_first.resize(n, 0.0);
@@ -581,6 +628,10 @@ impl Coupling {
         self.resize(dem.particles.len());
         let mut timers = std::mem::take(&mut self.timers);
         timers.time("coupling.weights", || self.compute_weights(dem));
+        if let Some(si) = self.self_induced.as_mut() {
+            // Radii inserted since the last step.
+            si.prepare(&dem.particles.radius);
+        }
         let guard = timers.time("coupling.closures", || {
             match self.params.drag {
                 DragModel::Beetstra2007 => self.closures_with(drag::Beetstra2007, gas, dem),
@@ -589,6 +640,9 @@ impl Coupling {
                 DragModel::DiFelice1994 => self.closures_with(drag::DiFelice1994, gas, dem),
                 DragModel::KochHill2001 => self.closures_with(drag::KochHill2001, gas, dem),
                 DragModel::SchillerNaumann1935 => self.closures_with(drag::SchillerNaumann1935, gas, dem),
+            }
+            if self.self_induced.is_some() {
+                self.check_self_induced(gas, dem)?;
             }
             if self.response_guard && !self.params.implicit_particle_drag {
                 self.check_response_time(gas, dem)
@@ -652,6 +706,7 @@ impl Coupling {
         // or the first step), the same fields at its present position.
         let (eps_f, u) = (&gas.eps, &gas.u);
         let ws = &self.weights;
+        let si = self.self_induced.as_ref();
         // Particle `i0 + l` of a batch of `m`; the padding repeats the last.
         let at = |i0: usize, m: usize| move |l: usize| i0 + l.min(m - 1);
         let batch = |i0: usize, m: usize| {
@@ -660,6 +715,7 @@ impl Coupling {
             let mut re = [0.0; LANES];
             let mut d = [0.0; LANES];
             let mut v = [Vec3::zeros(); LANES];
+            let mut w = [Vec3::zeros(); LANES];
             for l in 0..LANES {
                 let (e, ug) = match samples.get(i(l)) {
                     Some(s) if s.is_set() => (s.eps, s.u),
@@ -671,11 +727,22 @@ impl Coupling {
                 v[l] = p.v[i(l)];
                 d[l] = 2.0 * p.radius[i(l)];
                 eps[l] = e;
-                re[l] = e * rho * (ug - v[l]).norm() * d[l] / mu;
+                w[l] = ug - v[l];
+                re[l] = e * rho * w[l].norm() * d[l] / mu;
             }
-            let f = law.f_lanes(eps, re);
-            let k: Lanes = std::array::from_fn(|l| 3.0 * PI * mu * d[l] * eps[l] * f[l]);
-            (k, v, eps, re, f, d)
+            let mut f = law.f_lanes(eps, re);
+            let mut k: Lanes = std::array::from_fn(|l| 3.0 * PI * mu * d[l] * eps[l] * f[l]);
+            let mut x = [0.0; LANES];
+            if let Some(si) = si {
+                // The drag on the undisturbed slip (the laws' own scalar
+                // form: this path is not the hot one).
+                for l in 0..LANES {
+                    let m = si.mobility(p.radius[i(l)]);
+                    let law_f = |r: f64| law.f(DragInput { eps: eps[l], re: r });
+                    (k[l], re[l], f[l], x[l]) = si.correct([w[l][0], w[l][1], w[l][2]], re[l], eps[l], d[l], m, law_f);
+                }
+            }
+            (k, v, eps, re, f, d, x)
         };
         let active = |i0: usize, m: usize| {
             let i = at(i0, m);
@@ -691,24 +758,25 @@ impl Coupling {
         let drag_out = self
             .k_drag
             .par_chunks_mut(LANES)
-            .zip(self.v_dep.par_chunks_mut(LANES))
+            .zip(self.v_dep.par_chunks_mut(LANES).zip(self.self_induced_x.par_chunks_mut(LANES)))
             .zip(dg.eps.par_chunks_mut(LANES).zip(dg.re.par_chunks_mut(LANES)))
             .zip(dg.f.par_chunks_mut(LANES).zip(dg.id.par_chunks_mut(LANES)));
-        // k_drag, v_dep and the diagnostics eps, re, F, id of a batch.
+        // k_drag, v_dep, the self-induced fraction and the diagnostics eps,
+        // re, F, id of a batch.
         type DragChunks<'a> = (
             &'a mut [f64],
-            &'a mut [Vec3],
+            (&'a mut [Vec3], &'a mut [f64]),
             &'a mut [f64],
             &'a mut [f64],
             &'a mut [f64],
             &'a mut [u64],
         );
         // The batch's drag outputs, the first `m` lanes.
-        let put = |i0: usize, (kc, vc, ec, rc, fc, ic): DragChunks| {
+        let put = |i0: usize, (kc, (vc, xc), ec, rc, fc, ic): DragChunks| {
             let m = kc.len();
-            let (k, v, eps, re, f, d) = batch(i0, m);
+            let (k, v, eps, re, f, d, x) = batch(i0, m);
             for l in 0..m {
-                (kc[l], vc[l], ec[l], rc[l], fc[l]) = (k[l], v[l], eps[l], re[l], f[l]);
+                (kc[l], vc[l], xc[l], ec[l], rc[l], fc[l]) = (k[l], v[l], x[l], eps[l], re[l], f[l]);
                 ic[l] = p.id[i0 + l];
             }
             (eps, re, d)
@@ -750,19 +818,32 @@ impl Coupling {
         }
     }
 
+    /// The self-induced correction's bound on the fraction `x`.
+    fn check_self_induced(&self, gas: &Gas, dem: &Dem) -> Result<(), CouplingError> {
+        let p = &dem.particles;
+        let worst = largest(p.len(), |i| Some(self.self_induced_x[i]));
+        if worst.0 > self_induced::MAX_RATIO {
+            let i = worst.1;
+            return Err(CouplingError {
+                time: gas.time,
+                message: format!(
+                    "particle {} (eps_p = {:.4}, Re_p = {:.4e}) would lose {:.3} of its slip to its own disturbance, above {}: coupling.self_induced_correction is for dilute flows with a kernel the drag can spread over; turn it off here or widen coupling.kernel_half_width",
+                    p.id[i],
+                    self.diag.eps[i],
+                    self.diag.re[i],
+                    worst.0,
+                    self_induced::MAX_RATIO
+                ),
+            });
+        }
+        Ok(())
+    }
+
     fn check_response_time(&self, gas: &Gas, dem: &Dem) -> Result<(), CouplingError> {
         let p = &dem.particles;
         let dt = gas.params.dt;
-        // The largest `K dt / m` and, among equals, the first particle: the
-        // same whatever the thread count.
-        let worst = (0..p.len())
-            .into_par_iter()
-            .filter(|&i| p.inv_mass[i] > 0.0)
-            .map(|i| (self.k_drag[i] * p.inv_mass[i] * dt, i))
-            .reduce(
-                || (0.0, usize::MAX),
-                |a, b| if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) { b } else { a },
-            );
+        // The largest `K dt / m` of the mobile particles.
+        let worst = largest(p.len(), |i| (p.inv_mass[i] > 0.0).then(|| self.k_drag[i] * p.inv_mass[i] * dt));
         if worst.0 > 1.0 {
             let i = worst.1;
             return Err(CouplingError {
@@ -1224,6 +1305,83 @@ mod tests {
     }
 
     /// A kernel wider than a direction of the domain is refused at set-up.
+    /// [`SPREAD`] with the self-induced correction (and budgets), after the
+    /// map of a gas step whose fluid samples hold the varied gas velocity of
+    /// [`sampled`].
+    fn corrected(extra: &str) -> Simulation {
+        let mut sim = scene(SPREAD, &format!("budgets = true\n{extra}"));
+        sim.step().unwrap();
+        let (cp, gas, dem) = (sim.coupling.as_mut().unwrap(), sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap());
+        for d in 0..3 {
+            for (c, u) in gas.u[d].iter_mut().enumerate() {
+                *u = 0.1 * (d + 1) as f64 + 0.01 * (c % 13) as f64;
+            }
+        }
+        cp.forces(gas, dem);
+        cp.map(gas, dem).unwrap();
+        sim
+    }
+
+    /// With the self-induced correction the drag coefficient is the law's,
+    /// at the undisturbed `Re = Re_seen / (1 - x)`, over `1 - x`; without it
+    /// `x` is zero; either way the gas loses the momentum the particles gain.
+    #[test]
+    fn self_induced_correction_raises_the_drag_and_conserves() {
+        use crate::closures::drag::{DragInput, DragLaw};
+        let plain = corrected("");
+        let mut corr = corrected("self_induced_correction = true\n");
+        let (p, c) = (plain.coupling.as_ref().unwrap(), corr.coupling.as_ref().unwrap());
+        let mu = plain.gas.as_ref().unwrap().params.mu;
+        let d = |i: usize| 2.0 * plain.dem.as_ref().unwrap().particles.radius[i];
+        assert!(p.self_induced_x.iter().all(|&x| x == 0.0));
+        for i in 0..6 {
+            let x = c.self_induced_x[i];
+            assert!(x > 0.05 && x < super::self_induced::MAX_RATIO, "particle {i}: x = {x}");
+            let re = p.diag.re[i] / (1.0 - x);
+            assert!((c.diag.re[i] / re - 1.0).abs() < 1e-6, "{} vs {re}", c.diag.re[i]);
+            let eps = c.diag.eps[i];
+            let f = crate::closures::drag::Beetstra2007.f(DragInput { eps, re: c.diag.re[i] });
+            let k = 3.0 * std::f64::consts::PI * mu * d(i) * eps * f / (1.0 - x);
+            assert!((c.k_drag[i] / k - 1.0).abs() < 1e-6, "{} vs {k}", c.k_drag[i]);
+            assert!(c.k_drag[i] > p.k_drag[i]);
+        }
+        // The rest of the gas step: the budgets of the corrected drag.
+        let (cp, gas, dem) = (
+            corr.coupling.as_mut().unwrap(),
+            corr.gas.as_mut().unwrap(),
+            corr.dem.as_mut().unwrap(),
+        );
+        gas.step().unwrap();
+        cp.forces(gas, dem);
+        let r = &cp.last;
+        for e in 0..3 {
+            let scale = r.drag_particles.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            assert!(scale > 0.0);
+            assert!(
+                (r.drag_particles[e] - r.drag_gas[e]).abs() < 1e-12 * scale,
+                "component {e}: {} vs {}",
+                r.drag_particles[e],
+                r.drag_gas[e]
+            );
+        }
+    }
+
+    /// The centroid on cells of 2 to 3 diameters: the particle would lose
+    /// more of its slip to itself than the correction accepts.
+    #[test]
+    fn self_induced_correction_refuses_too_narrow_a_mapping() {
+        let text = format!(
+            "[simulation]\nduration = 1e-3\n[particles]\ndt = 5e-6\ncontact = {{ model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.9, e_t = 0.9, mu = 0.0 }}\n\
+             [[particles.init]]\nkind = \"list\"\nfrozen = true\nparticles = [{SPREAD}]\n\
+             [gas]\ncells = [4, 4, 4]\nextent = [0.004, 0.004, 0.004]\nrho = 1.2\nmu = 2e-5\ndt = 5e-5\n\
+             [coupling]\nsub_steps = 10\nmethod = \"centroid\"\nself_induced_correction = true\n"
+        );
+        let case = Case::from_toml(&text, std::path::Path::new(".")).unwrap();
+        let e = Simulation::new(case).err().expect("refused");
+        assert_eq!(e.key, "coupling.self_induced_correction");
+        assert!(e.message.contains("of its Stokes slip"), "{e}");
+    }
+
     #[test]
     fn kernel_wider_than_domain_is_refused() {
         let text = "[simulation]\nduration = 1e-3\n[particles]\ndt = 5e-6\ncontact = { model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.9, e_t = 0.9, mu = 0.0 }\n\

@@ -218,7 +218,9 @@ pub fn write_particles_vtp(path: &Path, p: &Particles, time: f64, extra: &[(Stri
 
 /// The coupling's per-particle diagnostics of the last gas step, in the
 /// particles' storage order (matched by id; NaN for a particle inserted
-/// since): `re_p`, and per species `k_mt_<name>` (m/s) and `w_p_<name>`.
+/// since): `re_p`, per species `k_mt_<name>` (m/s) and `w_p_<name>`, and
+/// with the self-induced correction `self_induced_fraction` (the `x` of
+/// [`crate::coupling::self_induced`]).
 fn coupling_arrays(sim: &crate::simulation::Simulation) -> Vec<(String, Vec<f64>)> {
     let (Some(c), Some(d), Some(g)) = (&sim.coupling, &sim.dem, &sim.gas) else {
         return Vec::new();
@@ -235,6 +237,9 @@ fn coupling_arrays(sim: &crate::simulation::Simulation) -> Vec<(String, Vec<f64>
     for (s, sp) in g.species.iter().enumerate() {
         out.push((format!("k_mt_{}", sp.name), pick(&dg.k_mt[s])));
         out.push((format!("w_p_{}", sp.name), pick(&dg.w_p[s])));
+    }
+    if c.params.self_induced_correction {
+        out.push(("self_induced_fraction".to_string(), pick(&c.self_induced_x)));
     }
     out
 }

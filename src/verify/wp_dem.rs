@@ -54,7 +54,10 @@
 //!   near the top of 8 x 8 x 24 cells of 3 d, periodic across, no-slip
 //!   floor, outflow on top; gas step tau_p/100, 10 sub-steps, 3 tau_p; the
 //!   error is the mean velocity over the last tau_p against v_t. Cost: the
-//!   whole coupled run (the gas solve dominates).
+//!   whole coupled run (the gas solve dominates). Each setting also runs
+//!   with `coupling.self_induced_correction` (its own chart lines), and the
+//!   centroid, 1.5 d and 3 d again for a 100 um sphere (Re_t = 3.1, the
+//!   Oseen weakening of the disturbance; `wp_kernel_settling_re3`).
 //! - Adequate: voidage std at most 0.05; settling within 10 % (stated
 //!   tolerances; "within 5 % of the finest" has no meaning for a smoothness
 //!   that keeps falling with the width). Timings of the map are noisy and
@@ -522,7 +525,11 @@ fn terminal_velocity_sn(d: f64) -> f64 {
 /// periodic across (8 x 8 cells of 3 d), no-slip floor, outflow on top,
 /// Schiller–Naumann drag; returns the mean settling velocity over the last
 /// drag response time and its swing (max - min) there, m/s.
-fn settle_with(width: Option<f64>, d: f64, v_t: f64) -> Result<(f64, f64), String> {
+/// The settling run of `wp_kernel` with the kernel `width` (diameters;
+/// `None`: centroid), with or without the self-induced correction: the mean
+/// settling velocity over the last tau_p (m/s), its swing (m/s), and the
+/// self-induced fraction of the slip the correction estimated at the end.
+fn settle_with(width: Option<f64>, corrected: bool, d: f64, v_t: f64) -> Result<(f64, f64, f64), String> {
     let h = 3.0 * d;
     let (nxy, nz) = (8usize, 24usize);
     let (lxy, lz) = (nxy as f64 * h, nz as f64 * h);
@@ -536,7 +543,7 @@ fn settle_with(width: Option<f64>, d: f64, v_t: f64) -> Result<(f64, f64), Strin
          [gas]\ncells = [{nxy}, {nxy}, {nz}]\nextent = [{lxy:e}, {lxy:e}, {lz:e}]\nrho = {RHO}\nmu = {MU}\ndt = {dt_gas:e}\ngravity = [0.0, 0.0, -{G}]\n\
          walls = {{ default = \"no_slip\", x_lo = \"periodic\", x_hi = \"periodic\", y_lo = \"periodic\", y_hi = \"periodic\" }}\npressure_tolerance = 1e-10\n\
          [[gas.patches]]\nkind = \"outflow\"\nname = \"top\"\nside = \"z_hi\"\nlo = [0.0, 0.0]\nhi = [{lxy:e}, {lxy:e}]\npressure = 0.0\n\
-         [coupling]\ndrag = {{ model = \"schiller_naumann1935\" }}\nsub_steps = 10\n{}",
+         [coupling]\ndrag = {{ model = \"schiller_naumann1935\" }}\nsub_steps = 10\nself_induced_correction = {corrected}\n{}",
         soft_contact(m, dt),
         particle_list(&[x0], Some(&[[0.0, 0.0, -v_t]]), d, false),
         method_keys(width)
@@ -554,7 +561,44 @@ fn settle_with(width: Option<f64>, d: f64, v_t: f64) -> Result<(f64, f64), Strin
             hi = hi.max(v);
         }
     }
-    Ok((sum / last as f64, hi - lo))
+    let x = sim.coupling.as_ref().unwrap().self_induced_x[0];
+    Ok((sum / last as f64, hi - lo, x))
+}
+
+/// One settling run: width (diameters; `None`: centroid), corrected,
+/// settling velocity (m/s), relative error.
+type SettlingPoint = (Option<f64>, bool, f64, f64);
+
+/// The settling runs of `wp_kernel` for one sphere (diameter `d`, m;
+/// terminal velocity `v_t`, m/s), each width of `settings` as it is and
+/// with the self-induced correction, into `study`: per run (width,
+/// corrected, settling velocity in m/s, relative error).
+fn settling_points(study: &mut Study, settings: &[Option<f64>], repeats: usize, d: f64, v_t: f64) -> Result<Vec<SettlingPoint>, String> {
+    let mut out = Vec::new();
+    for corrected in [false, true] {
+        for &w in settings {
+            let ((v, swing, x), cost) = timed(repeats, || settle_with(w, corrected, d, v_t))?;
+            let err = (v - v_t).abs() / v_t;
+            let method = match (w.is_none(), corrected) {
+                (true, false) => "centroid",
+                (false, false) => "kernel",
+                (true, true) => "centroid, self-induced correction",
+                (false, true) => "kernel, self-induced correction",
+            };
+            let p = study.push(method, width_label(w), cost, err);
+            p.extra.push(("v_settle_m_s".into(), v));
+            p.extra.push(("swing_over_v_t".into(), swing / v_t));
+            p.extra.push(("self_induced_fraction".into(), x));
+            eprintln!(
+                "d {d:.3e} {}{}: v {v:.5e} vs {v_t:.5e} err {err:.4e} swing {:.3e} x {x:.4} cost {cost:.3}",
+                width_label(w),
+                if corrected { " corrected" } else { "" },
+                swing / v_t
+            );
+            out.push((w, corrected, v, err));
+        }
+    }
+    Ok(out)
 }
 
 /// Settling-velocity error allowed for an adequate setting, relative.
@@ -636,21 +680,23 @@ fn kernel(ctx: &CheckContext) -> Result<CheckOutput, String> {
         vec![None, Some(1.5), Some(3.0), Some(6.0)]
     };
     let s_repeats = if ctx.full { 3 } else { 1 };
-    let mut settle_by: Vec<(Option<f64>, f64, f64)> = Vec::new();
-    for &w in &s_settings {
-        let ((v, swing), cost) = timed(s_repeats, || settle_with(w, ds, v_t))?;
-        let err = (v - v_t).abs() / v_t;
-        let method = if w.is_none() { "centroid" } else { "kernel" };
-        let p = settle.push(method, width_label(w), cost, err);
-        p.extra.push(("v_settle_m_s".into(), v));
-        p.extra.push(("swing_over_v_t".into(), swing / v_t));
-        settle_by.push((w, v, err));
-        eprintln!(
-            "{}: v {v:.5e} vs {v_t:.5e} err {err:.4e} swing {:.3e} cost {cost:.3}",
-            width_label(w),
-            swing / v_t
-        );
-    }
+    let points = settling_points(&mut settle, &s_settings, s_repeats, ds, v_t)?;
+    let pick =
+        |corrected: bool| -> Vec<(Option<f64>, f64, f64)> { points.iter().filter(|p| p.1 == corrected).map(|p| (p.0, p.2, p.3)).collect() };
+    let (settle_by, corrected_by) = (pick(false), pick(true));
+    // (c) Settling at Re_t = 3.1 (d = 100 um, cells of 3 d): the Oseen
+    // weakening of the disturbance, with and without the correction.
+    let d3 = 1.0e-4;
+    let v_t3 = terminal_velocity_sn(d3);
+    let mut settle3 = Study::new(
+        format!(
+            "Coupling kernel: settling-velocity error (Re_t = {:.1}, cells of 3 d)",
+            RHO * v_t3 * d3 / MU
+        ),
+        "relative error of the settling velocity",
+    );
+    let points3 = settling_points(&mut settle3, &[None, Some(1.5), Some(3.0)], s_repeats, d3, v_t3)?;
+    let corrected3: Vec<(Option<f64>, f64)> = points3.iter().filter(|p| p.1).map(|p| (p.0, p.2)).collect();
     let tag = |w: Option<f64>| match w {
         None => "centroid".to_string(),
         Some(a) => format!("kernel_{}", a.to_string().replace('.', "p")),
@@ -683,6 +729,24 @@ fn kernel(ctx: &CheckContext) -> Result<CheckOutput, String> {
             ));
         }
     }
+    for &(w, v, _) in &corrected_by {
+        if matches!(w, None | Some(1.5) | Some(3.0) | Some(6.0)) {
+            out.measured.push(Measured::against(
+                format!("v_settle_corrected_{}", tag(w)),
+                v,
+                v_t,
+                "terminal velocity from the force balance with Schiller-Naumann in unbounded still air",
+            ));
+        }
+    }
+    for &(w, v) in &corrected3 {
+        out.measured.push(Measured::against(
+            format!("v_settle_re3_corrected_{}", tag(w)),
+            v,
+            v_t3,
+            "terminal velocity from the force balance with Schiller-Naumann in unbounded still air",
+        ));
+    }
     // The cheapest adequate settings (stated tolerances).
     let cheap_s = smooth.cheapest_within(0.0, 0.0, SMOOTH_TOL).map(|(_, p)| p.setting.clone());
     let cheap_v = settle.cheapest_within(0.0, 0.0, SETTLING_TOL).map(|(_, p)| p.setting.clone());
@@ -698,8 +762,14 @@ fn kernel(ctx: &CheckContext) -> Result<CheckOutput, String> {
         "narrowest_adequate_width_settling",
         narrowest(&settle_err, SETTLING_TOL),
     ));
+    let corrected_err: Vec<(Option<f64>, f64, f64)> = corrected_by.iter().map(|s| (s.0, s.2, s.1)).collect();
+    out.measured.push(Measured::value(
+        "narrowest_adequate_width_settling_corrected",
+        narrowest(&corrected_err, SETTLING_TOL),
+    ));
     out.artifacts.extend(smooth.write(ctx.out, "wp_kernel_smoothness")?);
     out.artifacts.extend(settle.write(ctx.out, "wp_kernel_settling")?);
+    out.artifacts.extend(settle3.write(ctx.out, "wp_kernel_settling_re3")?);
     Ok(out)
 }
 
