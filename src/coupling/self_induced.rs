@@ -227,8 +227,17 @@ const LOG_HI: f64 = 4.0;
 const TABLE: usize = 71;
 static PHI: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
 
-/// The correction's state: the case's kernel and grid, and the mobility
-/// per particle radius.
+/// The kernel half-widths of the mobility table: `A0 RATIO^k` (m), `k` an
+/// integer (1 % steps: linear interpolation between them is within 3e-5 of
+/// the quadrature, the mobility falling about as `1 / a`).
+const A0: f64 = 1e-9;
+const RATIO: f64 = 1.01;
+
+/// The correction's state: the case's kernel and grid, and the grid's
+/// mobility as a function of the kernel's half-width (a table over the
+/// half-widths of the particles seen, extended as new sizes come in: a
+/// size distribution costs one quadrature, about a millisecond, per 1 %
+/// of its range; the centroid's mobility does not depend on the size).
 #[derive(Debug, Clone)]
 pub struct SelfInduced {
     /// Kernel half-width in diameters (`None`: centroid).
@@ -240,8 +249,11 @@ pub struct SelfInduced {
     rho: f64,
     /// `Phi` at the table's points.
     phi: &'static [f64],
-    /// Mobility along each axis per particle radius (m; bits): radii seen.
-    cache: Vec<(u64, [f64; 3])>,
+    /// The index `k` of `table[0]`, and the mobility along each axis
+    /// (m/(N s)) at the half-widths `A0 RATIO^k`, `k_lo..k_lo + len`
+    /// (the centroid: one entry).
+    k_lo: i64,
+    table: Vec<[f64; 3]>,
 }
 
 impl SelfInduced {
@@ -257,8 +269,17 @@ impl SelfInduced {
             mu,
             rho,
             phi,
-            cache: Vec::new(),
+            k_lo: 0,
+            table: Vec::new(),
         }
+    }
+
+    /// The table position of the kernel half-width `a` (m): `(k, fraction)`.
+    #[inline]
+    fn position(a: f64) -> (i64, f64) {
+        let t = (a / A0).ln() / RATIO.ln();
+        let k = t.floor();
+        (k as i64, t - k)
     }
 
     /// `Phi(Re_s)`: linear in `log10 Re_s` between the table's points, 1
@@ -278,33 +299,52 @@ impl SelfInduced {
         self.phi[i] * (1.0 - f) + self.phi[i + 1] * f
     }
 
-    /// Make sure every radius of `radii` (m) has its mobility (a new radius
-    /// costs one quadrature, about a millisecond).
+    /// Make sure the table covers every radius of `radii` (m).
     pub fn prepare(&mut self, radii: &[f64]) {
-        let mut last = None;
-        for &r in radii {
-            let b = r.to_bits();
-            if last == Some(b) || self.cache.iter().any(|c| c.0 == b) {
-                last = Some(b);
-                continue;
+        let Some(w) = self.half_width_diameters else {
+            if self.table.is_empty() {
+                self.table.push(grid_mobility(None, self.h, self.mu));
             }
-            let a = self.half_width_diameters.map(|w| w * 2.0 * r);
-            let m = grid_mobility(a, self.h, self.mu);
-            self.cache.push((b, m));
-            last = Some(b);
+            return;
+        };
+        let (lo, hi) = radii.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &r| (l.min(r), h.max(r)));
+        if radii.is_empty() {
+            return;
+        }
+        let (k0, _) = Self::position(w * 2.0 * lo);
+        let (k1, _) = Self::position(w * 2.0 * hi);
+        // Entries k0 ..= k1 + 1 (the upper neighbour of the largest).
+        let entry = |k: i64| grid_mobility(Some(A0 * RATIO.powi(k as i32)), self.h, self.mu);
+        if self.table.is_empty() {
+            self.k_lo = k0;
+            self.table = (k0..=k1 + 1).map(entry).collect();
+            return;
+        }
+        if k0 < self.k_lo {
+            let mut front: Vec<[f64; 3]> = (k0..self.k_lo).map(entry).collect();
+            front.append(&mut self.table);
+            self.table = front;
+            self.k_lo = k0;
+        }
+        let end = self.k_lo + self.table.len() as i64;
+        for k in end..=k1 + 1 {
+            let m = entry(k);
+            self.table.push(m);
         }
     }
 
-    /// The mobility along each axis of a particle of radius `r` (m), m/(N s);
-    /// [`SelfInduced::prepare`] must have seen the radius.
+    /// The mobility along each axis of a particle of radius `r` (m), m/(N s),
+    /// interpolated in the table; [`SelfInduced::prepare`] must have seen
+    /// the radius.
     #[inline]
     pub fn mobility(&self, r: f64) -> [f64; 3] {
-        let b = r.to_bits();
-        self.cache
-            .iter()
-            .find(|c| c.0 == b)
-            .map(|c| c.1)
-            .expect("SelfInduced::prepare saw every radius")
+        let Some(w) = self.half_width_diameters else {
+            return self.table[0];
+        };
+        let (k, f) = Self::position(w * 2.0 * r);
+        let i = usize::try_from(k - self.k_lo).expect("SelfInduced::prepare saw every radius");
+        let (a, b) = (self.table[i], self.table[i + 1]);
+        std::array::from_fn(|e| a[e] * (1.0 - f) + b[e] * f)
     }
 
     /// The self-induced fraction of the Stokes slip for a radius `r` (m)
@@ -391,6 +431,28 @@ mod tests {
             .sum();
         assert!((kernel_hat(2.0) - q).abs() < 1e-8, "{} vs {q}", kernel_hat(2.0));
         assert!(kernel_hat(200.0).abs() < 1e-5);
+    }
+
+    /// The table: within 1e-4 of the quadrature between its points, for
+    /// radii added below and above the first range, and the centroid's
+    /// one entry for any size.
+    #[test]
+    fn mobility_table_follows_the_quadrature() {
+        let (mu, h) = (1.8e-5, [1e-4, 1e-4, 2e-4]);
+        let mut si = SelfInduced::new(Some(1.5), h, mu, 1.2);
+        si.prepare(&[2.0e-5, 2.1e-5]);
+        si.prepare(&[1.5e-5]);
+        si.prepare(&[3.3e-5, 1.7e-5]);
+        for r in [1.5e-5, 1.63e-5, 2.0e-5, 2.77e-5, 3.3e-5] {
+            let m = si.mobility(r);
+            let exact = grid_mobility(Some(1.5 * 2.0 * r), h, mu);
+            for e in 0..3 {
+                assert!((m[e] / exact[e] - 1.0).abs() < 1e-4, "r {r}: {} vs {}", m[e], exact[e]);
+            }
+        }
+        let mut c = SelfInduced::new(None, h, mu, 1.2);
+        c.prepare(&[1e-5, 5e-5]);
+        assert_eq!(c.mobility(1e-5), c.mobility(3e-5));
     }
 
     /// `Phi(0) = 1`, it falls monotonically with `Re_s`, as about
