@@ -264,6 +264,8 @@ pub struct Coupling {
     /// Per particle: the self-induced fraction `x` of its undisturbed slip
     /// (see [`self_induced`]; zero without the correction).
     pub self_induced_x: Vec<f64>,
+    /// Whether the correction's dense-neighbourhood warning was given.
+    self_induced_warned: bool,
     /// Per-slab particle lists of the parallel scatter ([`scatter`]).
     slabs: Slabs,
     /// Scratch: the cell-centred pressure gradient of the gas, Pa/m.
@@ -438,6 +440,7 @@ impl Coupling {
         let mut c = Coupling {
             self_induced,
             self_induced_x: Vec::new(),
+            self_induced_warned: false,
             params,
             axes,
             weights: WeightTable::new(&axes, Self::half_width(method, dem.particles.max_radius())),
@@ -818,9 +821,27 @@ impl Coupling {
         }
     }
 
-    /// The self-induced correction's bound on the fraction `x`.
-    fn check_self_induced(&self, gas: &Gas, dem: &Dem) -> Result<(), CouplingError> {
+    /// The self-induced correction's bound on the fraction `x`, and a
+    /// warning (once per run) where it acts in a dense neighbourhood.
+    fn check_self_induced(&mut self, gas: &Gas, dem: &Dem) -> Result<(), CouplingError> {
         let p = &dem.particles;
+        if !self.self_induced_warned {
+            let densest = largest(p.len(), |i| (self.self_induced_x[i] > 0.0).then(|| 1.0 - self.diag.eps[i]));
+            if densest.0 > 1.0 - self_induced::DILUTE_EPS {
+                let i = densest.1;
+                let m = format!(
+                    "warning: the self-induced correction acts at eps_p = {:.4} (particle {}, t = {:.6e} s, gas step {}), below {}: it assumes a particle alone in its kernel's neighbourhood; in a suspension the drag laws take the volume-averaged velocity, which holds the disturbances (said once per run)",
+                    self.diag.eps[i],
+                    p.id[i],
+                    gas.time,
+                    gas.steps,
+                    self_induced::DILUTE_EPS
+                );
+                eprintln!("{m}");
+                self.warnings.push(m);
+                self.self_induced_warned = true;
+            }
+        }
         let worst = largest(p.len(), |i| Some(self.self_induced_x[i]));
         if worst.0 > self_induced::MAX_RATIO {
             let i = worst.1;
@@ -1364,6 +1385,24 @@ mod tests {
                 r.drag_gas[e]
             );
         }
+    }
+
+    /// The correction warns once where it acts in a dense neighbourhood
+    /// (a fluid sample of eps = 0.85 for one particle).
+    #[test]
+    fn self_induced_correction_warns_in_a_dense_neighbourhood() {
+        let mut sim = corrected("self_induced_correction = true\n");
+        assert!(sim.coupling.as_ref().unwrap().warnings.is_empty());
+        let (cp, gas, dem) = (sim.coupling.as_mut().unwrap(), sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap());
+        dem.fluid_samples[2].eps = 0.85;
+        cp.map(gas, dem).unwrap();
+        cp.map(gas, dem).unwrap();
+        assert_eq!(cp.warnings.len(), 1, "{:?}", cp.warnings);
+        assert!(
+            cp.warnings[0].contains("eps_p = 0.8500") && cp.warnings[0].contains("particle 2"),
+            "{}",
+            cp.warnings[0]
+        );
     }
 
     /// The centroid on cells of 2 to 3 diameters: the particle would lose

@@ -90,7 +90,8 @@
 //! the dense-suspension laws (Beetstra, Wen–Yu, Di Felice, Koch–Hill,
 //! Gidaspow) are written for the volume-averaged gas velocity, which holds
 //! the neighbours' disturbances and the particle's own: there the
-//! correction does not apply.
+//! correction does not apply. A run with it warns once where it acts at a
+//! voidage below [`DILUTE_EPS`], and stops where `x` passes [`MAX_RATIO`].
 
 use std::f64::consts::PI;
 
@@ -101,6 +102,11 @@ use std::f64::consts::PI;
 /// no case has tested (a dense region, or cells much finer than the
 /// particle's drag can spread over).
 pub const MAX_RATIO: f64 = 0.6;
+
+/// Below this voidage at a particle the correction warns (once per run):
+/// a solid fraction of 0.1 puts neighbours within a few diameters, whose
+/// disturbances the estimate of a lone particle leaves out (a choice).
+pub const DILUTE_EPS: f64 = 0.9;
 
 /// Rounds of the fixed-point iteration for the undisturbed slip.
 pub const ROUNDS: usize = 6;

@@ -582,8 +582,8 @@ fn settling_points(study: &mut Study, settings: &[Option<f64>], repeats: usize, 
             let method = match (w.is_none(), corrected) {
                 (true, false) => "centroid",
                 (false, false) => "kernel",
-                (true, true) => "centroid, self-induced correction",
-                (false, true) => "kernel, self-induced correction",
+                (true, true) => "centroid, corrected",
+                (false, true) => "kernel, corrected",
             };
             let p = study.push(method, width_label(w), cost, err);
             p.extra.push(("v_settle_m_s".into(), v));
