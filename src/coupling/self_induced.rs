@@ -81,6 +81,13 @@
 //! -8.9, -0.4, -5.5 and -5.8 %, and at Re_t = 3.1 the centroid's fixed
 //! point runs away (x = 1.37) into the guard.
 //!
+//! The estimate for the riser's 0.85 mm beads on its cells (2.5 x 1.2 x
+//! 2.5 mm, a = 1.5 d; a one-off computation with this module, not a
+//! run): a Stokes fraction of 0.38 (0.34 across the thin y), but at the
+//! terminal slip (4.87 m/s, Re = 248) x = 0.021 and a drag 3.4 % above the
+//! uncorrected one, at 1 m/s (Re = 51) x = 0.041 and 6.4 %: the Oseen
+//! wake carries most of the disturbance away there.
+//!
 //! ## Where it holds (stated)
 //! A particle alone in its kernel's neighbourhood, far from walls (a no-slip
 //! wall within a few `s` weakens the disturbance: the correction then
