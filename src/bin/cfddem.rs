@@ -237,6 +237,14 @@ fn main() -> ExitCode {
                     {
                         println!("{note}");
                     }
+                    if let (Some(c), Some(g), Some(d)) = (&sim.coupling, &sim.gas, &sim.dem) {
+                        if let Some(x) = c.stokes_self_induced_fraction(g, d) {
+                            println!(
+                                "self-induced slip of a lone particle in Stokes flow: {x:.3} of its slip on these cells with this mapping, less at finite Re (an Oseen factor 0.67 at Re_s = 1, 0.16 at 10); coupling.self_induced_correction {} (see coupling::self_induced)",
+                                if c.params.self_induced_correction { "on" } else { "off" }
+                            );
+                        }
+                    }
                     ExitCode::SUCCESS
                 }
             },

@@ -414,12 +414,7 @@ impl Coupling {
         }
         let method = params.method;
         let self_induced = if params.self_induced_correction {
-            let hw = match method {
-                Method::Kernel { half_width_diameters } => Some(half_width_diameters),
-                Method::Centroid => None,
-            };
-            let mut si = SelfInduced::new(hw, gas.grid.h, gas.params.mu, gas.params.rho);
-            si.prepare(&dem.particles.radius);
+            let si = Self::self_induced_for(method, gas, dem);
             for &r in &dem.particles.radius {
                 let x = (0..3).map(|e| si.stokes_ratio(r, e)).fold(0.0, f64::max);
                 if x > self_induced::MAX_RATIO {
@@ -482,6 +477,36 @@ impl Coupling {
         c.deposit(gas, dem);
         gas.eps.copy_from_slice(&gas.eps_next);
         Ok(c)
+    }
+
+    /// The self-induced correction's state for `method` on the gas's grid,
+    /// with the mobilities of the particles present.
+    fn self_induced_for(method: Method, gas: &Gas, dem: &Dem) -> SelfInduced {
+        let hw = match method {
+            Method::Kernel { half_width_diameters } => Some(half_width_diameters),
+            Method::Centroid => None,
+        };
+        let mut si = SelfInduced::new(hw, gas.grid.h, gas.params.mu, gas.params.rho);
+        si.prepare(&dem.particles.radius);
+        si
+    }
+
+    /// The largest fraction of its Stokes slip that a lone particle of the
+    /// present sizes loses to its own disturbance on this grid with this
+    /// mapping, over the axes ([`self_induced`]; whether the correction is on
+    /// or not: what it would remove); `None` without particles. `cfddem
+    /// check` prints it.
+    pub fn stokes_self_induced_fraction(&self, gas: &Gas, dem: &Dem) -> Option<f64> {
+        let r = &dem.particles.radius;
+        if r.is_empty() {
+            return None;
+        }
+        let si = Self::self_induced_for(self.params.method, gas, dem);
+        Some(
+            r.iter()
+                .map(|&r| (0..3).map(|e| si.stokes_ratio(r, e)).fold(0.0, f64::max))
+                .fold(0.0, f64::max),
+        )
     }
 
     fn resize(&mut self, n: usize) {
@@ -1384,6 +1409,21 @@ mod tests {
                 r.drag_particles[e],
                 r.drag_gas[e]
             );
+        }
+    }
+
+    /// The Stokes fraction `cfddem check` prints: the largest bead's, on
+    /// or off, and the same as the correction's own.
+    #[test]
+    fn stokes_self_induced_fraction_is_the_largest_beads() {
+        for extra in ["", "self_induced_correction = true\n"] {
+            let sim = scene(SPREAD, extra);
+            let (c, g, d) = (sim.coupling.as_ref().unwrap(), sim.gas.as_ref().unwrap(), sim.dem.as_ref().unwrap());
+            let x = c.stokes_self_induced_fraction(g, d).unwrap();
+            // The 0.5 mm bead: a = 0.75 mm on cells of 1 mm.
+            let m = super::self_induced::grid_mobility(Some(0.75e-3), g.grid.h, g.params.mu);
+            let expect = 3.0 * std::f64::consts::PI * g.params.mu * 0.5e-3 * m[0];
+            assert!((x / expect - 1.0).abs() < 1e-4, "{x} vs {expect}");
         }
     }
 
