@@ -82,8 +82,8 @@
 //! point runs away (x = 1.37) into the guard.
 //!
 //! The estimate for the riser's 0.85 mm beads on its cells (2.5 x 1.2 x
-//! 2.5 mm, a = 1.5 d; a one-off computation with this module, not a
-//! run): a Stokes fraction of 0.38 (0.34 across the thin y), but at the
+//! 2.5 mm, a = 1.5 d; the test `riser_beads_estimate`, not a run): a
+//! Stokes fraction of 0.38 (0.34 across the thin y), but at the
 //! terminal slip (4.87 m/s, Re = 248) x = 0.021 and a drag 3.4 % above the
 //! uncorrected one, at 1 m/s (Re = 51) x = 0.041 and 6.4 %: the Oseen
 //! wake carries most of the disturbance away there.
@@ -466,6 +466,31 @@ mod tests {
         let mut c = SelfInduced::new(None, h, mu, 1.2);
         c.prepare(&[1e-5, 5e-5]);
         assert_eq!(c.mobility(1e-5), c.mobility(3e-5));
+    }
+
+    /// The figures the module docs and the README give for the riser's
+    /// 0.85 mm beads on its cells (a = 1.5 d, Schiller–Naumann's `F` of a
+    /// lone sphere): the Stokes fraction, and `x` with the drag's rise at
+    /// the terminal slip and at 1 m/s
+    /// (`cargo test --release riser_beads -- --nocapture` prints them).
+    #[test]
+    fn riser_beads_estimate() {
+        let (mu, rho, d) = (2e-5, 1.2, 0.85e-3);
+        let h = [0.07 / 28.0, 0.006 / 5.0, 1.57 / 628.0];
+        let mut si = SelfInduced::new(Some(1.5), h, mu, rho);
+        si.prepare(&[d / 2.0]);
+        let m = si.mobility(d / 2.0);
+        let stokes = [0, 1, 2].map(|e| si.stokes_ratio(d / 2.0, e));
+        println!("Stokes fraction along x, y, z: {stokes:.4?}");
+        assert!((stokes[0] - 0.379).abs() < 5e-4 && (stokes[1] - 0.344).abs() < 5e-4);
+        let sn = |r: f64| 1.0 + 0.15 * r.powf(0.687);
+        for (w, x_expect, rise_expect) in [(4.868, 0.0206, 0.0338), (1.0, 0.0411, 0.0639)] {
+            let re = rho * w * d / mu;
+            let (k, _, _, x) = si.correct([0.0, 0.0, w], re, 1.0, d, m, sn);
+            let rise = k / (3.0 * PI * mu * d * sn(re)) - 1.0;
+            println!("slip {w} m/s, Re {re:.1}: x = {x:.4}, drag {:+.2} %", 100.0 * rise);
+            assert!((x - x_expect).abs() < 5e-4 && (rise - rise_expect).abs() < 5e-4, "{x} {rise}");
+        }
     }
 
     /// `Phi(0) = 1`, it falls monotonically with `Re_s`, as about
