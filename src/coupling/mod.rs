@@ -415,18 +415,16 @@ impl Coupling {
         let method = params.method;
         let self_induced = if params.self_induced_correction {
             let si = Self::self_induced_for(method, gas, dem);
-            for &r in &dem.particles.radius {
-                let x = (0..3).map(|e| si.stokes_ratio(r, e)).fold(0.0, f64::max);
-                if x > self_induced::MAX_RATIO {
-                    return Err(CaseError::new(
-                        "coupling.self_induced_correction",
-                        format!(
-                            "a particle of diameter {:e} m would lose {x:.3} of its Stokes slip to its own disturbance on these cells (above {}): the estimate of a weakly disturbed flow does not hold; widen coupling.kernel_half_width or coarsen the grid",
-                            2.0 * r,
-                            self_induced::MAX_RATIO
-                        ),
-                    ));
-                }
+            let (x, r) = si.largest_stokes_ratio(&dem.particles.radius);
+            if x > self_induced::MAX_RATIO {
+                return Err(CaseError::new(
+                    "coupling.self_induced_correction",
+                    format!(
+                        "a particle of diameter {:e} m would lose {x:.3} of its Stokes slip to its own disturbance on these cells (above {}): the estimate of a weakly disturbed flow does not hold; widen coupling.kernel_half_width or coarsen the grid",
+                        2.0 * r,
+                        self_induced::MAX_RATIO
+                    ),
+                ));
             }
             Some(si)
         } else {
@@ -501,12 +499,14 @@ impl Coupling {
         if r.is_empty() {
             return None;
         }
-        let si = Self::self_induced_for(self.params.method, gas, dem);
-        Some(
-            r.iter()
-                .map(|&r| (0..3).map(|e| si.stokes_ratio(r, e)).fold(0.0, f64::max))
-                .fold(0.0, f64::max),
-        )
+        // The correction's own state when it is on (its table covers the
+        // sizes map has seen; `prepare` adds any inserted since).
+        let mut si = self
+            .self_induced
+            .clone()
+            .unwrap_or_else(|| Self::self_induced_for(self.params.method, gas, dem));
+        si.prepare(r);
+        Some(si.largest_stokes_ratio(r).0)
     }
 
     fn resize(&mut self, n: usize) {
@@ -1350,7 +1350,6 @@ mod tests {
         assert!(parts > 0.0 && parts <= whole, "passes {parts} s, stages {whole} s");
     }
 
-    /// A kernel wider than a direction of the domain is refused at set-up.
     /// [`SPREAD`] with the self-induced correction (and budgets), after the
     /// map of a gas step whose fluid samples hold the varied gas velocity of
     /// [`sampled`].
@@ -1461,6 +1460,7 @@ mod tests {
         assert!(e.message.contains("of its Stokes slip"), "{e}");
     }
 
+    /// A kernel wider than a direction of the domain is refused at set-up.
     #[test]
     fn kernel_wider_than_domain_is_refused() {
         let text = "[simulation]\nduration = 1e-3\n[particles]\ndt = 5e-6\ncontact = { model = \"linear_spring_dashpot\", k_n = 1600.0, e_n = 0.9, e_t = 0.9, mu = 0.0 }\n\

@@ -234,7 +234,7 @@ pub fn grid_mobility(a: Option<f64>, h: [f64; 3], mu: f64) -> [f64; 3] {
 }
 
 /// Table of `Phi` on `log10 Re_s` from [`LOG_LO`] to [`LOG_HI`], built once
-/// per process (about 0.1 s).
+/// per process (about 0.15 s).
 const LOG_LO: f64 = -3.0;
 const LOG_HI: f64 = 4.0;
 const TABLE: usize = 71;
@@ -366,6 +366,20 @@ impl SelfInduced {
         3.0 * PI * self.mu * 2.0 * r * self.mobility(r)[e]
     }
 
+    /// The largest [`SelfInduced::stokes_ratio`] over the radii `radii` (m;
+    /// the table must cover them) and the axes, with the radius that has
+    /// it; `(0, 0)` without radii.
+    pub fn largest_stokes_ratio(&self, radii: &[f64]) -> (f64, f64) {
+        radii.iter().fold((0.0, 0.0), |best, &r| {
+            let x = (0..3).map(|e| self.stokes_ratio(r, e)).fold(0.0, f64::max);
+            if x > best.0 {
+                (x, r)
+            } else {
+                best
+            }
+        })
+    }
+
     /// The correction of one particle: its seen slip `w` (m/s), `Re_seen`,
     /// `eps`, diameter `d` (m), mobility `m` and drag law `f(Re)`. Returns
     /// (`K_p` on the seen slip, kg/s; the undisturbed `Re`; the law's `F`
@@ -381,8 +395,8 @@ impl SelfInduced {
         // The mobility along the slip (the diagonal tensor's quadratic form).
         let me = (m[0] * w[0] * w[0] + m[1] * w[1] * w[1] + m[2] * w[2] * w[2]) / w2;
         let s = iso_coef() / (self.mu * me);
-        let mut g = 1.0;
-        let (mut fv, mut x) = (f(re_seen), 0.0);
+        // (`fv` and `x` are set by the rounds.)
+        let (mut g, mut fv, mut x) = (1.0, 0.0, 0.0);
         for _ in 0..ROUNDS {
             fv = f(re_seen * g);
             let re_s = self.rho * wn * g * s / self.mu;

@@ -523,12 +523,11 @@ fn terminal_velocity_sn(d: f64) -> f64 {
 
 /// One sphere released at its terminal velocity near the top of a column
 /// periodic across (8 x 8 cells of 3 d), no-slip floor, outflow on top,
-/// Schiller–Naumann drag; returns the mean settling velocity over the last
-/// drag response time and its swing (max - min) there, m/s.
-/// The settling run of `wp_kernel` with the kernel `width` (diameters;
-/// `None`: centroid), with or without the self-induced correction: the mean
-/// settling velocity over the last tau_p (m/s), its swing (m/s), and the
-/// self-induced fraction of the slip the correction estimated at the end.
+/// Schiller–Naumann drag, the kernel `width` (diameters; `None`: centroid),
+/// with or without the self-induced correction; returns the mean settling
+/// velocity over the last drag response time and its swing (max - min)
+/// there, m/s, and the self-induced fraction of the slip the correction
+/// estimated at the end (zero without it).
 fn settle_with(width: Option<f64>, corrected: bool, d: f64, v_t: f64) -> Result<(f64, f64, f64), String> {
     let h = 3.0 * d;
     let (nxy, nz) = (8usize, 24usize);
@@ -681,9 +680,6 @@ fn kernel(ctx: &CheckContext) -> Result<CheckOutput, String> {
     };
     let s_repeats = if ctx.full { 3 } else { 1 };
     let points = settling_points(&mut settle, &s_settings, s_repeats, ds, v_t)?;
-    let pick =
-        |corrected: bool| -> Vec<(Option<f64>, f64, f64)> { points.iter().filter(|p| p.1 == corrected).map(|p| (p.0, p.2, p.3)).collect() };
-    let (settle_by, corrected_by) = (pick(false), pick(true));
     // (c) Settling at Re_t = 3.1 (d = 100 um, cells of 3 d): the Oseen
     // weakening of the disturbance, with and without the correction.
     let d3 = 1.0e-4;
@@ -696,7 +692,6 @@ fn kernel(ctx: &CheckContext) -> Result<CheckOutput, String> {
         "relative error of the settling velocity",
     );
     let points3 = settling_points(&mut settle3, &[None, Some(1.5), Some(3.0)], s_repeats, d3, v_t3)?;
-    let corrected3: Vec<(Option<f64>, f64)> = points3.iter().filter(|p| p.1).map(|p| (p.0, p.2)).collect();
     let tag = |w: Option<f64>| match w {
         None => "centroid".to_string(),
         Some(a) => format!("kernel_{}", a.to_string().replace('.', "p")),
@@ -719,54 +714,44 @@ fn kernel(ctx: &CheckContext) -> Result<CheckOutput, String> {
             ));
         }
     }
-    for &(w, v, _) in &settle_by {
-        if matches!(w, None | Some(1.5) | Some(3.0) | Some(6.0)) {
-            out.measured.push(Measured::against(
-                format!("v_settle_{}", tag(w)),
-                v,
-                v_t,
-                "terminal velocity from the force balance with Schiller-Naumann in unbounded still air",
-            ));
-        }
-    }
-    for &(w, v, _) in &corrected_by {
-        if matches!(w, None | Some(1.5) | Some(3.0) | Some(6.0)) {
-            out.measured.push(Measured::against(
-                format!("v_settle_corrected_{}", tag(w)),
-                v,
-                v_t,
-                "terminal velocity from the force balance with Schiller-Naumann in unbounded still air",
-            ));
-        }
-    }
-    for &(w, v) in &corrected3 {
-        out.measured.push(Measured::against(
-            format!("v_settle_re3_corrected_{}", tag(w)),
+    let against_v_t = |name: String, v: f64, v_t: f64| {
+        Measured::against(
+            name,
             v,
-            v_t3,
+            v_t,
             "terminal velocity from the force balance with Schiller-Naumann in unbounded still air",
-        ));
+        )
+    };
+    for (prefix, corrected) in [("v_settle", false), ("v_settle_corrected", true)] {
+        for &(w, _, v, _) in points.iter().filter(|p| p.1 == corrected) {
+            if matches!(w, None | Some(1.5) | Some(3.0) | Some(6.0)) {
+                out.measured.push(against_v_t(format!("{prefix}_{}", tag(w)), v, v_t));
+            }
+        }
+    }
+    for &(w, _, v, _) in points3.iter().filter(|p| p.1) {
+        out.measured
+            .push(against_v_t(format!("v_settle_re3_corrected_{}", tag(w)), v, v_t3));
     }
     // The cheapest adequate settings (stated tolerances).
     let cheap_s = smooth.cheapest_within(0.0, 0.0, SMOOTH_TOL).map(|(_, p)| p.setting.clone());
     let cheap_v = settle.cheapest_within(0.0, 0.0, SETTLING_TOL).map(|(_, p)| p.setting.clone());
     eprintln!("cheapest smooth (std <= {SMOOTH_TOL}): {cheap_s:?}; cheapest settling (err <= {SETTLING_TOL}): {cheap_v:?}");
-    let narrowest =
-        |v: &[(Option<f64>, f64, f64)], tol: f64| v.iter().filter(|s| s.1 <= tol).filter_map(|s| s.0).fold(f64::INFINITY, f64::min);
+    // The narrowest kernel (width, error) within `tol`.
+    let narrowest = |v: &mut dyn Iterator<Item = (Option<f64>, f64)>, tol: f64| {
+        v.filter(|s| s.1 <= tol).filter_map(|s| s.0).fold(f64::INFINITY, f64::min)
+    };
     out.measured.push(Measured::value(
         "narrowest_adequate_width_smoothness",
-        narrowest(&smooth_by, SMOOTH_TOL),
+        narrowest(&mut smooth_by.iter().map(|s| (s.0, s.1)), SMOOTH_TOL),
     ));
-    let settle_err: Vec<(Option<f64>, f64, f64)> = settle_by.iter().map(|s| (s.0, s.2, s.1)).collect();
-    out.measured.push(Measured::value(
-        "narrowest_adequate_width_settling",
-        narrowest(&settle_err, SETTLING_TOL),
-    ));
-    let corrected_err: Vec<(Option<f64>, f64, f64)> = corrected_by.iter().map(|s| (s.0, s.2, s.1)).collect();
-    out.measured.push(Measured::value(
-        "narrowest_adequate_width_settling_corrected",
-        narrowest(&corrected_err, SETTLING_TOL),
-    ));
+    for (name, corrected) in [
+        ("narrowest_adequate_width_settling", false),
+        ("narrowest_adequate_width_settling_corrected", true),
+    ] {
+        let errs = &mut points.iter().filter(|p| p.1 == corrected).map(|p| (p.0, p.3));
+        out.measured.push(Measured::value(name, narrowest(errs, SETTLING_TOL)));
+    }
     out.artifacts.extend(smooth.write(ctx.out, "wp_kernel_smoothness")?);
     out.artifacts.extend(settle.write(ctx.out, "wp_kernel_settling")?);
     out.artifacts.extend(settle3.write(ctx.out, "wp_kernel_settling_re3")?);
