@@ -1,8 +1,8 @@
 //! Cross-check of the reduced riser against OpenFOAM v1912 `DPMFoam`
 //! (reference/openfoam/riser_small_dpm/, README section "riser_small_dpm").
 //!
-//! Runs `reference/openfoam/riser_small_dpm/cfddem.toml` (0.12 s from an
-//! empty riser, averages from 0.06 s; about 2-3 minutes on one core) and
+//! Runs `reference/openfoam/riser_small_dpm/cfddem.toml` (0.6 s from an
+//! empty riser, averages from 0.3 s; about 9 minutes on one core) and
 //! compares with the committed DPMFoam results `stats.json` and
 //! `profiles.csv`: the solids holdup, the pressure drop (bottom cell row to
 //! row k = 130, just below the outlet), the outlet solids flux and the axial
@@ -67,7 +67,7 @@ impl Row {
 }
 
 #[test]
-#[ignore = "runs cfddem for 0.12 s of the riser (minutes); needs the DPMFoam reference files"]
+#[ignore = "runs cfddem for 0.6 s of the riser (about 9 minutes); needs the DPMFoam reference files"]
 fn riser_small_against_dpmfoam() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = root.join("reference/openfoam/riser_small_dpm");
@@ -76,7 +76,7 @@ fn riser_small_against_dpmfoam() {
     if !stats_p.exists() || !prof_p.exists() {
         panic!(
             "the DPMFoam reference files {} and {} are missing: produce them with \
-             reference/openfoam/riser_small_dpm/run.sh (OpenFOAM v1912, serial, about 15 min)",
+             reference/openfoam/riser_small_dpm/run.sh (OpenFOAM v1912, serial, about 75 min to 0.6 s)",
             stats_p.display(),
             prof_p.display()
         );

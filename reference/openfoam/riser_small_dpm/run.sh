@@ -3,11 +3,12 @@
 # extracts the reference files (profiles.csv, series.csv, stats.json,
 # meta.json) into this folder.
 #
-#   reference/openfoam/riser_small_dpm/run.sh            # END_TIME=0.12 AVG_START=0.06
+#   reference/openfoam/riser_small_dpm/run.sh            # END_TIME=0.6 AVG_START=0.3
 #   EXTRACT_ONLY=1 reference/openfoam/riser_small_dpm/run.sh
 #
 # The run happens in reference/openfoam/_work/riser_small_dpm (git-ignored),
-# serial, under nice -n 10 (about 15-30 min of one core on a shared machine).
+# serial, under nice -n 10 (72 CPU minutes, 78 wall, to 0.6 s on 2026-12-21:
+# 0.11 s per gas step in the empty riser, 0.75 s at 10,000 parcels).
 set -euo pipefail
 
 HERE=$(cd "$(dirname "$0")" && pwd)
@@ -15,8 +16,8 @@ OF=$(cd "$HERE/.." && pwd)
 WORK=${WORK:-$OF/_work}
 D="$WORK/riser_small_dpm"
 NICE=${NICE:-nice -n 10}
-END_TIME=${END_TIME:-0.12}
-AVG_START=${AVG_START:-0.06}
+END_TIME=${END_TIME:-0.6}
+AVG_START=${AVG_START:-0.3}
 V_REF=${V_REF:-0.5}
 
 if ! command -v DPMFoam >/dev/null 2>&1 || ! command -v blockMesh >/dev/null 2>&1; then
