@@ -54,9 +54,6 @@ if [ -z "$FROM" ]; then
     cp -r "$CASE/system" "$CASE/constant" "$base/"
     cp -r "$CASE/0.orig" "$base/0"
     ( cd "$base"
-      foamDictionary -entry endTime -set "$END" system/controlDict >/dev/null
-      foamDictionary -entry writeInterval -set 1000000 system/controlDict >/dev/null
-      foamDictionary -entry functions -remove system/controlDict >/dev/null
       blockMesh > log.blockMesh 2>&1
       topoSet > log.topoSet 2>&1
       createPatch -overwrite > log.createPatch 2>&1 )
@@ -73,11 +70,12 @@ else
     cp -r "$FROM_CASE/system" "$FROM_CASE/constant" "$FROM_CASE/$TDIR" "$base/"
     ( cd "$base"
       foamDictionary -entry startFrom -set startTime system/controlDict >/dev/null
-      foamDictionary -entry startTime -set "$FROM" system/controlDict >/dev/null
-      foamDictionary -entry endTime -set "$END" system/controlDict >/dev/null
-      foamDictionary -entry writeInterval -set 1000000 system/controlDict >/dev/null
-      foamDictionary -entry functions -remove system/controlDict >/dev/null )
+      foamDictionary -entry startTime -set "$FROM" system/controlDict >/dev/null )
 fi
+( cd "$base"
+  foamDictionary -entry endTime -set "$END" system/controlDict >/dev/null
+  foamDictionary -entry writeInterval -set 1000000 system/controlDict >/dev/null
+  foamDictionary -entry functions -remove system/controlDict >/dev/null )
 
 declare -A OF_W CF_W
 for n in "${CORES[@]}"; do
@@ -128,11 +126,10 @@ if [ -x "$BIN" ]; then
         out="$TMP/cfddem_t$n"
         if [ -n "$FROM" ]; then
             cp -r "$TMP/cfddem_from" "$out"
-        fi
-        t0=$(now)
-        if [ -n "$FROM" ]; then
+            t0=$(now)
             ( cd "$ROOT" && $NICE "$BIN" resume "$out" --duration "$END" --threads "$n" > "$TMP/cfddem_t$n.log" 2>&1 )
         else
+            t0=$(now)
             ( cd "$ROOT" && $NICE "$BIN" run "$TMP/cfddem.toml" --threads "$n" --out "$out" > "$TMP/cfddem_t$n.log" 2>&1 )
         fi
         t1=$(now)
