@@ -54,6 +54,7 @@ if [ -z "$FROM" ]; then
     cp -r "$CASE/system" "$CASE/constant" "$base/"
     cp -r "$CASE/0.orig" "$base/0"
     ( cd "$base"
+      python3 "$CASE/make_feed.py" . --patch > log.make_feed   # the reference's feed
       blockMesh > log.blockMesh 2>&1
       topoSet > log.topoSet 2>&1
       createPatch -overwrite > log.createPatch 2>&1 )

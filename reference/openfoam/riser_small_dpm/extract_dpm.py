@@ -83,7 +83,9 @@ def parse_log(path):
             elif s.startswith("Current mass in system"):
                 cur["m"] = float(s.split("=")[1])
             elif s.startswith("- mass introduced"):
-                cur["in"] = float(s.split("=")[1])
+                # Summed over the injectors (run.sh's log filter already
+                # folds make_feed.py's batches into one line).
+                cur["in"] += float(s.split("=")[1])
             elif s.startswith("Parcel fate: patch"):
                 in_outlet = s.startswith("Parcel fate: patch outlet ")
             elif s.startswith("- escape") and in_outlet:
