@@ -2,7 +2,7 @@
 //! (reference/openfoam/riser_small_dpm/, README section "riser_small_dpm").
 //!
 //! Runs `reference/openfoam/riser_small_dpm/cfddem.toml` (0.6 s from an
-//! empty riser, averages from 0.3 s; about 9 minutes on one core) and
+//! empty riser, averages from 0.3 s; about 7 minutes on one core) and
 //! compares with the committed DPMFoam results `stats.json` and
 //! `profiles.csv`: the solids holdup, the pressure drop (bottom cell row to
 //! row k = 130, just below the outlet), the outlet solids flux and the axial
@@ -67,7 +67,7 @@ impl Row {
 }
 
 #[test]
-#[ignore = "runs cfddem for 0.6 s of the riser (about 9 minutes); needs the DPMFoam reference files"]
+#[ignore = "runs cfddem for 0.6 s of the riser (about 7 minutes); needs the DPMFoam reference files"]
 fn riser_small_against_dpmfoam() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = root.join("reference/openfoam/riser_small_dpm");

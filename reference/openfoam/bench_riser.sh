@@ -106,7 +106,10 @@ for n in "${CORES[@]}"; do
     fi
     OF_W[$n]=$(python3 -c "print('%.2f' % ($t1 - $t0))")
     parc=$(grep "Current number of parcels" "$d/log.DPMFoam" | tail -1 | awk '{print $NF}')
-    parc0=$(grep "Current number of parcels" "$d/log.DPMFoam" | head -1 | awk '{print $NF}')
+    # grep -m1, not "| head -1": head's early exit would kill grep with
+    # SIGPIPE on a long log, and pipefail + set -e would end the script
+    # without a word (the lost runs of 2026-12-21).
+    parc0=$(grep -m1 "Current number of parcels" "$d/log.DPMFoam" | awk '{print $NF}')
     subc=$(grep "move-collide subCycles" "$d/log.DPMFoam" | awk '{s+=$1; k++} END {if (k) printf "%.1f", s/k; else print "NA"}')
     exe=$(grep "^ExecutionTime" "$d/log.DPMFoam" | tail -1 | awk '{print $3}')
     echo "load after dpmfoam np=$n: $(cut -d' ' -f1-3 /proc/loadavg)"
