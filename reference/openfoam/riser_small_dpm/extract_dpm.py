@@ -66,12 +66,18 @@ def parse_log(path):
     """Per step: t, parcels, mass in system, mass introduced, outlet escape
     mass, subcycles, ExecutionTime."""
     rows, cur, in_outlet = [], None, False
+    offset = last_exec = 0.0
     with open(path) as f:
         for line in f:
             s = line.strip()
             m = re.match(r"^Time = (\S+)$", s)
             if m:
-                cur = {"t": float(m.group(1)), "sub": 1, "out": 0.0, "n": 0, "m": 0.0, "in": 0.0}
+                tm = float(m.group(1))
+                # A continued run restarts at its latest time folder: the
+                # steps an interrupted run logged past it are superseded.
+                while rows and rows[-1]["t"] >= tm - 1e-12:
+                    rows.pop()
+                cur = {"t": tm, "sub": 1, "out": 0.0, "n": 0, "m": 0.0, "in": 0.0}
                 rows.append(cur)
                 continue
             if cur is None:
@@ -92,7 +98,13 @@ def parse_log(path):
                 cur["out"] = float(s.split("=")[1].split(",")[1])
                 in_outlet = False
             elif s.startswith("ExecutionTime"):
-                cur["exec"] = float(s.split()[2])
+                # A continued run (run.sh RESUME=1) appends a log whose
+                # count starts again at zero: carry the earlier total on.
+                e = float(s.split()[2])
+                if e + offset < last_exec:
+                    offset = last_exec
+                cur["exec"] = e + offset
+                last_exec = cur["exec"]
                 cur = None
     return [r for r in rows if "exec" in r]
 

@@ -5,6 +5,7 @@
 #
 #   reference/openfoam/riser_small_dpm/run.sh            # END_TIME=0.6 AVG_START=0.3
 #   EXTRACT_ONLY=1 reference/openfoam/riser_small_dpm/run.sh
+#   RESUME=1 END_TIME=1.0 reference/openfoam/riser_small_dpm/run.sh   # continue to 1.0 s
 #   FEED=batches END_TIME=0.1 AVG_START=0.05 OUT=/tmp/trial reference/openfoam/riser_small_dpm/run.sh
 #
 # The feed (make_feed.py writes constant/feedInjections): FEED=patch (the
@@ -43,8 +44,35 @@ if ! command -v DPMFoam >/dev/null 2>&1 || ! command -v blockMesh >/dev/null 2>&
 fi
 export WM_PROJECT_DIR=/usr/share/openfoam   # Debian's etc/bashrc is broken
 
+# DPMFoam with its log folded (see above), on stdout.
+run_dpm() {
+    $NICE DPMFoam 2>&1 | awk '
+        /^ *Injector [^ ]*:$/ { nin++; next }
+        /^ *- parcels added/ { split($0, a, "="); pa += a[2]; next }
+        /^ *- mass introduced/ { split($0, a, "="); ma += a[2]; next }
+        /^ *Parcel fate: system/ && nin > 0 {
+            printf "    Injector feed (%d models):\n      - parcels added               = %d\n      - mass introduced             = %.10g\n", nin, pa, ma
+            nin = 0; pa = 0; ma = 0 }
+        { print }'
+}
+
 CMDS=("python3 contact_mapping.py $V_REF (values set with foamDictionary)" "$FEED_CMD" "blockMesh" "topoSet" "createPatch -overwrite" "DPMFoam" "postProcess -func writeCellCentres -time 0")
-if [ -z "${EXTRACT_ONLY:-}" ]; then
+if [ -n "${RESUME:-}" ] && [ -z "${EXTRACT_ONLY:-}" ]; then
+    # Continue the run in $D from its latest time folder to END_TIME,
+    # appending to its log (extract_dpm.py joins the ExecutionTime counts).
+    if [ ! -f "$D/log.DPMFoam" ]; then
+        echo "RESUME=1 needs an earlier run in $D (run this script without RESUME first)" >&2
+        exit 2
+    fi
+    CMDS+=("DPMFoam continued from the latest time folder to $END_TIME (RESUME=1)")
+    ( cd "$D"
+      foamDictionary -entry startFrom -set latestTime system/controlDict >/dev/null
+      foamDictionary -entry endTime -set "$END_TIME" system/controlDict >/dev/null
+      echo "[riser_small_dpm] DPMFoam continued from t = $(foamListTimes -latestTime 2>/dev/null | tail -1) s to $END_TIME s (serial, $NICE)"
+      s0=$(date +%s)
+      run_dpm >> log.DPMFoam
+      echo $(( $(cat wall_seconds.txt 2>/dev/null || echo 0) + $(date +%s) - s0 )) > wall_seconds.txt )
+elif [ -z "${EXTRACT_ONLY:-}" ]; then
     rm -rf "$D"; mkdir -p "$D"
     cp -r "$HERE/system" "$HERE/constant" "$HERE/0.orig" "$D/"
     cp -r "$D/0.orig" "$D/0"
@@ -71,14 +99,7 @@ if [ -z "${EXTRACT_ONLY:-}" ]; then
       createPatch -overwrite > log.createPatch 2>&1
       echo "[riser_small_dpm] DPMFoam to t = $END_TIME s (serial, $NICE)"
       s0=$(date +%s)
-      $NICE DPMFoam 2>&1 | awk '
-        /^ *Injector [^ ]*:$/ { nin++; next }
-        /^ *- parcels added/ { split($0, a, "="); pa += a[2]; next }
-        /^ *- mass introduced/ { split($0, a, "="); ma += a[2]; next }
-        /^ *Parcel fate: system/ && nin > 0 {
-            printf "    Injector feed (%d models):\n      - parcels added               = %d\n      - mass introduced             = %.10g\n", nin, pa, ma
-            nin = 0; pa = 0; ma = 0 }
-        { print }' > log.DPMFoam
+      run_dpm > log.DPMFoam
       echo $(( $(date +%s) - s0 )) > wall_seconds.txt
       postProcess -func writeCellCentres -time 0 > log.writeCellCentres 2>&1 )
 fi
