@@ -13,6 +13,7 @@
 //! budgets = false                          # exchange budgets every step
 //! particle_drag = "explicit"               # "explicit" | "semi_implicit" (see coupling)
 //! self_induced_correction = false          # dilute flows: drag on the undisturbed slip (coupling::self_induced)
+//! wall_interpolation = "mirror"            # "mirror" | "linear_to_wall" (see WallInterpolation)
 //! [[coupling.reactions]]
 //! species = "reactant"
 //! k_r = 100.0                              # 1/s, per unit particle volume, active particles only
@@ -44,6 +45,29 @@ pub enum ParticleDragSpec {
     /// `K_p (u^{n+1}(r_p) - v_p)` integrated exactly in the particle
     /// velocity in every DEM kick; no limit on `K_p gas.dt / m_p`.
     SemiImplicit,
+}
+
+/// How the gas velocity interpolated to a particle treats a no-slip wall
+/// (MODEL.md section 5 leaves the wall treatment to choose).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum WallInterpolation {
+    /// The kernel's part beyond the wall mirrored back inside, for
+    /// interpolation as for deposition: a particle next to a wall sees the
+    /// wall cells' velocities (the default, the conservative pairing with
+    /// deposition).
+    #[default]
+    Mirror,
+    /// As `mirror`, then each velocity component tangential to a no-slip
+    /// wall face scaled by `min(1, s / (h / 2))`, `s` the particle centre's
+    /// distance to that face and `h` the cell size normal to it: the
+    /// velocity falls linearly from the wall cell's value at its centre to
+    /// zero at the wall, as an interpolation from wall nodes that carry the
+    /// wall's zero does (OpenFOAM's `cellPoint`). The drag force the gas
+    /// receives is still the particle's, so momentum stays conserved; only
+    /// the velocity the particle sees changes. For comparisons with such
+    /// codes (reference/openfoam/README.md, the riser cross-check).
+    LinearToWall,
 }
 
 /// A first-order surface reaction of one gas species.
@@ -90,6 +114,9 @@ pub struct CouplingSection {
     /// flows and single-sphere drag; off by default.
     #[serde(default)]
     pub self_induced_correction: bool,
+    /// The gas velocity at a particle next to a no-slip wall.
+    #[serde(default)]
+    pub wall_interpolation: WallInterpolation,
 }
 
 fn default_half_width() -> f64 {

@@ -76,14 +76,17 @@ impl Coupling {
         let samples = &dem.fluid_samples;
         // Where a particle has no sample (inserted since the last gas step,
         // or the first step), the same fields at its present position.
-        let (eps_f, u) = (&gas.eps, &gas.u);
+        let eps_f = &gas.eps;
         let ws = &self.weights;
         let drag_one = |i: usize| {
             let (eps, ug) = match samples.get(i) {
                 Some(s) if s.is_set() => (s.eps, s.u),
                 _ => {
                     let w = &ws.row(i);
-                    (Self::interp(g, w, None, eps_f), Self::interp_u(g, w, u))
+                    (
+                        Self::interp(g, w, None, eps_f),
+                        Self::gas_u_at(self.params.linear_to_wall, gas, w, p.x[i]),
+                    )
                 }
             };
             let v = p.v[i];

@@ -102,7 +102,7 @@ pub mod kernel;
 pub mod scatter;
 pub mod self_induced;
 
-use crate::case::coupling::{MethodSpec, ParticleDragSpec};
+use crate::case::coupling::{MethodSpec, ParticleDragSpec, WallInterpolation};
 use crate::case::{CaseError, CouplingSection, GasSection};
 use crate::closures::contact::Vec3;
 use crate::closures::drag::{self, DragInput, DragLaw, DragModel, LANES};
@@ -134,6 +134,46 @@ pub struct CouplingParams {
     pub implicit_particle_drag: bool,
     /// Drag on the undisturbed slip ([`self_induced`]).
     pub self_induced_correction: bool,
+    /// The interpolated gas velocity falls linearly to zero at no-slip
+    /// walls ([`WallInterpolation::LinearToWall`], [`wall_scaled`]).
+    pub linear_to_wall: bool,
+}
+
+/// `u` (the gas velocity interpolated to a particle centred at `x`, m) with
+/// each component tangential to a no-slip wall face scaled by
+/// `min(1, s / (h / 2))`: `s` the distance of `x` to the face, `h` the cell
+/// size normal to it ([`WallInterpolation::LinearToWall`]). The face is the
+/// boundary face of the side nearest along that axis in the row of cells
+/// through `x`; a side with an inflow, outflow or free-slip face there, or a
+/// periodic axis, leaves the components alone. Near an edge both walls
+/// scale the component along the edge.
+pub fn wall_scaled(g: &Grid, bc: &crate::grid::Boundaries, x: Vec3, u: Vec3) -> Vec3 {
+    use crate::grid::{others, FaceBc, Side, Wall};
+    let mut out = u;
+    let cell: [usize; 3] = std::array::from_fn(|d| {
+        let c = ((x[d] - g.origin[d]) / g.h[d]).floor();
+        c.clamp(0.0, (g.n[d] - 1) as f64) as usize
+    });
+    for d in 0..3 {
+        if bc.periodic[d] {
+            continue;
+        }
+        let half = 0.5 * g.h[d];
+        let lo = x[d] - g.origin[d];
+        let hi = g.origin[d] + g.n[d] as f64 * g.h[d] - x[d];
+        let (a, b) = others(d);
+        for (s, dist) in [(Side::ALL[2 * d], lo), (Side::ALL[2 * d + 1], hi)] {
+            if dist >= half {
+                continue;
+            }
+            if bc.face_bc(g, s, cell[a], cell[b]) == FaceBc::Wall(Wall::NoSlip) {
+                let f = (dist / half).max(0.0);
+                out[a] *= f;
+                out[b] *= f;
+            }
+        }
+    }
+    out
 }
 
 impl CouplingParams {
@@ -153,6 +193,7 @@ impl CouplingParams {
             budgets: c.budgets,
             implicit_particle_drag: c.particle_drag == ParticleDragSpec::SemiImplicit,
             self_induced_correction: c.self_induced_correction,
+            linear_to_wall: c.wall_interpolation == WallInterpolation::LinearToWall,
         }
     }
 }
@@ -705,6 +746,18 @@ impl Coupling {
         )
     }
 
+    /// The gas velocity at a particle centred at `x` (m): [`Self::interp_u`],
+    /// then [`wall_scaled`] when the case asks for it (`linear_to_wall`).
+    #[inline]
+    fn gas_u_at(linear_to_wall: bool, gas: &Gas, w: &Row, x: Vec3) -> Vec3 {
+        let ug = Self::interp_u(&gas.grid, w, &gas.u);
+        if linear_to_wall {
+            wall_scaled(&gas.grid, &gas.bc, x, ug)
+        } else {
+            ug
+        }
+    }
+
     /// [`Coupling::closures`] with the case's mass-transfer law.
     fn closures_with<L: DragLaw>(&mut self, law: L, gas: &Gas, dem: &Dem) {
         #[cfg(feature = "closures_ab")]
@@ -732,9 +785,10 @@ impl Coupling {
         let samples = &dem.fluid_samples;
         // Where a particle has no sample (inserted since the last gas step,
         // or the first step), the same fields at its present position.
-        let (eps_f, u) = (&gas.eps, &gas.u);
+        let eps_f = &gas.eps;
         let ws = &self.weights;
         let si = self.self_induced.as_ref();
+        let ltw = self.params.linear_to_wall;
         // Particle `i0 + l` of a batch of `m`; the padding repeats the last.
         let at = |i0: usize, m: usize| move |l: usize| i0 + l.min(m - 1);
         let batch = |i0: usize, m: usize| {
@@ -749,7 +803,7 @@ impl Coupling {
                     Some(s) if s.is_set() => (s.eps, s.u),
                     _ => {
                         let w = &ws.row(i(l));
-                        (Self::interp(g, w, None, eps_f), Self::interp_u(g, w, u))
+                        (Self::interp(g, w, None, eps_f), Self::gas_u_at(ltw, gas, w, p.x[i(l)]))
                     }
                 };
                 v[l] = p.v[i(l)];
@@ -984,7 +1038,7 @@ impl Coupling {
         let dt = gas.params.dt;
         let n = dem.particles.len();
         let p = &dem.particles;
-        let (u, pr) = (&gas.u, &gas.p);
+        let pr = &gas.p;
         let ws = &self.weights;
         let (kd, vd) = (&self.k_drag, &self.v_dep);
         // The cell-centred pressure gradient, the mean of the two face
@@ -1040,6 +1094,7 @@ impl Coupling {
         // The first species' mass fraction and the voidage are gathered with
         // the gradient: one visit of the cell weights for all five.
         let eps_new = &gas.eps; // after the step, eps holds eps^{n+1}
+        let ltw = self.params.linear_to_wall;
         if dem.fluid_samples.len() != n {
             dem.fluid_samples.resize(n, crate::dem::FluidSample::NONE);
         }
@@ -1054,7 +1109,7 @@ impl Coupling {
             .enumerate()
             .for_each(|(i, (((fd, (fp, up)), (wf, fs)), fe))| {
                 let w = &ws.row(i);
-                let ug = Self::interp_u(g, w, u);
+                let ug = Self::gas_u_at(ltw, gas, w, p.x[i]);
                 *fd = kd[i] * (ug - vd[i]);
                 *up = ug;
                 let mut gv = PackedGather::new(gc, [&eps_new[..]]);
@@ -1204,6 +1259,39 @@ impl Coupling {
 mod tests {
     use crate::case::Case;
     use crate::simulation::Simulation;
+
+    /// `wall_scaled`: tangential components fall linearly to zero over the
+    /// half cell next to a no-slip face, normal ones and faces of an
+    /// outflow patch are left alone, and so is everything farther than
+    /// half a cell.
+    #[test]
+    fn wall_scaled_falls_to_zero_at_no_slip_faces_only() {
+        use crate::closures::contact::Vec3;
+        use crate::grid::{Boundaries, Grid, Patch, PatchKind, Side, SideBc, Wall};
+        let g = Grid::new([4, 2, 4], [0.01, 0.002, 0.01], [0.0; 3]); // h = 2.5, 1, 2.5 mm
+        let outlet = Patch {
+            name: "outlet".into(),
+            side: Side::XLo,
+            lo: [0.0, 0.005],
+            hi: [0.002, 0.01],
+            kind: PatchKind::Outflow { pressure: 0.0 },
+        };
+        let bc = Boundaries::new(&g, [SideBc::Wall(Wall::NoSlip); 6], vec![outlet]).unwrap();
+        let u = Vec3::new(1.0, 2.0, 3.0);
+        // Mid-domain in x and z, y at the cell centre of the low y-cell:
+        // s = h_y / 2, no change.
+        assert_eq!(super::wall_scaled(&g, &bc, Vec3::new(0.005, 0.0005, 0.004), u), u);
+        // A quarter of the y cell from the y_lo wall: x and z halved, y kept.
+        let v = super::wall_scaled(&g, &bc, Vec3::new(0.005, 0.00025, 0.004), u);
+        assert_eq!(v, Vec3::new(0.5, 2.0, 1.5));
+        // 0.625 mm from the x_lo wall (a quarter of h_x) in a wall row, y
+        // mid-way (0.5 mm from both y walls, no y scaling): y and z halved.
+        let v = super::wall_scaled(&g, &bc, Vec3::new(0.000625, 0.001, 0.004), u);
+        assert_eq!(v, Vec3::new(1.0, 1.0, 1.5));
+        // The same distance from x_lo, but in the outflow patch's rows.
+        let v = super::wall_scaled(&g, &bc, Vec3::new(0.000625, 0.001, 0.008), u);
+        assert_eq!(v, u);
+    }
 
     fn scene(particles: &str, extra: &str) -> Simulation {
         let text = format!(
