@@ -63,10 +63,14 @@ pub enum WallInterpolation {
     /// distance to that face and `h` the cell size normal to it: the
     /// velocity falls linearly from the wall cell's value at its centre to
     /// zero at the wall, as an interpolation from wall nodes that carry the
-    /// wall's zero does (OpenFOAM's `cellPoint`). The drag force the gas
-    /// receives is still the particle's, so momentum stays conserved; only
-    /// the velocity the particle sees changes. For comparisons with such
-    /// codes (reference/openfoam/README.md, the riser cross-check).
+    /// wall's zero does (OpenFOAM's `cellPoint`). Not exactly
+    /// conservative within that half cell: the particle feels `K (f u - v)`
+    /// with the scaled velocity, while the gas's semi-implicit drag acts on
+    /// its own face velocities with the same weights, `K (u - v)`; the
+    /// difference `K (1 - f) u` (tangential) goes to neither phase, and the
+    /// exchange budgets (`coupling.budgets`) show it. For comparisons with
+    /// such codes (reference/openfoam/README.md, the riser cross-check), not
+    /// the default.
     LinearToWall,
 }
 

@@ -146,7 +146,9 @@ pub struct CouplingParams {
 /// boundary face of the side nearest along that axis in the row of cells
 /// through `x`; a side with an inflow, outflow or free-slip face there, or a
 /// periodic axis, leaves the components alone. Near an edge both walls
-/// scale the component along the edge.
+/// scale the component along the edge. The gas side of the drag does not
+/// see the scaling, so the exchange loses exact conservation there (see
+/// [`WallInterpolation::LinearToWall`]).
 pub fn wall_scaled(g: &Grid, bc: &crate::grid::Boundaries, x: Vec3, u: Vec3) -> Vec3 {
     use crate::grid::{others, FaceBc, Side, Wall};
     let mut out = u;
