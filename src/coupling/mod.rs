@@ -1287,7 +1287,7 @@ mod tests {
         let v = super::wall_scaled(&g, &bc, Vec3::new(0.005, 0.00025, 0.004), u);
         assert_eq!(v, Vec3::new(0.5, 2.0, 1.5));
         // 0.625 mm from the x_lo wall (a quarter of h_x) in a wall row, y
-        // mid-way (0.5 mm from both y walls, no y scaling): y and z halved.
+        // mid-way (1 mm from both y walls, beyond their half cell): y and z halved.
         let v = super::wall_scaled(&g, &bc, Vec3::new(0.000625, 0.001, 0.004), u);
         assert_eq!(v, Vec3::new(1.0, 1.0, 1.5));
         // The same distance from x_lo, but in the outflow patch's rows.

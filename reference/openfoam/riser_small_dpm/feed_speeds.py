@@ -50,7 +50,10 @@ def read_dpm(folder):
     return pos, vel, age
 
 
-def read_vtp(path):
+def vtk_appended(path):
+    """A VTK XML file with raw appended data (cfddem's .vtp and .vti): its
+    header text and a function returning a named array as tuples of its
+    components."""
     raw = open(path, "rb").read()
     head = raw[:raw.index(b"<AppendedData")].decode()
     start = raw.index(b"_", raw.index(b'encoding="raw">')) + 1
@@ -64,6 +67,11 @@ def read_vtp(path):
         v = struct.unpack("<%d%s" % (nbytes // 8, {"Float64": "d", "Int64": "q"}[kind]), raw[p + 8:p + 8 + nbytes])
         return [v[i * comps:(i + 1) * comps] for i in range(len(v) // comps)]
 
+    return head, array
+
+
+def read_vtp(path):
+    _, array = vtk_appended(path)
     return array("Points"), array("velocity")
 
 

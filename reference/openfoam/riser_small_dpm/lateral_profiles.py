@@ -17,31 +17,21 @@ import argparse
 import collections
 import os
 import re
-import struct
 import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 import foamio  # noqa: E402
+import feed_speeds  # noqa: E402
 
 NX, NY = 28, 5
 HX, HY = 0.0025, 0.0012  # m
 
 
-def vti_arrays(path):
-    raw = open(path, "rb").read()
-    head = raw[:raw.index(b"<AppendedData")].decode()
-    start = raw.index(b"_", raw.index(b'encoding="raw">')) + 1
+def vti_grid(head):
+    """Cell counts and spacing (m) of a .vti header."""
     ext = [int(v) for v in re.search(r'WholeExtent="([^"]+)"', head).group(1).split()]
-
-    def arr(name):
-        m = re.search(r'Name="%s" NumberOfComponents="(\d+)" format="appended" offset="(\d+)"' % name, head)
-        c, o = int(m.group(1)), int(m.group(2))
-        p = start + o
-        nb = struct.unpack("<Q", raw[p:p + 8])[0]
-        v = struct.unpack("<%dd" % (nb // 8), raw[p + 8:p + 8 + nb])
-        return [v[i * c:(i + 1) * c] for i in range(len(v) // c)]
-
-    return (ext[1], ext[3], ext[5]), arr
+    h = [float(v) for v in re.search(r'Spacing="([^"]+)"', head).group(1).split()]
+    return (ext[1], ext[3], ext[5]), h
 
 
 def main():
@@ -71,11 +61,9 @@ def main():
                 dp[s][key] += 1.0 - al[n]
                 dn[s][key] += 1
 
-    (nx, ny, nz), arr = vti_arrays(a.cfddem)
+    head, arr = feed_speeds.vtk_appended(a.cfddem)
+    (nx, ny, nz), (_, _, hz) = vti_grid(head)
     gv, phi = arr("gas_velocity"), arr("phi")
-    hz = None
-    m = re.search(r'Spacing="([^"]+)"', open(a.cfddem, "rb").read(2000).decode(errors="replace"))
-    hz = float(m.group(1).split()[2])
     cw = [collections.defaultdict(list) for _ in range(2)]
     cp = [collections.defaultdict(list) for _ in range(2)]
     for k in range(nz):

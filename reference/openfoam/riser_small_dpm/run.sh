@@ -34,7 +34,7 @@ V_REF=${V_REF:-0.5}
 OUT=${OUT:-$HERE}
 FEED=${FEED:-patch}
 COLLISION_STEPS=${COLLISION_STEPS:-28}
-case "$FEED" in batches) FEED_CMD="python3 make_feed.py . --end $END_TIME" ;; patch) FEED_CMD="python3 make_feed.py . --patch" ;;
+case "$FEED" in batches) FEED_ARGS="--end $END_TIME" ;; patch) FEED_ARGS="--patch" ;;
     *) echo "FEED must be batches or patch, not '$FEED'" >&2; exit 2 ;; esac
 
 if ! command -v DPMFoam >/dev/null 2>&1 || ! command -v blockMesh >/dev/null 2>&1; then
@@ -56,7 +56,7 @@ run_dpm() {
         { print }'
 }
 
-CMDS=("python3 contact_mapping.py $V_REF (values set with foamDictionary)" "$FEED_CMD" "blockMesh" "topoSet" "createPatch -overwrite" "DPMFoam" "postProcess -func writeCellCentres -time 0")
+CMDS=("python3 contact_mapping.py $V_REF (values set with foamDictionary)" "python3 make_feed.py . $FEED_ARGS" "blockMesh" "topoSet" "createPatch -overwrite" "DPMFoam" "postProcess -func writeCellCentres -time 0")
 if [ -n "${RESUME:-}" ] && [ -z "${EXTRACT_ONLY:-}" ]; then
     # Continue the run in $D from its latest time folder to END_TIME,
     # appending to its log (extract_dpm.py joins the ExecutionTime counts).
@@ -79,7 +79,7 @@ elif [ -z "${EXTRACT_ONLY:-}" ]; then
     ( cd "$D"
       python3 "$HERE/contact_mapping.py" "$V_REF" > contact_mapping.json
       # The feed first: kinematicCloudProperties #includes its output.
-      ${FEED_CMD/make_feed.py/$HERE/make_feed.py} > log.make_feed
+      python3 "$HERE/make_feed.py" . $FEED_ARGS > log.make_feed
       get() { python3 -c "import json,sys; print(repr(json.load(open('contact_mapping.json'))['$1']))"; }
       K=constant/kinematicCloudProperties
       foamDictionary -entry constantProperties.youngsModulus -set "$(get youngsModulus)" $K >/dev/null

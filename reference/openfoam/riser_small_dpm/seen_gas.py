@@ -31,6 +31,11 @@ NX, NY, NZ = 28, 5, 160
 H = (0.0025, 0.0012, 0.0025)  # m
 
 
+def cell_of(x):
+    """(i, j, k) of the cell holding the point x (m)."""
+    return tuple(min(int(x[d] / H[d]), (NX, NY, NZ)[d] - 1) for d in range(3))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("run")
@@ -38,9 +43,7 @@ def main():
     ap.add_argument("--z", nargs=2, type=float, default=[0.1, 0.3])
     a = ap.parse_args()
     cc = foamio.read_internal_field(os.path.join(a.run, "0", "C"))
-    index = {}
-    for n, c in enumerate(cc):
-        index[tuple(min(int(c[d] / H[d]), (NX, NY, NZ)[d] - 1) for d in range(3))] = n
+    index = {cell_of(c): n for n, c in enumerate(cc)}
     acc = collections.defaultdict(lambda: [0, 0.0, 0.0, 0.0, 0.0])  # n, seen, cell, diag spread, v_p
     for t in a.times:
         u = foamio.read_internal_field(os.path.join(a.run, t, "U.air"), len(cc))
@@ -60,7 +63,7 @@ def main():
         for p, v in zip(pos, vel):
             if not (a.z[0] <= p[2] < a.z[1]):
                 continue
-            ijk = tuple(min(int(p[d] / H[d]), (NX, NY, NZ)[d] - 1) for d in range(3))
+            ijk = cell_of(p)
             s = [(p[d] - (ijk[d] + 0.5) * H[d]) / (0.5 * H[d]) for d in range(3)]  # -1..1
             d0 = max(range(3), key=lambda d: abs(s[d]))
             tt = abs(s[d0])
