@@ -109,6 +109,19 @@ def parse_log(path):
     return [r for r in rows if "exec" in r]
 
 
+def row_pressure(run, name):
+    """A volFieldValue function object's p by time. A run continued
+    (RESUME=1) writes a folder per start time; they are read in start order
+    and a later folder's value replaces an earlier one's at the same time
+    (the steps of a stopped continuation that the next one redid)."""
+    base = os.path.join(run, "postProcessing", name)
+    starts = sorted(os.listdir(base), key=float)
+    p = {}
+    for s in starts:
+        p.update({round(r[0], 9): r[1] for r in foamio.read_dat(os.path.join(base, s, "volFieldValue.dat"))})
+    return p
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("run")
@@ -122,8 +135,7 @@ def main():
     area = EXTENT[0] * EXTENT[1]
 
     steps = parse_log(os.path.join(run, "log.DPMFoam"))
-    pb = {round(r[0], 9): r[1] for r in foamio.read_dat(os.path.join(run, "postProcessing/pRowBottom/0/volFieldValue.dat"))}
-    pt = {round(r[0], 9): r[1] for r in foamio.read_dat(os.path.join(run, "postProcessing/pRowTop/0/volFieldValue.dat"))}
+    pb, pt = row_pressure(run, "pRowBottom"), row_pressure(run, "pRowTop")
     series = []
     for r in steps:
         k = round(r["t"], 9)

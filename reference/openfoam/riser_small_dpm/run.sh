@@ -5,7 +5,8 @@
 #
 #   reference/openfoam/riser_small_dpm/run.sh            # END_TIME=0.6 AVG_START=0.3
 #   EXTRACT_ONLY=1 reference/openfoam/riser_small_dpm/run.sh
-#   RESUME=1 END_TIME=1.0 reference/openfoam/riser_small_dpm/run.sh   # continue to 1.0 s
+#   RESUME=1 END_TIME=1.0 AVG_START=0.7 OUT=reference/openfoam/riser_small_dpm/to1.0 \
+#       reference/openfoam/riser_small_dpm/run.sh   # continue to 1.0 s (the to1.0/ reference)
 #   FEED=batches END_TIME=0.1 AVG_START=0.05 OUT=/tmp/trial reference/openfoam/riser_small_dpm/run.sh
 #
 # The feed (make_feed.py writes constant/feedInjections): FEED=patch (the
@@ -57,6 +58,9 @@ run_dpm() {
 }
 
 CMDS=("python3 contact_mapping.py $V_REF (values set with foamDictionary)" "python3 make_feed.py . $FEED_ARGS" "blockMesh" "topoSet" "createPatch -overwrite" "DPMFoam" "postProcess -func writeCellCentres -time 0")
+# (RESUME=1 with EXTRACT_ONLY=1 extracts a continued run: its commands list
+# the continuation too.)
+[ -n "${RESUME:-}" ] && CMDS+=("DPMFoam continued from the latest time folder to $END_TIME (RESUME=1)")
 if [ -n "${RESUME:-}" ] && [ -z "${EXTRACT_ONLY:-}" ]; then
     # Continue the run in $D from its latest time folder to END_TIME,
     # appending to its log (extract_dpm.py joins the ExecutionTime counts).
@@ -64,7 +68,6 @@ if [ -n "${RESUME:-}" ] && [ -z "${EXTRACT_ONLY:-}" ]; then
         echo "RESUME=1 needs an earlier run in $D (run this script without RESUME first)" >&2
         exit 2
     fi
-    CMDS+=("DPMFoam continued from the latest time folder to $END_TIME (RESUME=1)")
     ( cd "$D"
       foamDictionary -entry startFrom -set latestTime system/controlDict >/dev/null
       foamDictionary -entry endTime -set "$END_TIME" system/controlDict >/dev/null
