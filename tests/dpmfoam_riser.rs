@@ -1,10 +1,12 @@
 //! Cross-check of the reduced riser against OpenFOAM v1912 `DPMFoam`
 //! (reference/openfoam/riser_small_dpm/, README section "riser_small_dpm").
 //!
-//! Runs `reference/openfoam/riser_small_dpm/cfddem.toml` (0.6 s from an
-//! empty riser, averages from 0.3 s; about 7 minutes on one core) and
-//! compares with the committed DPMFoam results `stats.json` and
-//! `profiles.csv`: the solids holdup, the pressure drop (bottom cell row to
+//! Runs `reference/openfoam/riser_small_dpm/cfddem.toml` from an empty
+//! riser to the reference's end time with its averaging start (read from
+//! the reference's `stats.json`: 0.6 s from 0.3 s for the committed run,
+//! about 7 minutes on one core; 1.0 s from 0.7 s for the run continued in
+//! `to1.0/`, about 15 minutes) and compares with the committed DPMFoam
+//! results `stats.json` and `profiles.csv`: the solids holdup, the pressure drop (bottom cell row to
 //! row k = 130, just below the outlet), the outlet solids flux and the axial
 //! solids-fraction profile in 8 zones of 0.05 m. Each passes when
 //!
@@ -18,7 +20,8 @@
 //! cfddem's profile has no standard error of its own: it is taken equal to
 //! the DPMFoam zone's (stated in the table).
 //!
-//! `cargo test --release --test dpmfoam_riser -- --ignored --nocapture`
+//! `cargo test --release --test dpmfoam_riser -- --ignored --nocapture` runs
+//! both; add `--exact riser_small_against_dpmfoam` (or `..._to_1s`) for one.
 
 use cfddem::case::Case;
 use cfddem::simulation::Simulation;
@@ -69,14 +72,35 @@ impl Row {
 #[test]
 #[ignore = "runs cfddem for 0.6 s of the riser (about 7 minutes); needs the DPMFoam reference files"]
 fn riser_small_against_dpmfoam() {
+    compare(
+        "reference/openfoam/riser_small_dpm",
+        "reference/openfoam/riser_small_dpm/run.sh (OpenFOAM v1912, serial, about 75 min to 0.6 s)",
+    );
+}
+
+/// The same comparison over 0.7-1.0 s, against the DPMFoam run continued to
+/// 1.0 s (README: "The run continued to 1.0 s").
+#[test]
+#[ignore = "runs cfddem for 1.0 s of the riser (about 15 minutes); needs the DPMFoam reference files"]
+fn riser_small_against_dpmfoam_to_1s() {
+    compare(
+        "reference/openfoam/riser_small_dpm/to1.0",
+        "reference/openfoam/riser_small_dpm/run.sh, then RESUME=1 END_TIME=1.0 AVG_START=0.7 \
+         OUT=reference/openfoam/riser_small_dpm/to1.0 with the same script (about 3.5 CPU hours in all)",
+    );
+}
+
+/// Run `riser_small_dpm/cfddem.toml` to the reference's end time with its
+/// averaging start (both from the reference's `stats.json`), one thread, and
+/// compare with the reference files in `rel` (from the crate root).
+fn compare(rel: &str, how: &str) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let dir = root.join("reference/openfoam/riser_small_dpm");
+    let dir = root.join(rel);
     let stats_p = dir.join("stats.json");
     let prof_p = dir.join("profiles.csv");
     if !stats_p.exists() || !prof_p.exists() {
         panic!(
-            "the DPMFoam reference files {} and {} are missing: produce them with \
-             reference/openfoam/riser_small_dpm/run.sh (OpenFOAM v1912, serial, about 75 min to 0.6 s)",
+            "the DPMFoam reference files {} and {} are missing: produce them with {how}",
             stats_p.display(),
             prof_p.display()
         );
@@ -92,7 +116,10 @@ fn riser_small_against_dpmfoam() {
         })
         .collect();
 
-    let case = Case::from_file(&dir.join("cfddem.toml")).expect("case parses");
+    let mut case = Case::from_file(&root.join("reference/openfoam/riser_small_dpm/cfddem.toml")).expect("case parses");
+    // The reference's window (the case file's own: 0.6 s, from 0.3 s).
+    case.simulation.duration = num(&stats, &["end"]);
+    case.analysis.as_mut().expect("the case has an [analysis] section").start = num(&stats, &["avg_start"]);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let t0 = std::time::Instant::now();
     let report = pool.install(|| {
