@@ -6,9 +6,10 @@
 //! the reference's `stats.json`: 0.6 s from 0.3 s for the committed run,
 //! about 7 minutes on one core; 1.0 s from 0.7 s for the run continued in
 //! `to1.0/`, about 15 minutes) and compares with the committed DPMFoam
-//! results `stats.json` and `profiles.csv`: the solids holdup, the pressure drop (bottom cell row to
-//! row k = 130, just below the outlet), the outlet solids flux and the axial
-//! solids-fraction profile in 8 zones of 0.05 m. Each passes when
+//! results `stats.json` and `profiles.csv`: the solids holdup, the
+//! pressure drop (bottom cell row to row k = 130, just below the outlet),
+//! the outlet solids flux and the axial solids-fraction profile in 8 zones
+//! of 0.05 m. Each passes when
 //!
 //! ```text
 //! |cfddem - dpmfoam| <= K_SE * sqrt(se_cfddem^2 + se_dpmfoam^2) + allowance
@@ -79,14 +80,14 @@ fn riser_small_against_dpmfoam() {
 }
 
 /// The same comparison over 0.7-1.0 s, against the DPMFoam run continued to
-/// 1.0 s (README: "The run continued to 1.0 s").
+/// 1.0 s (reference/openfoam/README.md, "Continued to 1.0 s").
 #[test]
 #[ignore = "runs cfddem for 1.0 s of the riser (about 15 minutes); needs the DPMFoam reference files"]
 fn riser_small_against_dpmfoam_to_1s() {
     compare(
         "reference/openfoam/riser_small_dpm/to1.0",
         "reference/openfoam/riser_small_dpm/run.sh, then RESUME=1 END_TIME=1.0 AVG_START=0.7 \
-         OUT=reference/openfoam/riser_small_dpm/to1.0 with the same script (about 3.5 CPU hours in all)",
+         OUT=reference/openfoam/riser_small_dpm/to1.0 with the same script (about 3 CPU hours in all)",
     );
 }
 
