@@ -127,6 +127,8 @@ def main():
     ap.add_argument("run")
     ap.add_argument("out")
     ap.add_argument("--avg-start", type=float, required=True)
+    ap.add_argument("--end", type=float, default=None,
+                    help="ignore the steps and written times after this time (s): the state of a run since continued")
     ap.add_argument("--version", default="")
     ap.add_argument("--commands", nargs="*", default=[])
     a = ap.parse_args()
@@ -134,7 +136,10 @@ def main():
     vol = EXTENT[0] * EXTENT[1] * EXTENT[2]
     area = EXTENT[0] * EXTENT[1]
 
-    steps = parse_log(os.path.join(run, "log.DPMFoam"))
+    end = math.inf if a.end is None else a.end * (1 + 1e-12)
+    all_steps = parse_log(os.path.join(run, "log.DPMFoam"))
+    steps = [r for r in all_steps if r["t"] <= end]
+    cut = len(steps) < len(all_steps)
     pb, pt = row_pressure(run, "pRowBottom"), row_pressure(run, "pRowTop")
     series = []
     for r in steps:
@@ -168,7 +173,7 @@ def main():
     cc = foamio.read_internal_field(os.path.join(run, "0", "C"), ncell)
     rowk = [min(NZ - 1, int(c[2] / (EXTENT[2] / NZ))) for c in cc]
     times = [(v, n) for v, n in foamio.time_dirs(run)
-             if v >= a.avg_start * (1 - 1e-12) and os.path.exists(os.path.join(run, n, "alpha.air"))]
+             if a.avg_start * (1 - 1e-12) <= v <= end and os.path.exists(os.path.join(run, n, "alpha.air"))]
     per_time = []
     for v, n in times:
         al = foamio.read_internal_field(os.path.join(run, n, "alpha.air"), ncell)
@@ -188,7 +193,8 @@ def main():
 
     wall = None
     wp = os.path.join(run, "wall_seconds.txt")
-    if os.path.exists(wp):
+    # The wall time is the whole run's: unknown for a cut (--end) before its end.
+    if os.path.exists(wp) and not cut:
         wall = float(open(wp).read().split()[0])
     subs = [r["subcycles"] for r in series]
     stats = {

@@ -107,6 +107,9 @@ elif [ -z "${EXTRACT_ONLY:-}" ]; then
       postProcess -func writeCellCentres -time 0 > log.writeCellCentres 2>&1 )
 fi
 mkdir -p "$OUT"
-python3 "$HERE/extract_dpm.py" "$D" "$OUT" --avg-start "$AVG_START" \
+# --end: the run's state at END_TIME, also after it has been continued
+# further (EXTRACT_ONLY=1 END_TIME=1.0 ... reproduces to1.0/; the wall time
+# is then null: only the whole run's is known).
+python3 "$HERE/extract_dpm.py" "$D" "$OUT" --avg-start "$AVG_START" --end "$END_TIME" \
     --version "OpenFOAM v1912 (Debian package openfoam $(dpkg-query -W -f='${Version}' openfoam 2>/dev/null || echo unknown))" \
     --commands "${CMDS[@]}"
