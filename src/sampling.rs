@@ -33,7 +33,7 @@ use crate::case::{AnalysisSection, Case};
 use crate::coupling::Coupling;
 use crate::dem::Dem;
 use crate::gas::Gas;
-use crate::grid::PatchKind;
+use crate::grid::{cell_of, PatchKind};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -92,12 +92,6 @@ pub struct ParticleSamples {
     pub re_means: Vec<[f64; 3]>,
     /// Time-averaged particle-mean `k_mt` per x–z column, m/s.
     pub kmt_map: CellMeanMap,
-}
-
-/// The interior cell of a grid (`origin`, `h` in m, `n` cells) holding `x`,
-/// clamped to the grid.
-fn cell_of(origin: [f64; 3], h: [f64; 3], n: [usize; 3], x: &[f64; 3]) -> [usize; 3] {
-    std::array::from_fn(|d| (((x[d] - origin[d]) / h[d]).floor().max(0.0) as usize).min(n[d] - 1))
 }
 
 /// The sampler of a run.

@@ -150,12 +150,9 @@ pub struct CouplingParams {
 /// see the scaling, so the exchange loses exact conservation there (see
 /// [`WallInterpolation::LinearToWall`]).
 pub fn wall_scaled(g: &Grid, bc: &crate::grid::Boundaries, x: Vec3, u: Vec3) -> Vec3 {
-    use crate::grid::{others, FaceBc, Side, Wall};
+    use crate::grid::{cell_of, others, FaceBc, Side, Wall};
     let mut out = u;
-    let cell: [usize; 3] = std::array::from_fn(|d| {
-        let c = ((x[d] - g.origin[d]) / g.h[d]).floor();
-        c.clamp(0.0, (g.n[d] - 1) as f64) as usize
-    });
+    let cell = cell_of(g.origin, g.h, g.n, &[x[0], x[1], x[2]]);
     for d in 0..3 {
         if bc.periodic[d] {
             continue;

@@ -380,6 +380,13 @@ impl Grid {
     }
 }
 
+/// The interior cell of a grid (`origin`, `h` in m, `n` cells) holding `x`
+/// (m), clamped to the grid (a point outside it gets the nearest cell).
+#[inline]
+pub fn cell_of(origin: [f64; 3], h: [f64; 3], n: [usize; 3], x: &[f64; 3]) -> [usize; 3] {
+    std::array::from_fn(|d| (((x[d] - origin[d]) / h[d]).floor().max(0.0) as usize).min(n[d] - 1))
+}
+
 /// The two directions other than `d`, in increasing order.
 #[inline]
 pub fn others(d: usize) -> (usize, usize) {
