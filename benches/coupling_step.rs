@@ -29,6 +29,9 @@ fn bench(c: &mut Criterion) {
     g.bench_function("coupling_stages_map_and_forces", |b| {
         b.iter(|| {
             let (cp, gas, dem) = (sim.coupling.as_mut().unwrap(), sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap());
+            // The particles do not move between rounds: without this the
+            // map would keep every weight (frozen particles' shortcut).
+            cp.forget_weights();
             cp.map(gas, dem).expect("map");
             cp.forces(gas, dem);
         })

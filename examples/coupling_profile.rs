@@ -71,6 +71,9 @@ fn main() {
     let t = std::time::Instant::now();
     for _ in 0..reps {
         let (cp, gas, dem) = (sim.coupling.as_mut().unwrap(), sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap());
+        // The particles do not move between rounds: without this the
+        // map would keep every weight (frozen particles' shortcut).
+        cp.forget_weights();
         cp.map(gas, dem).expect("map");
         cp.forces(gas, dem);
     }

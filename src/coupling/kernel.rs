@@ -761,7 +761,20 @@ pub struct WeightTable {
     inv_h: [f64; 3],
     heads: Vec<Head>,
     w: Vec<f64>,
+    /// Per row, what its weights were computed from ([`WeightTable::key`]);
+    /// [`NO_KEY`] where they are not valid.
+    keys: Vec<[u64; 4]>,
+    /// Whether any row may hold a key other than [`NO_KEY`].
+    keyed: bool,
 }
+
+/// The key of a row whose weights are not valid (a new row, a new layout):
+/// its last word is a NaN pattern that no half-width key takes.
+pub const NO_KEY: [u64; 4] = [u64::MAX; 4];
+
+/// A table's row layout, borrowed: `off`, `cap`, `wrap`, `inv_h` and
+/// `stride` of [`WeightTable`].
+type Layout<'s> = (&'s [usize; 6], &'s [usize; 6], &'s [u32; 3], &'s [f64; 3], usize);
 
 /// A row's head: the first (wrapped) axis index and the count of each set.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -1204,12 +1217,32 @@ impl WeightTable {
         let n = self.heads.len();
         self.w.clear();
         self.w.resize(n * o, 0.0);
+        self.forget();
     }
 
-    /// Rows for `n` particles.
+    /// Rows for `n` particles (new rows without valid weights).
     pub fn resize(&mut self, n: usize) {
         self.heads.resize(n, Head::default());
         self.w.resize(n * self.stride, 0.0);
+        self.keys.resize(n, NO_KEY);
+    }
+
+    /// Mark every row's weights as not valid: the next keyed fill
+    /// ([`WeightTable::par_batches_keyed_mut`]) sets them all.
+    pub fn forget(&mut self) {
+        if self.keyed {
+            self.keys.iter_mut().for_each(|k| *k = NO_KEY);
+            self.keyed = false;
+        }
+    }
+
+    /// What the weights of a particle at `x` (m) with kernel half-width `a`
+    /// (m; `None`: centroid) depend on, as bits: the same key, the same
+    /// weights (the axes are the table's for its life).
+    #[inline(always)]
+    pub fn key(x: [f64; 3], a: Option<f64>) -> [u64; 4] {
+        // Centroid: a NaN pattern no half-width takes (nor NO_KEY).
+        [x[0].to_bits(), x[1].to_bits(), x[2].to_bits(), a.map_or(u64::MAX - 1, f64::to_bits)]
     }
 
     /// Number of rows.
@@ -1237,10 +1270,51 @@ impl WeightTable {
     /// The rows to fill in batches of [`LANES`] (the last one shorter), in
     /// parallel, in particle order.
     pub fn par_batches_mut(&mut self) -> impl IndexedParallelIterator<Item = RowsMut<'_>> {
-        let (off, cap, wrap, inv_h, stride) = (&self.off, &self.cap, &self.wrap, &self.inv_h, self.stride);
-        self.heads
+        Self::batches(
+            &mut self.heads,
+            &mut self.w,
+            (&self.off, &self.cap, &self.wrap, &self.inv_h, self.stride),
+        )
+    }
+
+    /// [`WeightTable::par_batches_mut`] with the rows' keys: `key(i)` is
+    /// row `i`'s ([`WeightTable::key`]), or `None` for a row to be set
+    /// whatever it held (a particle that moves). Each batch comes with
+    /// whether the keys of all its rows are unchanged (its weights then
+    /// stand and need not be set); a changed batch takes the new keys.
+    pub fn par_batches_keyed_mut<'s, K>(&'s mut self, key: K) -> impl IndexedParallelIterator<Item = (RowsMut<'s>, bool)> + 's
+    where
+        K: Fn(usize) -> Option<[u64; 4]> + Sync + Send + 's,
+    {
+        self.keyed = true;
+        let layout = (&self.off, &self.cap, &self.wrap, &self.inv_h, self.stride);
+        Self::batches(&mut self.heads, &mut self.w, layout)
+            .zip(self.keys.par_chunks_mut(LANES))
+            .enumerate()
+            .map(move |(c, (rows, old))| {
+                let mut same = true;
+                for (l, k) in old.iter_mut().enumerate() {
+                    let new = key(c * LANES + l).unwrap_or(NO_KEY);
+                    // A row without a key never counts as unchanged.
+                    same &= *k == new && new != NO_KEY;
+                    if *k != new {
+                        *k = new;
+                    }
+                }
+                (rows, same)
+            })
+    }
+
+    /// The batches of [`WeightTable::par_batches_mut`] from the table's
+    /// parts.
+    fn batches<'s>(
+        heads: &'s mut [Head],
+        w: &'s mut [f64],
+        (off, cap, wrap, inv_h, stride): Layout<'s>,
+    ) -> impl IndexedParallelIterator<Item = RowsMut<'s>> {
+        heads
             .par_chunks_mut(LANES)
-            .zip(self.w.par_chunks_mut((LANES * stride).max(1)))
+            .zip(w.par_chunks_mut((LANES * stride).max(1)))
             .map(move |(heads, w)| RowsMut {
                 heads,
                 w,

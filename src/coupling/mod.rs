@@ -3,7 +3,9 @@
 //!
 //! ## One coupled gas step (the order, a documented choice)
 //! 1. **map** (particles at `x^n` with velocities `v^n`, gas at `u^n`):
-//!    kernel weights of every particle ([`kernel`]); per particle `Re_p` and
+//!    kernel weights of every particle ([`kernel`]; a batch of frozen
+//!    particles that have not moved keeps the weights of the last step, the
+//!    same bits, see [`Coupling::weights_kept`]); per particle `Re_p` and
 //!    the drag coefficient `K_p = 3 pi mu d eps_p F(eps_p, Re_p)` (kg/s, from
 //!    the case's drag law), with `eps_p` and `u(r_p)` the particle's
 //!    [`crate::dem::FluidSample`] (see "The closures' arguments" below);
@@ -308,6 +310,9 @@ pub struct Coupling {
     self_induced_warned: bool,
     /// Per-slab particle lists of the parallel scatter ([`scatter`]).
     slabs: Slabs,
+    /// Rows whose weights the last step kept (their particles had not
+    /// moved since the step before).
+    pub weights_kept: usize,
     /// Scratch: the cell-centred pressure gradient of the gas, Pa/m.
     /// (Packed per cell with the first species' mass fraction, `[dp/dx,
     /// dp/dy, dp/dz, w]`: the forces stage gathers all four in one load
@@ -496,6 +501,7 @@ impl Coupling {
             floor_steps: 0,
             response_guard: true,
             slabs: Slabs::new(gas.grid.plane(), gas.grid.len(), thickness),
+            weights_kept: 0,
             grad_p: Default::default(),
             floor_scratch: Default::default(),
             timers: Default::default(),
@@ -592,6 +598,13 @@ impl Coupling {
     /// Every particle's weights, and its slab of the parallel scatter: the
     /// z-planes it writes to are those of its cell and staggered-z volumes
     /// (ghost-padded plane numbers; both layouts are the cells').
+    /// Forget the kept weights: the next map computes every particle's, as
+    /// if all had moved (for benches and profiles that repeat the map of
+    /// particles at rest).
+    pub fn forget_weights(&mut self) {
+        self.weights.forget();
+    }
+
     fn compute_weights(&mut self, dem: &Dem) {
         let p = &dem.particles;
         let (axes, method) = (self.axes, self.params.method);
@@ -602,25 +615,58 @@ impl Coupling {
         self.weights.reserve_width(&axes, Self::half_width(method, p.max_radius()));
         self.weights.resize(p.len());
         let slab_of = self.slabs.slab_of_mut(self.weights.len());
-        self.weights
-            .par_batches_mut()
-            .zip(slab_of.par_chunks_mut(kernel::LANES))
-            .enumerate()
-            .for_each(|(c, (mut rows, s))| {
-                let i0 = c * kernel::LANES;
-                rows.set(
-                    &axes,
-                    |l| {
-                        let x = p.x[i0 + l];
-                        [x[0], x[1], x[2]]
-                    },
-                    |l| Self::half_width(method, p.radius[i0 + l]),
-                    |l, z| {
-                        let planes = z.map(|(lo, hi)| (lo as usize + ng, hi as usize + ng));
-                        s[l] = Slabs::slab_for(t, planes);
-                    },
-                );
-            });
+        // A batch of frozen particles whose rows were computed from the same
+        // positions and half-widths keeps its weights and slabs (the
+        // riser's bend, fixed beds): the same bits as computing them anew.
+        // Particles moved to other rows (sorting, removal) mismatch there
+        // and are computed.
+        let set = |c: usize, mut rows: kernel::RowsMut, s: &mut [u32]| {
+            let i0 = c * kernel::LANES;
+            rows.set(
+                &axes,
+                |l| {
+                    let x = p.x[i0 + l];
+                    [x[0], x[1], x[2]]
+                },
+                |l| Self::half_width(method, p.radius[i0 + l]),
+                |l, z| {
+                    let planes = z.map(|(lo, hi)| (lo as usize + ng, hi as usize + ng));
+                    s[l] = Slabs::slab_for(t, planes);
+                },
+            );
+        };
+        // Without frozen particles (one pass over the masses) no row is
+        // keyed, and a moving particle's row costs nothing more.
+        let kept = if p.inv_mass.par_iter().any(|&m| m == 0.0) {
+            // Only frozen particles are keyed (the check costs a moving one
+            // a flag test), and by position too, so that a frozen particle
+            // moved by hand is not missed.
+            let key = |i: usize| {
+                p.is_frozen(i)
+                    .then(|| kernel::WeightTable::key([p.x[i][0], p.x[i][1], p.x[i][2]], Self::half_width(method, p.radius[i])))
+            };
+            self.weights
+                .par_batches_keyed_mut(key)
+                .zip(slab_of.par_chunks_mut(kernel::LANES))
+                .enumerate()
+                .map(|(c, ((rows, same), s))| {
+                    if same {
+                        return rows.len();
+                    }
+                    set(c, rows, s);
+                    0
+                })
+                .sum::<usize>()
+        } else {
+            self.weights.forget();
+            self.weights
+                .par_batches_mut()
+                .zip(slab_of.par_chunks_mut(kernel::LANES))
+                .enumerate()
+                .for_each(|(c, (rows, s))| set(c, rows, s));
+            0
+        };
+        self.weights_kept = kept;
         self.slabs.sort();
     }
 
@@ -1344,6 +1390,84 @@ mod tests {
         for (i, (now, was)) in cp.diag.re.iter().zip(&re1).enumerate() {
             assert_eq!(now != was, i == 2, "particle {i}: Re {now} against {was}");
         }
+    }
+
+    /// Per row its volumes `(i, j, k)` and weight bits, each field kind in turn.
+    type RowBits = Vec<(usize, Vec<(isize, isize, isize, u64)>)>;
+
+    /// Every row's weights, as bits, and what the map deposited.
+    fn mapped(sim: &Simulation) -> (RowBits, Vec<u64>) {
+        let (cp, gas) = (sim.coupling.as_ref().unwrap(), sim.gas.as_ref().unwrap());
+        let rows = (0..cp.weights.len())
+            .map(|i| {
+                let mut v = Vec::new();
+                for comp in [None, Some(0), Some(1), Some(2)] {
+                    super::kernel::for_each_weight(cp.weights.row(i).axes(comp), |a, b, c, w| v.push((a, b, c, w.to_bits())));
+                }
+                (i, v)
+            })
+            .collect();
+        let mut dep: Vec<u64> = gas.eps_next.iter().map(|v| v.to_bits()).collect();
+        for d in 0..3 {
+            dep.extend(gas.drag_coef[d].iter().chain(gas.force[d].iter()).map(|v| v.to_bits()));
+        }
+        (rows, dep)
+    }
+
+    /// Frozen particles keep their weights from step to step, and what is
+    /// kept is bit for bit what the map computes anew (rows and deposits),
+    /// also after a removal and a sort have moved particles to other rows;
+    /// a moving particle's row is computed every step.
+    #[test]
+    fn frozen_rows_keep_their_weights_bit_for_bit() {
+        let mut sim = scene(SPREAD, "");
+        sim.dem.as_mut().unwrap().add_particle(crate::dem::particles::NewParticle {
+            x: crate::closures::contact::Vec3::new(0.0021, 0.0022, 0.0015),
+            v: crate::closures::contact::Vec3::new(0.3, -0.2, 0.5),
+            w: crate::closures::contact::Vec3::zeros(),
+            radius: 0.2e-3,
+            density: 2500.0,
+            material: 0,
+            frozen: false,
+            active: true,
+            id: None,
+        });
+        let check = |sim: &mut Simulation, kept: usize| {
+            let (cp, gas, dem) = (sim.coupling.as_mut().unwrap(), sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap());
+            cp.map(gas, dem).unwrap();
+            assert_eq!(cp.weights_kept, kept, "rows kept");
+            let with = mapped(sim);
+            let (cp, gas, dem) = (sim.coupling.as_mut().unwrap(), sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap());
+            cp.forget_weights();
+            cp.map(gas, dem).unwrap();
+            assert_eq!(cp.weights_kept, 0);
+            assert!(with == mapped(sim), "kept weights or deposits differ from computed ones");
+        };
+        for _ in 0..3 {
+            sim.step().unwrap();
+        }
+        // Rows 0-3 are a batch of frozen beads; 4-6 hold the moving one.
+        check(&mut sim, 4);
+        let dem = sim.dem.as_mut().unwrap();
+        dem.remove_particle(1);
+        dem.sort_particles();
+        // The first map after: rows that hold other particles are computed.
+        {
+            let (cp, gas, dem) = (sim.coupling.as_mut().unwrap(), sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap());
+            cp.map(gas, dem).unwrap();
+        }
+        sim.step().unwrap();
+        // Kept: the batches of four rows (the last one shorter) that hold
+        // frozen beads alone.
+        let p = &sim.dem.as_ref().unwrap().particles;
+        let frozen: Vec<bool> = (0..p.len()).map(|i| p.is_frozen(i)).collect();
+        let kept: usize = frozen
+            .chunks(super::kernel::LANES)
+            .filter(|b| b.iter().all(|&f| f))
+            .map(|b| b.len())
+            .sum();
+        assert!(kept > 0 && kept < 6, "a batch with the moving bead and one without: {frozen:?}");
+        check(&mut sim, kept);
     }
 
     /// The samples stay with their particles through a sort, a removal and
