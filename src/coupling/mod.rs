@@ -318,9 +318,10 @@ pub struct Coupling {
     /// dp/dy, dp/dz, w]`: the forces stage gathers all four in one load
     /// per cell.)
     grad_p: Vec<[f64; 4]>,
-    /// Scratch: the first species' gas mass fraction at each particle,
-    /// gathered with the pressure gradient (the same cells and weights).
-    w_first: Vec<f64>,
+    /// Scratch: the first two species' gas mass fractions at each
+    /// particle, gathered with the pressure gradient (the same cells and
+    /// weights).
+    w_gathered: Vec<[f64; 2]>,
     /// Scratch of the voidage floor: per particle chunk the volume, per
     /// z-plane [`PlaneFloor`] (kept between steps: no allocation per step).
     floor_scratch: (Vec<f64>, Vec<PlaneFloor>),
@@ -379,14 +380,22 @@ impl SinkSpec {
         let mut out = [[0.0; LANES]; 3];
         for l in 0..LANES {
             let k = sh[l] * self.d_ab / d[l];
-            let kr = if active[l] { self.k_r } else { 0.0 };
-            let av = 6.0 / d[l];
-            let k_eff = if kr > 0.0 { kr * k / (av * k + kr) } else { 0.0 };
-            out[0][l] = rho * PI * d[l] * d[l] * k_eff;
+            out[0][l] = self.alpha(rho, d[l], active[l], k);
             out[1][l] = sh[l];
             out[2][l] = k;
         }
         out
+    }
+
+    /// The implicit sink coefficient `alpha = rho A_p k_eff` (kg/s) of a
+    /// particle of diameter `d` (m) with mass-transfer coefficient `k`
+    /// (m/s), zero for an inert one.
+    #[inline(always)]
+    fn alpha(&self, rho: f64, d: f64, active: bool, k: f64) -> f64 {
+        let kr = if active { self.k_r } else { 0.0 };
+        let av = 6.0 / d;
+        let k_eff = if kr > 0.0 { kr * k / (av * k + kr) } else { 0.0 };
+        rho * PI * d * d * k_eff
     }
 }
 
@@ -485,7 +494,7 @@ impl Coupling {
             k_drag: Vec::new(),
             v_dep: Vec::new(),
             u_p: Vec::new(),
-            w_first: Vec::new(),
+            w_gathered: Vec::new(),
             f_drag: Vec::new(),
             f_pressure: Vec::new(),
             alpha: vec![Vec::new(); ns],
@@ -564,7 +573,7 @@ impl Coupling {
         self.self_induced_x.resize(n, 0.0);
         self.v_dep.resize(n, Vec3::zeros());
         self.u_p.resize(n, Vec3::zeros());
-        self.w_first.resize(n, 0.0);
+        self.w_gathered.resize(n, [0.0; 2]);
         self.f_drag.resize(n, Vec3::zeros());
         self.f_pressure.resize(n, Vec3::zeros());
         for v in self.alpha.iter_mut() {
@@ -927,6 +936,23 @@ impl Coupling {
         }
         for s in 1..gas.species.len() {
             let sp = sink(s);
+            // A species with the diffusivity of an earlier one has its Sh
+            // and k_mt (the same law of the same arguments: the same bits):
+            // copied, and only the sink coefficient formed (the riser's
+            // tracer and ozone).
+            let d_bits = gas.species[s].d_ab.to_bits();
+            if let Some(twin) = (0..s).find(|&q| gas.species[q].d_ab.to_bits() == d_bits) {
+                let dg = &mut self.diag;
+                for v in [&mut dg.sh, &mut dg.k_mt] {
+                    let (done, rest) = v.split_at_mut(s);
+                    rest[0].copy_from_slice(&done[twin]);
+                }
+                let km = &dg.k_mt[s];
+                self.alpha[s].par_iter_mut().enumerate().for_each(|(i, al)| {
+                    *al = sp.alpha(rho, 2.0 * p.radius[i], p.active[i], km[i]);
+                });
+                continue;
+            }
             let (eps, re) = (&self.diag.eps, &self.diag.re);
             self.alpha[s]
                 .par_chunks_mut(LANES)
@@ -1137,7 +1163,7 @@ impl Coupling {
         let t = std::time::Instant::now();
         let gc = &self.grad_p[..];
         // The first species' mass fraction and the voidage are gathered with
-        // the gradient: one visit of the cell weights for all five.
+        // the gradient: one visit of the cell weights for all five (six).
         let eps_new = &gas.eps; // after the step, eps holds eps^{n+1}
         let ltw = self.params.linear_to_wall;
         if dem.fluid_samples.len() != n {
@@ -1146,31 +1172,47 @@ impl Coupling {
         if dem.external_force.len() != n {
             dem.external_force.resize(n, Vec3::zeros());
         }
-        self.f_drag
-            .par_iter_mut()
-            .zip(self.f_pressure.par_iter_mut().zip(self.u_p.par_iter_mut()))
-            .zip(self.w_first.par_iter_mut().zip(dem.fluid_samples.par_iter_mut()))
-            .zip(dem.external_force.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, (((fd, (fp, up)), (wf, fs)), fe))| {
-                let w = &ws.row(i);
-                let ug = Self::gas_u_at(ltw, gas, w, p.x[i]);
-                *fd = kd[i] * (ug - vd[i]);
-                *up = ug;
-                let mut gv = PackedGather::new(gc, [&eps_new[..]]);
-                visit_runs(w, None, g, &mut gv);
-                // Without species the fourth slot is zero, not stored.
-                if w_first.is_some() {
-                    *wf = gv.s4[3];
-                }
-                *fs = crate::dem::FluidSample { eps: gv.rest.s[0], u: ug };
-                let grad = Vec3::new(gv.s4[0], gv.s4[1], gv.s4[2]);
-                let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
-                *fp = -vp * grad;
-                // The explicit drag's external force (the implicit one's
-                // is set below).
-                *fe = *fd + *fp;
-            });
+        // The second species' mass fraction too, where there is one (a
+        // separate field: the same sums as its own visit, one visit fewer).
+        macro_rules! gathers {
+            ($fields:expr) => {
+                self.f_drag
+                    .par_iter_mut()
+                    .zip(self.f_pressure.par_iter_mut().zip(self.u_p.par_iter_mut()))
+                    .zip(self.w_gathered.par_iter_mut().zip(dem.fluid_samples.par_iter_mut()))
+                    .zip(dem.external_force.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(i, (((fd, (fp, up)), (wg, fs)), fe))| {
+                        let w = &ws.row(i);
+                        let ug = Self::gas_u_at(ltw, gas, w, p.x[i]);
+                        *fd = kd[i] * (ug - vd[i]);
+                        *up = ug;
+                        let mut gv = PackedGather::new(gc, $fields);
+                        visit_runs(w, None, g, &mut gv);
+                        // Without species the fourth slot is zero, not stored.
+                        if w_first.is_some() {
+                            wg[0] = gv.s4[3];
+                        }
+                        if let Some(&w1) = gv.rest.s.get(1) {
+                            wg[1] = w1;
+                        }
+                        *fs = crate::dem::FluidSample {
+                            eps: gv.rest.s[0],
+                            u: ug,
+                        };
+                        let grad = Vec3::new(gv.s4[0], gv.s4[1], gv.s4[2]);
+                        let vp = 4.0 / 3.0 * PI * p.radius[i].powi(3);
+                        *fp = -vp * grad;
+                        // The explicit drag's external force (the implicit
+                        // one's is set below).
+                        *fe = *fd + *fp;
+                    })
+            };
+        }
+        match gas.species.get(1) {
+            Some(sp) => gathers!([&eps_new[..], &sp.w[..]]),
+            None => gathers!([&eps_new[..]]),
+        }
         self.timers.add("coupling.gathers", t.elapsed());
         let t = std::time::Instant::now();
         if self.params.implicit_particle_drag {
@@ -1189,14 +1231,14 @@ impl Coupling {
         for s in 0..gas.species.len() {
             let w_gas = &gas.species[s].w;
             let k_r = self.params.k_r[s];
-            let (al, kmt, w_first) = (&self.alpha[s], &self.diag.k_mt[s], &self.w_first);
+            let (al, kmt, wg) = (&self.alpha[s], &self.diag.k_mt[s], &self.w_gathered);
             self.diag.w_p[s]
                 .par_iter_mut()
                 .zip(self.diag.consumed[s].par_iter_mut())
                 .enumerate()
                 .for_each(|(i, (wp, cons))| {
-                    let wi = if s == 0 {
-                        w_first[i]
+                    let wi = if s < 2 {
+                        wg[i][s]
                     } else {
                         Self::interp(g, &ws.row(i), None, w_gas)
                     };
@@ -1389,6 +1431,68 @@ mod tests {
         cp.map(gas, dem).unwrap();
         for (i, (now, was)) in cp.diag.re.iter().zip(&re1).enumerate() {
             assert_eq!(now != was, i == 2, "particle {i}: Re {now} against {was}");
+        }
+    }
+
+    /// A species with the diffusivity of an earlier one gets that one's
+    /// Sh and k_mt bit for bit (copied, not recomputed) and its own sink;
+    /// another diffusivity its own Sh. The second species' mass fraction at
+    /// the particles (gathered with the pressure gradient) is the one an own
+    /// visit interpolates, bit for bit, and so is the third's.
+    #[test]
+    fn species_closures_and_mass_fractions() {
+        let species = "[[gas.species]]\nname = \"a\"\nd_ab = 1.6e-5\ninitial = 0.9\n\
+            [[gas.species]]\nname = \"b\"\nd_ab = 1.6e-5\ninitial = 0.5\n\
+            [[gas.species]]\nname = \"c\"\nd_ab = 2.1e-5\ninitial = 0.3\n\
+            [[coupling.reactions]]\nspecies = \"a\"\nk_r = 100.0\n\
+            [[coupling.reactions]]\nspecies = \"b\"\nk_r = 30.0\n";
+        let mut sim = scene(SPREAD, species);
+        sim.step().unwrap();
+        let (cp, gas, dem) = (sim.coupling.as_mut().unwrap(), sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap());
+        // A gas velocity (Re_p well above zero, where Sh depends on Sc) and
+        // mass fractions that differ from cell to cell.
+        for d in 0..3 {
+            for (c, u) in gas.u[d].iter_mut().enumerate() {
+                *u = 0.5 * (d + 1) as f64 + 0.01 * (c % 13) as f64;
+            }
+        }
+        for (s, sp) in gas.species.iter_mut().enumerate() {
+            for (c, w) in sp.w.iter_mut().enumerate() {
+                *w = 0.1 + 0.05 * s as f64 + 0.003 * (c % 17) as f64;
+            }
+        }
+        cp.forces(gas, dem);
+        cp.map(gas, dem).unwrap();
+        let dg = &cp.diag;
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&dg.sh[1]), bits(&dg.sh[0]));
+        assert_eq!(bits(&dg.k_mt[1]), bits(&dg.k_mt[0]));
+        assert!(dg.sh[2].iter().zip(&dg.sh[0]).all(|(c, a)| c != a), "{:?} {:?}", dg.sh[2], dg.sh[0]);
+        // The sinks: alpha = rho pi d^2 k_eff, k_eff from each species' k_r.
+        let rho = gas.params.rho;
+        for i in 0..dem.particles.len() {
+            let d = 2.0 * dem.particles.radius[i];
+            for (s, kr) in [(0, 100.0), (1, 30.0), (2, 0.0)] {
+                let k = dg.k_mt[s][i];
+                let want = if kr > 0.0 {
+                    rho * std::f64::consts::PI * d * d * (kr * k / (6.0 / d * k + kr))
+                } else {
+                    0.0
+                };
+                assert_eq!(cp.alpha[s][i].to_bits(), want.to_bits(), "species {s}, particle {i}");
+            }
+        }
+        cp.forces(gas, dem);
+        let dt = gas.params.dt;
+        for s in 0..3 {
+            for i in 0..dem.particles.len() {
+                let wi = super::Coupling::interp(&gas.grid, &cp.weights.row(i), None, &gas.species[s].w);
+                assert_eq!(
+                    cp.diag.consumed[s][i].to_bits(),
+                    (cp.alpha[s][i] * wi * dt).to_bits(),
+                    "species {s}, particle {i}"
+                );
+            }
         }
     }
 
