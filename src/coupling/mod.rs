@@ -1059,9 +1059,22 @@ impl Coupling {
             let w = &ws.row(i);
             let k = kd[i] * inv_v;
             let v = vd[i];
+            // A particle at rest (frozen ones) adds only signed zeros to
+            // the explicit force, which leave its sums as they are (a sum
+            // from +0.0 is never -0.0): its visits write the drag
+            // coefficient alone, the same bits.
+            let still = v[0] == 0.0 && v[1] == 0.0 && v[2] == 0.0;
             // Written out per component (not a loop over `d`): each visit
             // then knows its component at compile time.
             let component = |d: usize, out: &mut scatter::Writer| {
+                if still {
+                    let mut sc = Scatter {
+                        lanes: out.lanes([1 + 2 * d]),
+                        val: |wt| [k * wt],
+                    };
+                    visit_runs(w, Some(d), &g, &mut sc);
+                    return;
+                }
                 let kv = k * v[d];
                 let mut sc = Scatter {
                     lanes: out.lanes([1 + 2 * d, 2 + 2 * d]),
@@ -1431,6 +1444,21 @@ mod tests {
         cp.map(gas, dem).unwrap();
         for (i, (now, was)) in cp.diag.re.iter().zip(&re1).enumerate() {
             assert_eq!(now != was, i == 2, "particle {i}: Re {now} against {was}");
+        }
+    }
+
+    /// Beads at rest deposit their drag coefficient and no explicit force:
+    /// the force arrays stay +0.0 to the bit (what adding their zero
+    /// products would leave), the drag coefficients do not.
+    #[test]
+    fn beads_at_rest_deposit_no_explicit_force() {
+        let mut sim = scene(SPREAD, "");
+        sim.step().unwrap();
+        let (cp, gas, dem) = (sim.coupling.as_mut().unwrap(), sim.gas.as_mut().unwrap(), sim.dem.as_mut().unwrap());
+        cp.map(gas, dem).unwrap();
+        for d in 0..3 {
+            assert!(gas.force[d].iter().all(|f| f.to_bits() == 0), "component {d}");
+            assert!(gas.drag_coef[d].iter().any(|&k| k > 0.0), "component {d}");
         }
     }
 
