@@ -604,9 +604,6 @@ impl Coupling {
         }
     }
 
-    /// Every particle's weights, and its slab of the parallel scatter: the
-    /// z-planes it writes to are those of its cell and staggered-z volumes
-    /// (ghost-padded plane numbers; both layouts are the cells').
     /// Forget the kept weights: the next map computes every particle's, as
     /// if all had moved (for benches and profiles that repeat the map of
     /// particles at rest).
@@ -614,6 +611,9 @@ impl Coupling {
         self.weights.forget();
     }
 
+    /// Every particle's weights, and its slab of the parallel scatter: the
+    /// z-planes it writes to are those of its cell and staggered-z volumes
+    /// (ghost-padded plane numbers; both layouts are the cells').
     fn compute_weights(&mut self, dem: &Dem) {
         let p = &dem.particles;
         let (axes, method) = (self.axes, self.params.method);
@@ -646,7 +646,7 @@ impl Coupling {
         };
         // Without frozen particles (one pass over the masses) no row is
         // keyed, and a moving particle's row costs nothing more.
-        let kept = if p.inv_mass.par_iter().any(|&m| m == 0.0) {
+        let kept = if (0..p.len()).into_par_iter().any(|i| p.is_frozen(i)) {
             // Only frozen particles are keyed (the check costs a moving one
             // a flag test), and by position too, so that a frozen particle
             // moved by hand is not missed.
